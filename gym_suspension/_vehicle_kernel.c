@@ -20,7 +20,12 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
 #include <string.h>
+#include <time.h>
+#include <unistd.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
@@ -273,8 +278,8 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
 
 #define DEFINE_STEP_BLOCKS(NAME, TARGET, LANES, VECS)                                         \
     typedef double NAME##_vec __attribute__((vector_size(LANES * sizeof(double))));           \
-    TARGET static void NAME(const Consts *c, const Rows *R, Py_ssize_t blocks,                \
-                            double *restrict work)                                            \
+    TARGET static void NAME(const Consts *c, const Rows *R, Py_ssize_t b_first,               \
+                            Py_ssize_t b_end, double *restrict work)                          \
     {                                                                                         \
         typedef NAME##_vec vec;                                                               \
         enum { W = LANES * VECS };                                                            \
@@ -287,10 +292,10 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
         double *restrict tire = work + n * W;                                                 \
         double *restrict local = work + (n + q) * W;                                          \
         vec acc[VECS], cost[VECS], zero = {0};                                                \
-        for (Py_ssize_t b = 0; b < blocks; b++) {                                             \
+        for (Py_ssize_t b = b_first; b < b_end; b++) {                                        \
             Py_ssize_t j0 = b * W;                                                            \
             sources(c, R, j0, src);                                                           \
-            if (b + 1 < blocks) prefetch_block(c, R, j0 + W, W);                               \
+            if (b + 1 < b_end) prefetch_block(c, R, j0 + W, W);                               \
             for (int l = 0; l < n + m + 2 * q; l++) { /* rows B apart share L1 sets */       \
                 memcpy(local + l * W, src[l], W * sizeof(double));                            \
                 src[l] = local + l * W;                                                       \
@@ -331,7 +336,9 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
     }
 
 /* Ask for the next block's rows (inputs to read, outputs to write) while this one is
- * computed: with tens of rows in flight the hardware prefetchers lose track of them. */
+ * computed: with tens of rows in flight the hardware prefetchers lose track of them. Into
+ * L2 (locality 2), not L1: the rows of the block in work fill most of L1 (8-15 % faster
+ * than L1 prefetches at 4096 full cars, measured on an AMD EPYC). */
 static inline void
 prefetch_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W)
 {
@@ -339,15 +346,15 @@ prefetch_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W)
     Py_ssize_t S = R->S;
     for (int off = 0; off < W; off += 8) {
         for (int l = 0; l < n; l++) {
-            __builtin_prefetch(R->X + l * S + j0 + off, 1);
-            __builtin_prefetch(R->d + l * S + j0 + off, 0);
+            __builtin_prefetch(R->X + l * S + j0 + off, 1, 2);
+            __builtin_prefetch(R->d + l * S + j0 + off, 0, 2);
         }
-        for (int l = 0; l < m; l++) __builtin_prefetch(R->U + l * S + j0 + off, 0);
+        for (int l = 0; l < m; l++) __builtin_prefetch(R->U + l * S + j0 + off, 0, 2);
         for (int l = 0; l < q; l++) {
-            __builtin_prefetch(R->r + l * S + j0 + off, 0);
-            __builtin_prefetch(R->pv + l * S + j0 + off, 0);
+            __builtin_prefetch(R->r + l * S + j0 + off, 0, 2);
+            __builtin_prefetch(R->pv + l * S + j0 + off, 0, 2);
         }
-        for (int i = 0; i < p; i++) __builtin_prefetch(R->y[i] + j0 + off, 1);
+        for (int i = 0; i < p; i++) __builtin_prefetch(R->y[i] + j0 + off, 1, 2);
     }
 }
 
@@ -396,7 +403,7 @@ DEFINE_STEP_BLOCKS(blocks_avx2, __attribute__((target("avx2"))), 4, 4)
 #endif
 DEFINE_STEP_BLOCKS(blocks_base, , 2, 4)
 
-typedef void (*BlocksFn)(const Consts *, const Rows *, Py_ssize_t, double *);
+typedef void (*BlocksFn)(const Consts *, const Rows *, Py_ssize_t, Py_ssize_t, double *);
 static BlocksFn step_blocks = blocks_base;
 static int block_size = 8;
 
@@ -443,13 +450,213 @@ vector_width(PyObject *Py_UNUSED(module), PyObject *args)
     return PyLong_FromLong(block_size == 64 ? 512 : (block_size == 16 ? 256 : 128));
 }
 
-/* All B = R->S vehicles: blocks, then the rest one by one. */
+/* One call's work: the step of the B = R->S vehicles and, for episode_step, what it
+ * reports per vehicle (NULL pointers for the plain step). */
+typedef struct {
+    const Consts *c;
+    const Rows *R;
+    double *time, *reward, *force, *height, *velocity; /* (B), (B), (m, B), (q, B), (q, B) */
+    char *terminated, *truncated;
+    double t, neg_scale;
+    int stop_on_bump, stop_on_liftoff, ended;
+} Job;
+
+/* Columns [j0, j1) of rows (k, B) into out (k, B): the info holds the transpose, (B, k)
+ * without a strided copy (about 1.25x faster at 4096 full cars than writing (B, k)). */
 static void
-step_rows(const Consts *c, const Rows *R, double *restrict work)
+copy_rows(const double *restrict rows, int k, Py_ssize_t B, Py_ssize_t j0, Py_ssize_t j1,
+          double *restrict out)
 {
-    Py_ssize_t blocks = R->S / block_size;
-    if (blocks > 0) step_blocks(c, R, blocks, work);
-    for (Py_ssize_t j = blocks * block_size; j < R->S; j++) step_one(c, R, j, work);
+    for (int i = 0; i < k; i++)
+        memcpy(out + i * B + j0, rows + i * B + j0, (size_t)(j1 - j0) * sizeof(double));
+}
+
+/* The vehicles [j0, j1) of the job, j0 a multiple of the block size: their blocks, the
+ * vehicles left over one by one (when j1 = B), then their per-vehicle reports. Whether
+ * any of them ended its episode. Spans of one job touch disjoint columns only. */
+static int
+run_span(const Job *job, Py_ssize_t j0, Py_ssize_t j1, double *restrict work)
+{
+    const Consts *c = job->c;
+    const Rows *R = job->R;
+    Py_ssize_t B = R->S, whole = B / block_size * block_size;
+    Py_ssize_t b_end = (j1 < B ? j1 : whole) / block_size;
+    if (b_end > j0 / block_size) step_blocks(c, R, j0 / block_size, b_end, work);
+    if (j1 == B)
+        for (Py_ssize_t j = whole > j0 ? whole : j0; j < B; j++) step_one(c, R, j, work);
+    if (job->time == NULL) return 0;
+    int any = job->ended;
+    for (Py_ssize_t j = j0; j < j1; j++) {
+        job->time[j] = job->t;
+        job->reward[j] = job->neg_scale * R->cost[j];
+        job->terminated[j] = (R->bump[j] && job->stop_on_bump) ||
+                             (R->liftoff[j] && job->stop_on_liftoff);
+        job->truncated[j] = (char)job->ended;
+        any |= job->terminated[j];
+    }
+    copy_rows(R->U, c->m, B, j0, j1, job->force);
+    copy_rows(R->r, c->q, B, j0, j1, job->height);
+    copy_rows(R->pv, c->q, B, j0, j1, job->velocity);
+    return any;
+}
+
+/* Doubles of the work area of one thread: next, tire and the block's copied rows. */
+static size_t
+work_doubles(const Consts *c)
+{
+    return (size_t)(2 * c->n + c->m + 3 * c->q) * MAX_BLOCK;
+}
+
+/* ----- a second thread for large batches ---------------------------------------------------
+ * A batch of at least SPLIT_VEHICLES vehicles is cut in two at a block boundary: a helper
+ * thread (one per BatchStep, started at its first large batch) runs the upper half while
+ * the calling thread runs the lower one, both with the GIL released. Each vehicle's
+ * arithmetic is the same whichever thread runs it, so the results do not depend on the
+ * thread count. At 4096 vehicles the step is bound by memory traffic, which a second core
+ * doubles. The count is set by threads() (gym_suspension.vehicle_kernel sets it at import
+ * from GYM_SUSPENSION_THREADS, default min(2, usable CPUs)). */
+#define SPLIT_VEHICLES 1024
+static int max_threads = 1;
+
+/* The helper waits for work spinning, up to SPIN_NS after its last job, then asleep on a
+ * condition variable: waking a sleeping thread costs about 100 us on a virtual machine
+ * (measured: 2 threads were slower than 1 at 1024 full cars with a condition variable
+ * alone), while a vector env is stepped again within microseconds. */
+#define SPIN_NS 500000
+
+typedef struct {
+    pthread_t thread;
+    pthread_mutex_t lock;
+    pthread_cond_t wake;
+    pid_t owner;            /* the process that started it: a forked child starts its own */
+    atomic_long posted;     /* jobs posted so far */
+    atomic_long completed;  /* jobs the helper has finished */
+    atomic_int sleeping, quit;
+    int result;             /* whether a vehicle of the last job's half ended */
+    const Job *job;
+    Py_ssize_t j0, j1;
+    double *work;
+} Helper;
+
+static long
+now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long)ts.tv_sec * 1000000000L + ts.tv_nsec;
+}
+
+static inline void
+cpu_relax(void)
+{
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+}
+
+static void *
+helper_main(void *arg)
+{
+    Helper *h = arg;
+    long done = 0;
+    for (;;) {
+        long until = now_ns() + SPIN_NS;
+        for (int i = 1; atomic_load(&h->posted) == done; i++) {
+            cpu_relax();
+            if (i % 256 == 0 && now_ns() > until) {
+                /* sleeping, then posted: seq_cst on both sides, so either this thread
+                 * sees the job or the poster sees `sleeping` and signals */
+                pthread_mutex_lock(&h->lock);
+                atomic_store(&h->sleeping, 1);
+                while (atomic_load(&h->posted) == done) pthread_cond_wait(&h->wake, &h->lock);
+                atomic_store(&h->sleeping, 0);
+                pthread_mutex_unlock(&h->lock);
+            }
+        }
+        done = atomic_load(&h->posted);
+        if (atomic_load(&h->quit)) break;
+        h->result = run_span(h->job, h->j0, h->j1, h->work);
+        atomic_store(&h->completed, done);
+    }
+    return NULL;
+}
+
+static void
+helper_post(Helper *h)
+{
+    atomic_fetch_add(&h->posted, 1);
+    if (atomic_load(&h->sleeping)) {
+        pthread_mutex_lock(&h->lock);
+        pthread_cond_signal(&h->wake);
+        pthread_mutex_unlock(&h->lock);
+    }
+}
+
+/* A started helper with a work area of `work_doubles`, or NULL (then one thread runs all). */
+static Helper *
+helper_start(size_t work_doubles)
+{
+    Helper *h = calloc(1, sizeof(Helper));
+    if (h == NULL) return NULL;
+    h->work = malloc(work_doubles * sizeof(double));
+    h->owner = getpid();
+    if (h->work == NULL || pthread_mutex_init(&h->lock, NULL) != 0) goto fail;
+    if (pthread_cond_init(&h->wake, NULL) != 0) goto fail;
+    if (pthread_create(&h->thread, NULL, helper_main, h) != 0) goto fail;
+    return h;
+fail:
+    free(h->work);
+    free(h);
+    return NULL;
+}
+
+static void
+helper_stop(Helper *h)
+{
+    if (h == NULL) return;
+    if (h->owner != getpid()) return; /* a forked child's copy: its thread never existed */
+    atomic_store(&h->quit, 1);
+    helper_post(h);
+    pthread_join(h->thread, NULL);
+    pthread_mutex_destroy(&h->lock);
+    pthread_cond_destroy(&h->wake);
+    free(h->work);
+    free(h);
+}
+
+/* The job on this thread and, for a large batch, its upper half on the helper. */
+static int
+run_job(const Job *job, double *work, Helper **helper, size_t work_doubles)
+{
+    Py_ssize_t B = job->R->S, blocks = B / block_size;
+    if (max_threads < 2 || B < SPLIT_VEHICLES || blocks < 2) return run_span(job, 0, B, work);
+    Helper *h = *helper;
+    if (h != NULL && h->owner != getpid()) h = NULL; /* after a fork: the copy is dropped */
+    if (h == NULL) h = *helper = helper_start(work_doubles);
+    if (h == NULL) return run_span(job, 0, B, work);
+    Py_ssize_t split = blocks / 2 * block_size;
+    h->job = job, h->j0 = split, h->j1 = B;
+    helper_post(h);
+    int any = run_span(job, 0, split, work);
+    long target = atomic_load(&h->posted);
+    while (atomic_load(&h->completed) != target) cpu_relax();
+    return any | h->result;
+}
+
+/* threads([count]) -> the threads a large batch may use; with count (1 or 2), set it. */
+static PyObject *
+threads(PyObject *Py_UNUSED(module), PyObject *args)
+{
+    long count = 0;
+    if (!PyArg_ParseTuple(args, "|l", &count)) return NULL;
+    if (count != 0) {
+        if (count != 1 && count != 2) {
+            PyErr_Format(PyExc_ValueError, "threads must be 1 or 2, got %ld", count);
+            return NULL;
+        }
+        max_threads = (int)count;
+    }
+    return PyLong_FromLong(max_threads);
 }
 
 /* actions (B, m) -> U (m, B) forces: clipped to [-1, 1], times max_force. */
@@ -516,11 +723,13 @@ typedef struct {
     double dt;              /* step length (s), */
     int stop_on_bump, stop_on_liftoff;
     PyObject *output_keys;  /* and the info key of each output (tuple of str) */
+    Helper *helper;         /* the second thread of large batches, or NULL */
 } BatchStep;
 
 static void
 BatchStep_dealloc(BatchStep *self)
 {
+    helper_stop(self->helper);
     free_consts(&self->c);
     PyMem_Free(self->work);
     PyMem_Free(self->yrow);
@@ -549,7 +758,7 @@ BatchStep_init(BatchStep *self, PyObject *args, PyObject *kwds)
         PyErr_Format(PyExc_ValueError, "output_keys must be a tuple of %d str", self->c.p);
         return -1;
     }
-    self->work = PyMem_Malloc((size_t)(2 * self->c.n + self->c.m + 3 * self->c.q) * MAX_BLOCK * sizeof(double));
+    self->work = PyMem_Malloc(work_doubles(&self->c) * sizeof(double));
     self->yrow = PyMem_Malloc((size_t)(2 * self->c.p + 1) * sizeof(void *));
     if (self->work == NULL || self->yrow == NULL) {
         PyErr_NoMemory();
@@ -594,17 +803,18 @@ get_actions(const Consts *c, PyObject *obj, Py_buffer *view, int *single, Py_ssi
     return 0;
 }
 
-/* The arithmetic with the GIL released when it is long enough to matter. */
-static void
-run_step(const Consts *c, const Rows *R, double *work)
+/* The job, with the GIL released when it is long enough to matter. Whether any vehicle
+ * ended its episode. */
+static int
+run_step(BatchStep *self, const Job *job)
 {
-    if (R->S * (c->n + c->p) < 4096) {
-        step_rows(c, R, work);
-        return;
-    }
+    const Consts *c = job->c;
+    if (job->R->S * (c->n + c->p) < 4096) return run_span(job, 0, job->R->S, self->work);
+    int any;
     Py_BEGIN_ALLOW_THREADS
-    step_rows(c, R, work);
+    any = run_job(job, self->work, &self->helper, work_doubles(c));
     Py_END_ALLOW_THREADS
+    return any;
 }
 
 /* step(actions (B, m) f32/f64, X (n, B), U (m, B) out, d (n, B), r (q, B), p (q, B),
@@ -646,7 +856,8 @@ BatchStep_call(BatchStep *self, PyObject *args, PyObject *kwds)
     forces(c, v[0].buf, single, B, v[2].buf);
     Rows R = {v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf, NULL, yrow, v[7].buf, flags,
               flags + B, with_obs ? (float *)v[9].buf : NULL, B};
-    run_step(c, &R, self->work);
+    Job job = {.c = c, .R = &R};
+    run_step(self, &job);
     result = Py_NewRef(Py_None);
 done:
     for (int i = 0; i < held; i++) PyBuffer_Release(&v[i]);
@@ -676,14 +887,6 @@ new_array(int ndim, Py_ssize_t rows, Py_ssize_t cols, int type, void **data)
     PyObject *a = PyArray_SimpleNew(ndim, dims, type);
     if (a != NULL) *data = PyArray_DATA((PyArrayObject *)a);
     return a;
-}
-
-/* rows (k, B) -> out (B, k). */
-static void
-transpose_rows(const double *restrict rows, int k, Py_ssize_t B, double *restrict out)
-{
-    for (Py_ssize_t j = 0; j < B; j++)
-        for (int i = 0; i < k; i++) out[j * k + i] = rows[i * B + j];
 }
 
 /* episode_step(actions (B, m) f32/f64, k, X (n, B), U (m, B), d (n, B), r (q, B), p (q, B),
@@ -733,9 +936,9 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     if (info == NULL) goto done;
     made[0] = new_array(1, B, 0, NPY_DOUBLE, (void **)&time);
     made[1] = new_array(1, B, 0, NPY_DOUBLE, (void **)&cost);
-    made[2] = new_array(2, B, m, NPY_DOUBLE, (void **)&force);
-    made[3] = new_array(2, B, q, NPY_DOUBLE, (void **)&height);
-    made[4] = new_array(2, B, q, NPY_DOUBLE, (void **)&velocity);
+    made[2] = new_array(2, m, B, NPY_DOUBLE, (void **)&force); /* rows; info: (B, .) views */
+    made[3] = new_array(2, q, B, NPY_DOUBLE, (void **)&height);
+    made[4] = new_array(2, q, B, NPY_DOUBLE, (void **)&velocity);
     made[5] = new_array(1, B, 0, NPY_BOOL, (void **)&bump);
     made[6] = new_array(1, B, 0, NPY_BOOL, (void **)&liftoff);
     made[7] = new_array(1, B, 0, NPY_DOUBLE, (void **)&reward);
@@ -762,13 +965,13 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     /* Into the dict in the single env's order (it owns them from here). */
     bad = bad || set_item(info, key_time, Py_NewRef(made[0])) < 0 ||
           set_item(info, key_cost, Py_NewRef(made[1])) < 0 ||
-          set_item(info, key_force, Py_NewRef(made[2])) < 0;
+          set_item(info, key_force, PyArray_Transpose((PyArrayObject *)made[2], NULL)) < 0;
     for (int i = 0; i < p; i++) {
         if (!bad) bad = set_item(info, PyTuple_GET_ITEM(self->output_keys, i), rows[i]) < 0;
         else Py_XDECREF(rows[i]);
     }
-    bad = bad || set_item(info, key_height, Py_NewRef(made[3])) < 0 ||
-          set_item(info, key_velocity, Py_NewRef(made[4])) < 0 ||
+    bad = bad || set_item(info, key_height, PyArray_Transpose((PyArrayObject *)made[3], NULL)) < 0 ||
+          set_item(info, key_velocity, PyArray_Transpose((PyArrayObject *)made[4], NULL)) < 0 ||
           set_item(info, key_bump, Py_NewRef(made[5])) < 0 ||
           set_item(info, key_liftoff, Py_NewRef(made[6])) < 0;
     if (bad) {
@@ -779,19 +982,12 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     }
     forces(c, va.buf, single, B, U);
     Rows R = {X, U, d, r, pv, r_next, yrow, cost, bump, liftoff, z, B};
-    run_step(c, &R, self->work);
-    double t = (double)k * self->dt, neg_scale = -c->reward_scale;
-    int ended = k + 1 >= self->n_steps, any_done = ended;
-    for (Py_ssize_t j = 0; j < B; j++) {
-        time[j] = t;
-        reward[j] = neg_scale * cost[j];
-        terminated[j] = (bump[j] && self->stop_on_bump) || (liftoff[j] && self->stop_on_liftoff);
-        truncated[j] = (char)ended;
-        any_done |= terminated[j];
-    }
-    transpose_rows(U, m, B, force);
-    transpose_rows(r, q, B, height);
-    transpose_rows(pv, q, B, velocity);
+    Job job = {.c = c, .R = &R, .time = time, .reward = reward, .force = force,
+               .height = height, .velocity = velocity, .terminated = terminated,
+               .truncated = truncated, .t = (double)k * self->dt, .neg_scale = -c->reward_scale,
+               .stop_on_bump = self->stop_on_bump, .stop_on_liftoff = self->stop_on_liftoff,
+               .ended = k + 1 >= self->n_steps};
+    int any_done = run_step(self, &job);
     if (obs_rows != NULL) { /* (B, dim) rows of the vehicles: the transpose, no copy */
         obs = PyArray_Transpose((PyArrayObject *)obs_rows, NULL);
         Py_DECREF(obs_rows);
@@ -1002,7 +1198,7 @@ ScalarStep_call(ScalarStep *self, PyObject *args, PyObject *kwds)
     double *yrow[c->p > 0 ? c->p : 1];
     for (int i = 0; i < c->p; i++) yrow[i] = self->y + i;
     Rows R = {self->x, self->u, d, r, pv, NULL, yrow, &cost, &bump, &liftoff, NULL, 1};
-    step_rows(c, &R, self->work);
+    step_one(c, &R, 0, self->work);
     PyObject *info = PyDict_New();
     if (info == NULL) return NULL;
     int bad = set_item(info, key_time, PyFloat_FromDouble((double)k * self->dt)) < 0 ||
@@ -1122,6 +1318,9 @@ static PyMethodDef module_methods[] = {
     {"vector_width", vector_width, METH_VARARGS,
      "vector_width([bits]) -> bits of the vectors the blocks of vehicles use (512, 256 or "
      "128); with bits, use those (for tests)."},
+    {"threads", threads, METH_VARARGS,
+     "threads([count]) -> threads a batch of 1024 or more vehicles may use (1 or 2); with "
+     "count, set it."},
     {NULL, NULL, 0, NULL},
 };
 

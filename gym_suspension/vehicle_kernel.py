@@ -9,7 +9,8 @@ not know which one it holds. The tests hold them equal.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -28,6 +29,31 @@ except ImportError:  # no compiler at install time: the numpy step below
     compiled = None
 
 FloatArray = npt.NDArray[np.float64]
+THREADS_VARIABLE = "GYM_SUSPENSION_THREADS"
+
+
+def default_threads(environ: Mapping[str, str] | None = None) -> int:
+    """Threads the compiled vector step may use for 1024 or more vehicles: 1 or 2.
+
+    ``GYM_SUSPENSION_THREADS`` sets it; by default 2 when this process may run on two or
+    more CPUs (``os.sched_getaffinity``), else 1. Set it to 1 where several envs share the
+    cores (a sweep running trials side by side).
+    """
+    environ = os.environ if environ is None else environ
+    given = environ.get(THREADS_VARIABLE)
+    if given is not None and given.strip() != "":
+        if given.strip() not in ("1", "2"):
+            raise ValueError(f"{THREADS_VARIABLE} must be 1 or 2, got {given!r}")
+        return int(given)
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count() or 1
+    return 2 if usable >= 2 else 1
+
+
+if compiled is not None:
+    compiled.threads(default_threads())
 
 
 def kernel_constants(model: VehicleModel, config: VehicleConfig) -> dict[str, Any]:

@@ -229,3 +229,108 @@ def test_vector_step_takes_any_action_layout() -> None:
     for o in out[1:3]:
         assert np.array_equal(o[0], out[0][0]) and np.array_equal(o[1], out[0][1])
     assert np.all(np.isfinite(out[3][1]))
+
+
+def run_with_threads(count: int, env_id: str, n: int, steps: int, **kwargs) -> list:
+    """``steps`` steps of ``n`` vehicles with the compiled step on ``count`` threads."""
+    k = vehicle_kernel.compiled
+    before = k.threads()
+    k.threads(count)
+    try:
+        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                            **kwargs)  # fmt: skip
+        venv.reset(seed=2)
+        m = venv.unwrapped.vehicle.n_inputs
+        rng = np.random.default_rng(5)
+        out = [venv.step(rng.uniform(-1.3, 1.3, (n, m)).astype(np.float32)) for _ in range(steps)]
+        return out + [venv.unwrapped.state]
+    finally:
+        k.threads(before)
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_two_threads_step_bit_for_bit_as_one(mode: str) -> None:
+    """1100 vehicles (above the 1024 at which the batch is split, and not a whole number of
+    blocks) over an episode end and its autoreset, with bump stops ending some episodes
+    early: observations, rewards, flags, every info array and the final states are the
+    same bits on one thread and on two."""
+    kwargs = {"road_length": 4.0, "autoreset_mode": mode, "terminate_on_bump_stop": True,
+              "rattle_space": 0.02}  # fmt: skip
+    one = run_with_threads(1, "gym_suspension/FullCar-v0", 1100, 30, **kwargs)
+    two = run_with_threads(2, "gym_suspension/FullCar-v0", 1100, 30, **kwargs)
+    ended = 0
+    for a, b in zip(one[:-1], two[:-1], strict=True):
+        for x, y in zip(a[:4], b[:4], strict=True):
+            assert np.array_equal(x, y)
+        assert a[4].keys() == b[4].keys()
+        for key in a[4]:
+            if key not in ("final_obs", "final_info"):
+                assert np.array_equal(a[4][key], b[4][key]), key
+        ended += int(np.sum(a[2] | a[3]))
+    assert ended > 1100  # the truncation of all, and terminations
+    assert np.array_equal(one[-1], two[-1])
+
+
+def test_info_arrays_keep_their_values_and_vehicle_axis() -> None:
+    """force, road_height and road_velocity are (num_envs, .) views of rows the step copied:
+    later steps and resets leave them unchanged."""
+    venv = gym.make_vec("gym_suspension/FullCar-v0", num_envs=1100,
+                        vectorization_mode="vector_entry_point", road_length=4.0)  # fmt: skip
+    u = venv.unwrapped
+    venv.reset(seed=0)
+    action = np.full((1100, 4), 0.5, dtype=np.float32)
+    _, _, _, _, info = venv.step(action)
+    kept = {key: np.array(info[key]) for key in ("force", "road_height", "road_velocity")}
+    assert info["force"].shape == (1100, 4) and info["road_height"].shape == (1100, 4)
+    np.testing.assert_array_equal(info["force"], np.tile(0.5 * u.config.max_forces, (1100, 1)))
+    np.testing.assert_array_equal(info["road_height"], u._height[0].T)
+    for _ in range(25):
+        venv.step(-action)
+    venv.reset(seed=1)
+    for key, value in kept.items():
+        assert np.array_equal(info[key], value), key
+
+
+def test_a_forked_child_steps_on_its_own_helper_thread() -> None:
+    """The helper thread does not survive a fork: the child starts its own, and its steps
+    equal the parent's."""
+    import os
+
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork on this platform")
+    k = vehicle_kernel.compiled
+    before = k.threads()
+    k.threads(2)
+    try:
+        venv = VehicleVectorEnv(1500, road_length=4.0)
+        venv.reset(seed=3)
+        action = np.full((1500, 2), 0.3, dtype=np.float32)
+        venv.step(action)  # the parent's helper starts here
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: step, send the observation, leave at once
+            try:
+                obs = venv.step(action)[0]
+                os.write(write, obs.tobytes())
+            finally:
+                os._exit(0)
+        os.close(write)
+        data = b""
+        while chunk := os.read(read, 1 << 20):
+            data += chunk
+        os.close(read)
+        os.waitpid(pid, 0)
+        expected = venv.step(action)[0]
+        child = np.frombuffer(data, dtype=np.float32).reshape(expected.shape)
+        np.testing.assert_array_equal(child, expected)
+    finally:
+        k.threads(before)
+
+
+def test_thread_count_is_checked() -> None:
+    with pytest.raises(ValueError, match="threads must be 1 or 2, got 3"):
+        vehicle_kernel.compiled.threads(3)
+    with pytest.raises(ValueError, match="GYM_SUSPENSION_THREADS must be 1 or 2, got 'four'"):
+        vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": "four"})
+    assert vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": "1"}) == 1
+    assert vehicle_kernel.default_threads({}) in (1, 2)
