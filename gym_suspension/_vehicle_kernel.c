@@ -21,7 +21,9 @@
 #include <Python.h>
 #include <math.h>
 #include <pthread.h>
+#include <sched.h>
 #include <stdatomic.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -508,35 +510,53 @@ work_doubles(const Consts *c)
 }
 
 /* ----- a second thread for large batches ---------------------------------------------------
- * A batch of at least SPLIT_VEHICLES vehicles is cut in two at a block boundary: a helper
- * thread (one per BatchStep, started at its first large batch) runs the upper half while
- * the calling thread runs the lower one, both with the GIL released. Each vehicle's
- * arithmetic is the same whichever thread runs it, so the results do not depend on the
- * thread count. At 4096 vehicles the step is bound by memory traffic, which a second core
- * doubles. The count is set by threads() (gym_suspension.vehicle_kernel sets it at import
- * from GYM_SUSPENSION_THREADS, default min(2, usable CPUs)). */
+ * A batch of at least SPLIT_VEHICLES vehicles is cut into chunks of CHUNK_BLOCKS blocks
+ * that the calling thread and a helper thread (one per BatchStep, started at its first
+ * large batch) take in turn from a shared counter, both with the GIL released. Each
+ * vehicle's arithmetic is the same whichever thread runs it, so the results do not depend
+ * on the thread count or on who took which chunk. When the helper is late (asleep, or its
+ * core busy with another process) the calling thread takes the chunks itself: two
+ * threads never wait for each other longer than one chunk. At 4096 full cars the step is
+ * bound by memory traffic, which a second core adds to. The count is set by threads()
+ * (gym_suspension.vehicle_kernel sets it at import from GYM_SUSPENSION_THREADS, default
+ * min(2, usable CPUs)). */
 #define SPLIT_VEHICLES 1024
+#define CHUNK_BLOCKS 2
+/* After a job the helper spins for the next one for SPIN_NS, then sleeps on a condition
+ * variable: waking a sleeping thread costs about 100 us on a virtual machine, while a
+ * vector env in a loop is stepped again within tens of microseconds. */
+#define SPIN_NS 50000
 static int max_threads = 1;
 
-/* The helper waits for work spinning, up to SPIN_NS after its last job, then asleep on a
- * condition variable: waking a sleeping thread costs about 100 us on a virtual machine
- * (measured: 2 threads were slower than 1 at 1024 full cars with a condition variable
- * alone), while a vector env is stepped again within microseconds. */
-#define SPIN_NS 500000
+typedef struct {
+    const Job *job;
+    Py_ssize_t chunks;      /* chunk c: vehicles [c * size, (c + 1) * size), the last to B */
+    Py_ssize_t size;
+    atomic_long next;       /* the next chunk to take */
+    atomic_int any;         /* whether a vehicle ended its episode */
+} Chunks;
 
 typedef struct {
     pthread_t thread;
     pthread_mutex_t lock;
     pthread_cond_t wake;
     pid_t owner;            /* the process that started it: a forked child starts its own */
-    atomic_long posted;     /* jobs posted so far */
-    atomic_long completed;  /* jobs the helper has finished */
+    _Atomic(Chunks *) slot; /* a posted job the helper has not taken yet, or NULL */
+    atomic_long taken, finished; /* jobs the helper took, and finished */
     atomic_int sleeping, quit;
-    int result;             /* whether a vehicle of the last job's half ended */
-    const Job *job;
-    Py_ssize_t j0, j1;
     double *work;
 } Helper;
+
+static void
+run_chunks(Chunks *w, double *work)
+{
+    for (;;) {
+        Py_ssize_t c = atomic_fetch_add(&w->next, 1);
+        if (c >= w->chunks) return;
+        Py_ssize_t j0 = c * w->size, j1 = c + 1 == w->chunks ? w->job->R->S : j0 + w->size;
+        if (run_span(w->job, j0, j1, work)) atomic_store(&w->any, 1);
+    }
+}
 
 static long
 now_ns(void)
@@ -558,33 +578,32 @@ static void *
 helper_main(void *arg)
 {
     Helper *h = arg;
-    long done = 0;
     for (;;) {
         long until = now_ns() + SPIN_NS;
-        for (int i = 1; atomic_load(&h->posted) == done; i++) {
+        Chunks *w;
+        for (int i = 1; (w = atomic_exchange(&h->slot, NULL)) == NULL; i++) {
+            if (atomic_load(&h->quit)) return NULL;
             cpu_relax();
             if (i % 256 == 0 && now_ns() > until) {
-                /* sleeping, then posted: seq_cst on both sides, so either this thread
+                /* sleeping, then a post: seq_cst on both sides, so either this thread
                  * sees the job or the poster sees `sleeping` and signals */
                 pthread_mutex_lock(&h->lock);
                 atomic_store(&h->sleeping, 1);
-                while (atomic_load(&h->posted) == done) pthread_cond_wait(&h->wake, &h->lock);
+                while (atomic_load(&h->slot) == NULL && !atomic_load(&h->quit))
+                    pthread_cond_wait(&h->wake, &h->lock);
                 atomic_store(&h->sleeping, 0);
                 pthread_mutex_unlock(&h->lock);
             }
         }
-        done = atomic_load(&h->posted);
-        if (atomic_load(&h->quit)) break;
-        h->result = run_span(h->job, h->j0, h->j1, h->work);
-        atomic_store(&h->completed, done);
+        atomic_fetch_add(&h->taken, 1);
+        run_chunks(w, h->work);
+        atomic_fetch_add(&h->finished, 1);
     }
-    return NULL;
 }
 
 static void
-helper_post(Helper *h)
+helper_wake(Helper *h)
 {
-    atomic_fetch_add(&h->posted, 1);
     if (atomic_load(&h->sleeping)) {
         pthread_mutex_lock(&h->lock);
         pthread_cond_signal(&h->wake);
@@ -616,7 +635,9 @@ helper_stop(Helper *h)
     if (h == NULL) return;
     if (h->owner != getpid()) return; /* a forked child's copy: its thread never existed */
     atomic_store(&h->quit, 1);
-    helper_post(h);
+    pthread_mutex_lock(&h->lock);
+    pthread_cond_signal(&h->wake);
+    pthread_mutex_unlock(&h->lock);
     pthread_join(h->thread, NULL);
     pthread_mutex_destroy(&h->lock);
     pthread_cond_destroy(&h->wake);
@@ -624,23 +645,31 @@ helper_stop(Helper *h)
     free(h);
 }
 
-/* The job on this thread and, for a large batch, its upper half on the helper. */
+/* The job, in chunks shared with the helper for a large batch. */
 static int
 run_job(const Job *job, double *work, Helper **helper, size_t work_doubles)
 {
     Py_ssize_t B = job->R->S, blocks = B / block_size;
-    if (max_threads < 2 || B < SPLIT_VEHICLES || blocks < 2) return run_span(job, 0, B, work);
+    if (max_threads < 2 || B < SPLIT_VEHICLES || blocks < 2 * CHUNK_BLOCKS)
+        return run_span(job, 0, B, work);
     Helper *h = *helper;
     if (h != NULL && h->owner != getpid()) h = NULL; /* after a fork: the copy is dropped */
     if (h == NULL) h = *helper = helper_start(work_doubles);
     if (h == NULL) return run_span(job, 0, B, work);
-    Py_ssize_t split = blocks / 2 * block_size;
-    h->job = job, h->j0 = split, h->j1 = B;
-    helper_post(h);
-    int any = run_span(job, 0, split, work);
-    long target = atomic_load(&h->posted);
-    while (atomic_load(&h->completed) != target) cpu_relax();
-    return any | h->result;
+    Chunks w = {.job = job, .chunks = blocks / CHUNK_BLOCKS, .size = CHUNK_BLOCKS * block_size};
+    atomic_init(&w.next, 0);
+    atomic_init(&w.any, 0);
+    long before = atomic_load(&h->taken);
+    atomic_store(&h->slot, &w);
+    helper_wake(h);
+    run_chunks(&w, work);
+    if (atomic_exchange(&h->slot, NULL) == NULL) { /* the helper took it: let it finish */
+        for (int i = 1; atomic_load(&h->finished) <= before; i++) {
+            cpu_relax();
+            if (i % 1024 == 0) sched_yield(); /* it may share this core */
+        }
+    }
+    return atomic_load(&w.any);
 }
 
 /* threads([count]) -> the threads a large batch may use; with count (1 or 2), set it. */
@@ -675,9 +704,34 @@ forces(const Consts *c, const void *actions, int single, Py_ssize_t B, double *r
 }
 
 /* ValueError naming the first vehicles (up to 8) with a non-finite action; 0 if none. */
+/* Whether any of the `count` actions is NaN or infinite: all exponent bits set. Integer
+ * tests, which vectorise (the per-vehicle scan below does not: it stops early). */
+static int
+any_non_finite(const void *actions, int single, Py_ssize_t count)
+{
+    unsigned int found = 0;
+    if (single) {
+        const unsigned char *bytes = actions;
+        for (Py_ssize_t i = 0; i < count; i++) {
+            uint32_t bits;
+            memcpy(&bits, bytes + 4 * i, 4);
+            found |= (bits & 0x7f800000u) == 0x7f800000u;
+        }
+    } else {
+        const unsigned char *bytes = actions;
+        for (Py_ssize_t i = 0; i < count; i++) {
+            uint64_t bits;
+            memcpy(&bits, bytes + 8 * i, 8);
+            found |= (bits & 0x7ff0000000000000ull) == 0x7ff0000000000000ull;
+        }
+    }
+    return found != 0;
+}
+
 static int
 check_finite(const void *actions, int single, Py_ssize_t B, int m)
 {
+    if (!any_non_finite(actions, single, B * m)) return 0;
     Py_ssize_t bad[8];
     int count = 0;
     for (Py_ssize_t j = 0; j < B && count < 8; j++)
