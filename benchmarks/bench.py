@@ -34,6 +34,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import gym_suspension  # noqa: E402,F401  (registers the env)
+from gym_suspension import vehicle_kernel  # noqa: E402
 from gym_suspension.vector import QuarterCarVectorEnv  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
@@ -61,8 +62,6 @@ def blas_report() -> dict[str, Any]:
 
 def kernel_width() -> int | None:
     """Bits of the vectors the compiled step's blocks of vehicles use (None: not built)."""
-    from gym_suspension import vehicle_kernel
-
     return None if vehicle_kernel.compiled is None else vehicle_kernel.compiled.vector_width()
 
 
@@ -215,11 +214,34 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
             cart.step(pool[i & 15])
         return (time.perf_counter() - t0) / count
 
-    ours = theirs = math.inf
-    for _ in range(repeats):
-        ours, theirs = min(ours, vehicle_steps()), min(theirs, cart_steps())
-    out["full_vector"] = {"num_envs": n, "step_us": ours * 1e6, "cartpole_step_us": theirs * 1e6,
-                          "ratio": theirs / ours}  # fmt: skip
+    # The compiled step splits 1024+ vehicles over two threads when it may (see
+    # vehicle_kernel.default_threads); one thread and two alternate, beside CartPole.
+    kernel = vehicle_kernel.compiled
+    two = kernel is not None and n >= 1024 and vehicle_kernel.default_threads() == 2
+    counts = [1, 2] if two else [1]
+    default = kernel.threads() if two else 1
+    best = dict.fromkeys(counts, math.inf)
+    theirs = math.inf
+    try:
+        for _ in range(repeats):
+            for count in counts:
+                if two:
+                    kernel.threads(count)
+                best[count] = min(best[count], vehicle_steps())
+            theirs = min(theirs, cart_steps())
+    finally:
+        if two:
+            kernel.threads(default)
+    ours = best[default]
+    out["full_vector"] = {
+        "num_envs": n,
+        "step_us": ours * 1e6,
+        "cartpole_step_us": theirs * 1e6,
+        "ratio": theirs / ours,
+        "threads": default,
+        "step_us_by_threads": {str(k): v * 1e6 for k, v in best.items()},
+        "ratio_by_threads": {str(k): theirs / v for k, v in best.items()},
+    }
     out["full_synthesis"] = full_car_synthesis(repeats)
     return out
 
@@ -385,9 +407,17 @@ def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
                          f"{r['pendulum_step_us']:.2f} µs", f"{r['ratio']:.1f}x", f">= {aim:g}x",
                          verdict(r["ratio"], aim, True)))  # fmt: skip
         fv = family["full_vector"]
-        rows.append((f"vector step, {fv['num_envs']} full cars", f"{fv['step_us']:.1f} µs",
+        threads = fv.get("threads", 1)
+        rows.append((f"vector step, {fv['num_envs']} full cars ({threads} thread"
+                     f"{'s' if threads > 1 else ''}, the default)", f"{fv['step_us']:.1f} µs",
                      "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
                      f"{fv['ratio']:.2f}x", ">= 1x", verdict(fv["ratio"], 1.0, True)))  # fmt: skip
+        for count, us in fv.get("step_us_by_threads", {}).items():
+            if int(count) != threads:
+                rows.append((f"vector step, {fv['num_envs']} full cars ({count} thread"
+                             f"{'s' if int(count) > 1 else ''})", f"{us:.1f} µs",
+                             "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
+                             f"{fv['ratio_by_threads'][count]:.2f}x", "", ""))  # fmt: skip
         fs = family.get("full_synthesis")
         if fs is not None:
             rows.append(
@@ -471,12 +501,20 @@ def main() -> None:
         "load_average": os.getloadavg(),
         "blas": blas_report(),
         "kernel_vector_bits": kernel_width(),
+        "kernel_threads": None
+        if vehicle_kernel.compiled is None
+        else vehicle_kernel.compiled.threads(),
         "quick": args.quick,
         "smoke": args.smoke,
     }
     print("CPU:", results["cpu"])
     print("BLAS:", json.dumps(results["blas"]))
-    print("compiled step's vectors (bits):", results["kernel_vector_bits"])
+    print(
+        "compiled step's vectors (bits):",
+        results["kernel_vector_bits"],
+        "| threads for 1024+ vehicles:",
+        results["kernel_threads"],
+    )
     print(f"load average at start: {results['load_average']}")
     results["single"] = single_env(quick)
     counts = SMOKE_CAR_COUNTS if args.smoke else CAR_COUNTS
