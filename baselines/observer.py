@@ -97,6 +97,105 @@ def single_blas_thread() -> contextlib.AbstractContextManager[Any]:
     return _controller.limit(limits=1, user_api="blas")
 
 
+def _real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def check_filter_options(
+    config: Any, road_time_constant: object, noise_floor: object
+) -> tuple[float, float]:
+    """``(tau, noise_floor)`` of a sensor LQG filter, checked (``config.episode_duration``
+    for ``road_time_constant=None``).
+
+    Raises TypeError for a value that is not a real number, ValueError for a ``tau`` that
+    is not finite and > 0 s, a floor that is not finite and >= 0, or a zero floor with a
+    noise-free sensor.
+    """
+    tau = config.episode_duration if road_time_constant is None else road_time_constant
+    tau_s = _real("road_time_constant", tau)
+    if not (np.isfinite(tau_s) and tau_s > 0.0):
+        raise ValueError(f"road_time_constant must be finite and > 0 s, got {tau!r}")
+    floor = _real("noise_floor", noise_floor)
+    if not (np.isfinite(floor) and floor >= 0.0):
+        raise ValueError(f"noise_floor must be finite and >= 0, got {noise_floor!r}")
+    if floor == 0.0 and min(config.sensor_noise) == 0.0:
+        raise ValueError(
+            "noise_floor=0 needs both sensor_noise std > 0 (the filter would trust a "
+            f"noise-free reading exactly), got sensor_noise={config.sensor_noise}"
+        )
+    return tau_s, floor
+
+
+def cache_design(
+    cache: dict[tuple[Any, ...], dict[str, np.ndarray]],
+    key: tuple[Any, ...],
+    design: dict[str, np.ndarray],
+) -> dict[str, np.ndarray]:
+    """Freeze ``design``'s arrays and keep it in ``cache`` under ``key`` (the oldest of
+    ``_CACHE_SIZE`` designs dropped first); returns ``design``."""
+    for array in design.values():
+        frozen(array)
+    if len(cache) >= _CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = design
+    return design
+
+
+def applied_force(force: FloatArray, max_force: float | FloatArray) -> FloatArray:
+    """The force exactly as the env applies it: clipped to ``max_force``, through the float32
+    action."""
+    action = np.clip(force / max_force, -1.0, 1.0).astype(np.float32)
+    return action.astype(np.float64) * max_force
+
+
+def filter_time_update(
+    z: FloatArray, car: FloatArray, rot_c: FloatArray, rot_s: FloatArray
+) -> FloatArray:
+    """The estimate ``[x; xi; dxi]`` (B, n + 2M) at the next step start: the car's part
+    ``car`` (B, n) as predicted, each road harmonic rotated (and damped) by ``rot_c``,
+    ``rot_s`` (M,)."""
+    n, M = car.shape[1], rot_c.size
+    nxt = np.empty_like(z)
+    xi, dxi = z[:, n : n + M], z[:, n + M :]
+    nxt[:, :n] = car
+    nxt[:, n : n + M] = rot_c * xi + rot_s * dxi
+    nxt[:, n + M :] = rot_c * dxi - rot_s * xi
+    return nxt
+
+
+class SensorFilterState:
+    """The per-env estimate of a sensor LQG policy (a mixin before its policy base class).
+
+    A subclass sets ``design`` (with ``"scale"``), ``_z`` (B, nz) the prior estimate of the
+    coming reading in scaled units, ``_z_post`` the estimate after the last reading and
+    ``_u`` (B,) or (B, m) the force applied over the previous step.
+    """
+
+    design: dict[str, np.ndarray]
+    _z: FloatArray
+    _z_post: FloatArray
+    _u: FloatArray
+    _steps: npt.NDArray[np.int64]
+
+    @property
+    def state_estimate(self) -> FloatArray:
+        """SI estimate ``[x_hat; w_hat]`` (B, nz) after the last reading (a copy)."""
+        return self._z_post * self.design["scale"]
+
+    def _resize(self, n: int) -> None:
+        if self._z.shape[0] != n:
+            self._z = np.zeros((n, self._z.shape[1]))
+            self._u = np.zeros((n, *self._u.shape[1:]))
+            self._z_post = np.zeros_like(self._z)
+
+    def _on_episode_start(self, index: npt.NDArray[np.int64]) -> None:
+        self._resize(self._steps.shape[0])
+        self._z[index] = 0.0
+        self._u[index] = 0.0
+
+
 def filter_riccati(
     F: FloatArray, H: FloatArray, W: FloatArray, V: FloatArray
 ) -> tuple[FloatArray, int]:
@@ -242,15 +341,10 @@ def _design(config: EnvConfig, tau: float, floor: float) -> dict[str, np.ndarray
         "sensor_scale": sensor_scale,
         "iterations": np.array(iterations),
     }
-    for array in design.values():
-        frozen(array)
-    if len(_design_cache) >= _CACHE_SIZE:
-        _design_cache.pop(next(iter(_design_cache)))
-    _design_cache[key] = design
-    return design
+    return cache_design(_design_cache, key, design)
 
 
-class SensorLQGPolicy(BaselinePolicy):
+class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
     """LQG on the ``sensors`` observation: Kalman filter over ``[x; w]`` + full-information LQ.
 
     ``u_k = -K x_hat_k - Kw w_hat_k`` with the stationary discrete full-information gains
@@ -288,24 +382,9 @@ class SensorLQGPolicy(BaselinePolicy):
         noise_floor: float = DEFAULT_NOISE_FLOOR,
     ) -> None:
         super().__init__(config)
-        tau = config.episode_duration if road_time_constant is None else road_time_constant
-        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.integer, np.floating)):
-            raise TypeError(f"road_time_constant must be a real number, got {tau!r}")
-        if not (np.isfinite(tau) and tau > 0.0):
-            raise ValueError(f"road_time_constant must be finite and > 0 s, got {tau!r}")
-        if isinstance(noise_floor, bool) or not isinstance(
-            noise_floor, (int, float, np.integer, np.floating)
-        ):
-            raise TypeError(f"noise_floor must be a real number, got {noise_floor!r}")
-        if not (np.isfinite(noise_floor) and noise_floor >= 0.0):
-            raise ValueError(f"noise_floor must be finite and >= 0, got {noise_floor!r}")
-        if noise_floor == 0.0 and min(config.sensor_noise) == 0.0:
-            raise ValueError(
-                "noise_floor=0 needs both sensor_noise std > 0 (the filter would trust a "
-                f"noise-free reading exactly), got sensor_noise={config.sensor_noise}"
-            )
-        self.road_time_constant = float(tau)
-        self.noise_floor = float(noise_floor)
+        self.road_time_constant, self.noise_floor = check_filter_options(
+            config, road_time_constant, noise_floor
+        )
         self.design = _design(config, self.road_time_constant, self.noise_floor)
         d = self.design
         self._L_T, self._H_x_T = d["L_T"], d["H_x_T"]
@@ -317,42 +396,19 @@ class SensorLQGPolicy(BaselinePolicy):
         self._u = np.zeros(1)  # force applied over the previous step (N)
         self._z_post = np.zeros_like(self._z)  # estimate after the last reading
 
-    @property
-    def state_estimate(self) -> FloatArray:
-        """SI estimate ``[x_hat; w_hat]`` (n, 4 + 2m) after the last reading (a copy)."""
-        return self._z_post * self.design["scale"]
-
-    def _resize(self, n: int) -> None:
-        if self._z.shape[0] != n:
-            self._z = np.zeros((n, self._z.shape[1]))
-            self._u = np.zeros(n)
-            self._z_post = np.zeros_like(self._z)
-
-    def _on_episode_start(self, index: npt.NDArray[np.int64]) -> None:
-        self._resize(self._steps.shape[0])
-        self._z[index] = 0.0
-        self._u[index] = 0.0
-
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        n = obs.shape[0]
-        self._resize(n)
-        z, m = self._z, self._m
+        self._resize(obs.shape[0])
+        z = self._z
         # Measurement update with the reading of this step (its force term is known).
         predicted = z[:, :4] @ self._H_x_T
         predicted[:, 0] += self._acc_force * self._u
         z = z + (obs - predicted) @ self._L_T
         self._z_post = z
         force = -(z @ self._K_z)
-        # The force exactly as the env applies it: clipped, through the float32 action.
-        action = np.clip(force / self.config.max_force, -1.0, 1.0).astype(np.float32)
-        u = action.astype(np.float64) * self.config.max_force
+        u = applied_force(force, self.config.max_force)
         # Time update to the next step start: the car, then the road's rotation.
-        nxt = np.empty_like(z)
-        xi, dxi = z[:, 4 : 4 + m], z[:, 4 + m :]
-        nxt[:, :4] = z[:, :4] @ self._F_xx_T + z[:, 4:] @ self._F_xw_T + np.outer(u, self._B_x)
-        nxt[:, 4 : 4 + m] = self._c * xi + self._s * dxi
-        nxt[:, 4 + m :] = self._c * dxi - self._s * xi
-        self._z, self._u = nxt, u
+        car = z[:, :4] @ self._F_xx_T + z[:, 4:] @ self._F_xw_T + np.outer(u, self._B_x)
+        self._z, self._u = filter_time_update(z, car, self._c, self._s), u
         return force
 
     def __repr__(self) -> str:

@@ -46,11 +46,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.lq import frozen
 from baselines.observer import (
     DEFAULT_NOISE_FLOOR,
     STATE_NOISE,
+    SensorFilterState,
+    applied_force,
+    cache_design,
+    check_filter_options,
     filter_riccati,
+    filter_time_update,
     single_blas_thread,
 )
 from baselines.vehicle_control import discrete_full_information, vehicle_exosystem
@@ -60,14 +64,7 @@ from gym_suspension.vehicle_config import VehicleConfig
 
 FloatArray = npt.NDArray[np.float64]
 
-_CACHE_SIZE = 4
 _design_cache: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
 
 
 def _state_units(rms: FloatArray) -> FloatArray:
@@ -106,18 +103,7 @@ def sensor_lqg_design(
     estimate, ``scale`` (nz,), ``sensor_scale`` (p,), ``iterations``; the rest are the
     per-step pieces.
     """
-    tau = config.episode_duration if road_time_constant is None else road_time_constant
-    tau = _real("road_time_constant", tau)
-    if not (np.isfinite(tau) and tau > 0.0):
-        raise ValueError(f"road_time_constant must be finite and > 0 s, got {tau!r}")
-    floor = _real("noise_floor", noise_floor)
-    if not (np.isfinite(floor) and floor >= 0.0):
-        raise ValueError(f"noise_floor must be finite and >= 0, got {noise_floor!r}")
-    if floor == 0.0 and min(config.sensor_noise) == 0.0:
-        raise ValueError(
-            "noise_floor=0 needs both sensor_noise std > 0 (the filter would trust a "
-            f"noise-free reading exactly), got sensor_noise={config.sensor_noise}"
-        )
+    tau, floor = check_filter_options(config, road_time_constant, noise_floor)
     model, v = config.vehicle_model, config.description
     Hx, Hu, sensor_scale = sensor_matrices(config)
     n = v.n_states
@@ -198,15 +184,10 @@ def sensor_lqg_design(
         "rot_c": rho * c,
         "rot_s": rho * s,
     }
-    for array in design.values():
-        frozen(array)
-    if len(_design_cache) >= _CACHE_SIZE:
-        _design_cache.pop(next(iter(_design_cache)))
-    _design_cache[key] = design
-    return design
+    return cache_design(_design_cache, key, design)
 
 
-class VehicleSensorLQGPolicy(VehiclePolicy):
+class VehicleSensorLQGPolicy(SensorFilterState, VehiclePolicy):
     """LQG on the ``sensors`` observation of a vehicle: Kalman filter over ``[x; w]``.
 
     ``u_k = -K x_hat_k - Kw w_hat_k`` with the vehicle's stationary discrete
@@ -229,6 +210,10 @@ class VehicleSensorLQGPolicy(VehiclePolicy):
     mean height 0). It remembers the force the env applied (its command clipped to
     ``max_force`` through the float32 action) to remove ``Da u_{k-1}`` from the next
     reading: feed it every step's observation and apply its actions unchanged.
+
+    ``state_estimate`` is ``[x_hat; w_hat]`` (B, n + 2M) in SI: ``w_hat`` the filter's
+    road, every track's (M = h n_tracks harmonics), or with identical tracks the one road
+    under both (M = h).
     """
 
     name = "sensor_lqg"
@@ -242,57 +227,28 @@ class VehicleSensorLQGPolicy(VehiclePolicy):
         noise_floor: float = DEFAULT_NOISE_FLOOR,
     ) -> None:
         super().__init__(env)
-        self.design = sensor_lqg_design(self.config, road_time_constant, noise_floor)
-        c = self.config
-        self.road_time_constant = float(
-            c.episode_duration if road_time_constant is None else road_time_constant
+        self.road_time_constant, self.noise_floor = check_filter_options(
+            self.config, road_time_constant, noise_floor
         )
-        self.noise_floor = float(noise_floor)
+        self.design = sensor_lqg_design(self.config, self.road_time_constant, self.noise_floor)
         d = self.design
         self._n = self.vehicle.n_states
-        self._M = d["rot_c"].size
-        nz = self._n + 2 * self._M
+        nz = self._n + 2 * d["rot_c"].size
         self._z = np.zeros((1, nz))  # prior estimate of the coming reading (scaled)
         self._u = np.zeros((1, self.vehicle.n_inputs))  # force applied over the last step, N
         self._z_post = np.zeros_like(self._z)
 
-    @property
-    def state_estimate(self) -> FloatArray:
-        """SI estimate ``[x_hat; w_hat]`` (B, n + 2M) after the last reading (a copy).
-
-        ``w_hat`` is the filter's road: every track's (M = h n_tracks harmonics), or with
-        identical tracks the one road under both (M = h).
-        """
-        return self._z_post * self.design["scale"]
-
-    def _resize(self, n: int) -> None:
-        if self._z.shape[0] != n:
-            self._z = np.zeros((n, self._z.shape[1]))
-            self._u = np.zeros((n, self._u.shape[1]))
-            self._z_post = np.zeros_like(self._z)
-
-    def _on_episode_start(self, index: npt.NDArray[np.int64]) -> None:
-        self._resize(self._steps.shape[0])
-        self._z[index] = 0.0
-        self._u[index] = 0.0
-
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
         self._resize(obs.shape[0])
-        d, n, M = self.design, self._n, self._M
+        d, n = self.design, self._n
         z = self._z
         predicted = z[:, :n] @ d["H_x_T"] + self._u @ d["H_u_T"]
         z = z + (obs - predicted) @ d["L_T"]
         self._z_post = z
         force = -(z @ d["K_z_T"])
-        # The force exactly as the env applies it: clipped, through the float32 action.
-        action = np.clip(force / self._max_forces, -1.0, 1.0).astype(np.float32)
-        u = action.astype(np.float64) * self._max_forces
-        nxt = np.empty_like(z)
-        xi, dxi = z[:, n : n + M], z[:, n + M :]
-        nxt[:, :n] = z[:, :n] @ d["F_xx_T"] + z[:, n:] @ d["F_xw_T"] + u @ d["B_x_T"]
-        nxt[:, n : n + M] = d["rot_c"] * xi + d["rot_s"] * dxi
-        nxt[:, n + M :] = d["rot_c"] * dxi - d["rot_s"] * xi
-        self._z, self._u = nxt, u
+        u = applied_force(force, self._max_forces)
+        car = z[:, :n] @ d["F_xx_T"] + z[:, n:] @ d["F_xw_T"] + u @ d["B_x_T"]
+        self._z, self._u = filter_time_update(z, car, d["rot_c"], d["rot_s"]), u
         return force
 
     def __repr__(self) -> str:
