@@ -68,16 +68,48 @@ _KKT_TOL = 1e-9  # scaled KKT residual accepted from the active-set method
 _EPS = 1e-11  # PIQP tolerances (scaled problem, O(1) variables)
 
 
-def _check_horizon(horizon: object) -> int:
+def check_horizon(horizon: object) -> int:
     if isinstance(horizon, bool) or not isinstance(horizon, Integral) or horizon < 1:
         raise ValueError(f"horizon must be an int >= 1 (steps); got horizon={horizon!r}")
     return int(horizon)
 
 
-def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
+def check_choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in allowed:
         raise ValueError(f"{name} must be one of {allowed}; got {name}={value!r}")
     return value
+
+
+def policy_information(information: str | None, obs_mode: str) -> str:
+    """The information an MPC policy predicts from: ``obs_mode`` for None; ``"state"``
+    serves every obs mode, ``"preview"`` and ``"full"`` only their own."""
+    information = obs_mode if information is None else information
+    check_choice("information", information, INFORMATION)
+    if information != "state" and information != obs_mode:
+        raise ValueError(
+            f"information={information!r} needs obs_mode={information!r}; the env has "
+            f"obs_mode={obs_mode!r} (allowed: 'state' or {obs_mode!r})"
+        )
+    return information
+
+
+def warm_solve(
+    qp: BoxQP,
+    Gx: FloatArray,
+    Ge: FloatArray,
+    x: object,
+    info: object,
+    warm: FloatArray | None,
+    m: int,
+) -> tuple[FloatArray, FloatArray]:
+    """``(g, v)``: the QP's gradient ``Gx x (+ Ge info)`` and its solution ``v`` (forces over
+    their limits), warm-started from the previous step's ``warm`` shifted by one step of
+    ``m`` forces (its last step repeated)."""
+    g = Gx @ np.asarray(x, dtype=float)
+    if Ge.shape[1]:
+        g = g + Ge @ np.asarray(info, dtype=float)
+    guess = None if warm is None else np.concatenate([warm[m:], warm[-m:]])
+    return g, qp.solve(g, guess)
 
 
 class BoxQP:
@@ -94,7 +126,7 @@ class BoxQP:
     def __init__(self, hessian: FloatArray, solver: str = "active_set") -> None:
         self.H = np.ascontiguousarray(hessian, dtype=float)
         self.p = self.H.shape[0]
-        self.solver = _check_choice("solver", solver, SOLVERS)
+        self.solver = check_choice("solver", solver, SOLVERS)
         chol = sla.cho_factor(self.H, lower=True)  # raises unless positive definite
         self._Hinv = sla.cho_solve(chol, np.eye(self.p))
         self._Hinv = 0.5 * (self._Hinv + self._Hinv.T)
@@ -274,8 +306,8 @@ class MPC:
         velocity_map: FloatArray | None = None,
         solver: str = "active_set",
     ) -> None:
-        H = self.horizon = _check_horizon(horizon)
-        self.information = _check_choice("information", information, INFORMATION)
+        H = self.horizon = check_horizon(horizon)
+        self.information = check_choice("information", information, INFORMATION)
         limit = float(max_force)
         if not np.isfinite(limit) or limit <= 0.0:
             raise ValueError(f"max_force must be finite and > 0 N; got max_force={max_force!r}")
@@ -331,13 +363,7 @@ class MPC:
         ``info`` is the exosystem state ``w`` (``"full"``), the preview heights in m
         (``"preview"``) or nothing (``"state"``).
         """
-        g = self.Gx @ np.asarray(x, float)
-        if self.Ge.shape[1]:
-            g = g + self.Ge @ np.asarray(info, float)
-        warm = None
-        if self._warm is not None:
-            warm = np.concatenate([self._warm[self.m :], self._warm[-self.m :]])
-        v = self.qp.solve(g, warm)
+        g, v = warm_solve(self.qp, self.Gx, self.Ge, x, info, self._warm, self.m)
         self._warm = v
         self.last_gradient = g
         return (v * self.max_force).reshape(self.horizon, self.m)
@@ -377,14 +403,7 @@ class MPCPolicy(BaselinePolicy):
     ) -> None:
         config = env.unwrapped.config if hasattr(env, "unwrapped") else env
         super().__init__(config)
-        information = config.obs_mode if information is None else information
-        _check_choice("information", information, INFORMATION)
-        if information != "state" and information != config.obs_mode:
-            raise ValueError(
-                f"information={information!r} needs obs_mode={information!r}; the env has "
-                f"obs_mode={config.obs_mode!r} (allowed: 'state' or {config.obs_mode!r})"
-            )
-        self.information = information
+        information = self.information = policy_information(information, config.obs_mode)
         self.name = f"mpc_{information}"
         vm = preview_velocity_map(config) if information == "preview" else None
         self.mpc = MPC(

@@ -37,7 +37,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.mpc import INFORMATION, SOLVERS, BoxQP, condensed_horizon
+from baselines.mpc import (
+    INFORMATION,
+    SOLVERS,
+    BoxQP,
+    check_choice,
+    check_horizon,
+    condensed_horizon,
+    policy_information,
+    warm_solve,
+)
 from baselines.observer import single_blas_thread
 from baselines.vehicle_control import (
     decode_exosystem_features,
@@ -51,12 +60,6 @@ from baselines.vehicle_policies import VehiclePolicy
 from gym_suspension.vehicles.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
-
-
-def _choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"{name} must be one of {allowed}; got {name}={value!r}")
-    return value
 
 
 def _times_transition(X: FloatArray, frequencies: FloatArray, t: float) -> FloatArray:
@@ -106,10 +109,9 @@ class VehicleMPC:
     ) -> None:
         if not isinstance(model, VehicleModel):
             raise TypeError(f"model must be a VehicleModel, got {type(model).__name__}")
-        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
-            raise ValueError(f"horizon must be an int >= 1 (steps); got horizon={horizon!r}")
-        self.information = _choice("information", information, INFORMATION)
-        _choice("solver", solver, SOLVERS)
+        horizon = check_horizon(horizon)
+        self.information = check_choice("information", information, INFORMATION)
+        check_choice("solver", solver, SOLVERS)
         v = model.vehicle
         n, m = v.n_states, v.n_inputs
         try:
@@ -181,12 +183,8 @@ class VehicleMPC:
 
         ``warm`` is the previous step's ``v`` (forces over their limits), shifted here.
         """
-        g = self.Gx @ np.asarray(x, dtype=float)
-        if self.Ge.shape[1]:
-            g = g + self.Ge @ np.asarray(info, dtype=float)
         m = self.limits.size
-        guess = None if warm is None else np.concatenate([warm[m:], warm[-m:]])
-        v = self.qp.solve(g, guess)
+        v = warm_solve(self.qp, self.Gx, self.Ge, x, info, warm, m)[1]
         return (v.reshape(self.horizon, m) * self.limits), v
 
 
@@ -220,14 +218,7 @@ class VehicleMPCPolicy(VehiclePolicy):
     ) -> None:
         super().__init__(env)
         c = self.config
-        information = c.obs_mode if information is None else information
-        _choice("information", information, INFORMATION)
-        if information != "state" and information != c.obs_mode:
-            raise ValueError(
-                f"information={information!r} needs obs_mode={information!r}; the env has "
-                f"obs_mode={c.obs_mode!r} (allowed: 'state' or {c.obs_mode!r})"
-            )
-        self.information = information
+        information = self.information = policy_information(information, c.obs_mode)
         self.name = f"mpc_{information}"
         self.mpc = VehicleMPC(
             self.model,
