@@ -364,6 +364,50 @@ def _state_scale(states: FloatArray) -> FloatArray:
     return np.maximum(rms, 1e-6 * top)
 
 
+def _limits(
+    max_force: object,
+    rattle_space: object,
+    rattle_output: object,
+    default_output: FloatArray | None,
+    x0: FloatArray,
+    m: int,
+) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+    """``(U, Cr, r)``: the force limits (m,) and the rattle rows and bounds (or None), checked.
+
+    ``rattle_output`` defaults to ``default_output`` with ``rattle_space``; with neither a
+    ValueError asks for it. ``x0`` must start inside the rattle space.
+    """
+    U = _positive_limits("max_force", max_force, m, "N", "actuator")
+    if rattle_space is None:
+        if rattle_output is not None:
+            raise ValueError("rattle_output needs rattle_space (the bound on those outputs)")
+        return U, None, None
+    if rattle_output is None:
+        if default_output is None:
+            raise ValueError(
+                "rattle_output is required with rattle_space: the (p, n) rows bounded by it "
+                "(for the quarter car model.C[1], the suspension deflection)"
+            )
+        rattle_output = default_output
+    Cr = as_matrix("rattle_output", rattle_output, cols=x0.shape[0])
+    r = _positive_limits("rattle_space", rattle_space, Cr.shape[0], "output units", "rattle output")
+    start = np.abs(Cr @ x0)
+    if np.any(start > r):
+        raise ValueError(
+            f"rattle_space={rattle_space!r} is infeasible: x0 starts outside it "
+            f"(|rattle_output @ x0| = {start.tolist()})"
+        )
+    return U, Cr, r
+
+
+def _remaining_steps(unwrapped: Any) -> tuple[int, int]:
+    """``(k, T)``: an env's present step and its episode's length; raises once it has ended."""
+    k, T = unwrapped.step_index, unwrapped.n_episode_steps
+    if k >= T:
+        raise ValueError(f"the episode has ended (step {k} of {T}); call reset() first")
+    return k, T
+
+
 def constrained_clairvoyant_optimum(
     Ad: object,
     Bd: object,
@@ -424,26 +468,7 @@ def constrained_clairvoyant_optimum(
     """
     Ad, Bd, Q, R, N, d, x0 = checked_episode_problem(Ad, Bd, Q, R, N, disturbances, x0)
     n, m = Bd.shape
-    U = _positive_limits("max_force", max_force, m, "N", "actuator")
-    Cr = r = None
-    if rattle_space is not None:
-        if rattle_output is None:
-            raise ValueError(
-                "rattle_output is required with rattle_space: the (p, n) rows bounded by it "
-                "(for the quarter car model.C[1], the suspension deflection)"
-            )
-        Cr = as_matrix("rattle_output", rattle_output, cols=n)
-        r = _positive_limits(
-            "rattle_space", rattle_space, Cr.shape[0], "output units", "rattle output"
-        )
-        start = np.abs(Cr @ x0)
-        if np.any(start > r):
-            raise ValueError(
-                f"rattle_space={rattle_space!r} is infeasible: x0 starts outside it "
-                f"(|rattle_output @ x0| = {start.tolist()})"
-            )
-    elif rattle_output is not None:
-        raise ValueError("rattle_output needs rattle_space (the bound on those outputs)")
+    U, Cr, r = _limits(max_force, rattle_space, rattle_output, None, x0, m)
     started = time.perf_counter()
     if state_scale is None:
         S = _state_scale(clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
@@ -590,9 +615,7 @@ def constrained_plan(
     unwrapped = env.unwrapped
     model = unwrapped.model
     Q, N, R = unwrapped.cost_matrices()
-    k, T = unwrapped.step_index, unwrapped.n_episode_steps
-    if k >= T:
-        raise ValueError(f"the episode has ended (step {k} of {T}); call reset() first")
+    k, T = _remaining_steps(unwrapped)
     d = unwrapped.episode_inputs.disturbance[k:T]
     limit = unwrapped.config.max_force if max_force is None else max_force
     output = None if rattle_space is None else model.C[1:2]
@@ -665,22 +688,8 @@ def vehicle_constrained_optimum(
     d = np.asarray(disturbances, dtype=float)
     r_road = np.asarray(heights, dtype=float)
     start = reference.states[0]
-    U = _positive_limits("max_force", max_force, m, "N", "actuator")
-    Cr = r = None
-    if rattle_space is not None:
-        if rattle_output is None:
-            rattle_output = v.C[list(v.outputs_of_kind("susp_defl"))]
-        Cr = as_matrix("rattle_output", rattle_output, cols=n)
-        r = _positive_limits(
-            "rattle_space", rattle_space, Cr.shape[0], "output units", "rattle output"
-        )
-        if np.any(np.abs(Cr @ start) > r):
-            raise ValueError(
-                f"rattle_space={rattle_space!r} is infeasible: x0 starts outside it "
-                f"(|rattle_output @ x0| = {np.abs(Cr @ start).tolist()})"
-            )
-    elif rattle_output is not None:
-        raise ValueError("rattle_output needs rattle_space (the bound on those outputs)")
+    susp = v.C[list(v.outputs_of_kind("susp_defl"))]
+    U, Cr, r = _limits(max_force, rattle_space, rattle_output, susp, start, m)
     started = time.perf_counter()
     if state_scale is None:
         S = _state_scale(reference.states)
@@ -705,9 +714,7 @@ def vehicle_constrained_plan(
     every suspension deflection (m; None: no state constraint).
     """
     unwrapped = env.unwrapped
-    k, T = unwrapped.step_index, unwrapped.n_episode_steps
-    if k >= T:
-        raise ValueError(f"the episode has ended (step {k} of {T}); call reset() first")
+    k, T = _remaining_steps(unwrapped)
     inputs = unwrapped.episode_inputs
     limit = unwrapped.config.max_forces if max_force is None else max_force
     return vehicle_constrained_optimum(
