@@ -293,6 +293,16 @@ _TABLE_COLUMNS = (
 _MILLI = {"rms_susp_defl", "max_susp_defl", "rms_tire_defl"}
 
 
+def markdown_row(cells: Sequence[str]) -> str:
+    """One row of a Markdown table: ``| a | b |``."""
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_header(titles: Sequence[str]) -> list[str]:
+    """A Markdown table's header: its titles' row and the separator row."""
+    return [markdown_row(titles), "|" + "---|" * len(titles)]
+
+
 def markdown_table(document: Mapping[str, Any]) -> str:
     """The controllers' metrics (mean ± std over episodes) as a Markdown table.
 
@@ -303,7 +313,7 @@ def markdown_table(document: Mapping[str, Any]) -> str:
     if "constrained_ratio" in next(iter(document["controllers"].values())):
         columns.insert(2, ("constrained_ratio", "J/J*_c", "{:.3f}"))
     header = ["controller"] + [title for _, title, _ in columns]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = markdown_header(header)
     rows = sorted(document["controllers"].items(), key=lambda item: -item[1]["mean_cost"]["mean"])
     for name, metrics in rows:
         cells = [name]
@@ -315,7 +325,7 @@ def markdown_table(document: Mapping[str, Any]) -> str:
             if key in ("mean_cost", "optimality_ratio", "constrained_ratio") and std > 0:
                 text += " ± " + fmt.format(std)
             cells.append(text)
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(markdown_row(cells))
     return "\n".join(lines)
 
 
@@ -420,7 +430,7 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
     )
     for name in PAPER_SET:
         cells = [fmt.format(c[name][key]["mean"] * f) for key, f, fmt in columns]
-        lines.append(f"| {PAPER_LABELS[name]} | `{name}` | " + " | ".join(cells) + " |")
+        lines.append(markdown_row([PAPER_LABELS[name], f"`{name}`", *cells]))
     lines += [
         "",
         "Reduction against the open loop (negative: lower than the passive car):",
@@ -433,7 +443,7 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
             f"{100.0 * (c[name][key]['mean'] / c['passive'][key]['mean'] - 1.0):+.0f} %"
             for key in ("rms_body_acc", "rms_susp_defl", "rms_tire_defl")
         ]
-        lines.append(f"| {PAPER_LABELS[name]} | " + " | ".join(cells) + " |")
+        lines.append(markdown_row([PAPER_LABELS[name], *cells]))
     lines += ["", "## Theorem 1", ""]
     for key, t1 in document.get("theorem1", {}).items():
         alpha = float(key.split("=")[1])
@@ -450,11 +460,10 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
             "",
             "## Robustness: J/J* against the sprung-mass change (nominal designs)",
             "",
-            "| controller | " + " | ".join(changes) + " |",
-            "|---|" + "---|" * len(changes),
+            *markdown_header(["controller", *changes]),
         ]
         for name, entry in sweep["controllers"].items():
-            lines.append(f"| {name} | " + " | ".join(f"{r:.3f}" for r in entry["ratio"]) + " |")
+            lines.append(markdown_row([name, *(f"{r:.3f}" for r in entry["ratio"])]))
     figures = document.get("figures", {})
     if figures:
         lines += ["", "## Figures", ""]

@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 import gym_suspension
-from baselines.evaluate import HelpFormatter, jsonable
+from baselines.evaluate import HelpFormatter, jsonable, markdown_header, markdown_row
 from baselines.lq import continuous_lq
 from baselines.rollout import ControllerSpec, Progress
 from baselines.semi_active import ACTIVE_REFERENCES, active_twin_kwargs, semi_active_controllers
@@ -359,18 +359,30 @@ def env_id_vehicle(env_id: str) -> str:
     raise ValueError(f"env_id must be one of {allowed}, got {env_id!r}")
 
 
-def env_items(items: Sequence[str] | None) -> dict[str, Any]:
-    """``--env KEY=VALUE`` items as keyword arguments (VALUE parsed as JSON, else a string)."""
+def parse_env_items(items: Sequence[str] | None) -> dict[str, Any]:
+    """``--env KEY=VALUE`` items as env keyword arguments (VALUE parsed as JSON, else kept as
+    a string); a ValueError names an item without a KEY or an ``=``."""
     out: dict[str, Any] = {}
     for item in items or []:
         key, sep, raw = item.partition("=")
         if not sep or not key:
-            raise SystemExit(f"--env takes KEY=VALUE items, got {item!r}")
+            raise ValueError(
+                f"--env takes KEY=VALUE items (a non-empty KEY; VALUE as JSON, else a string), "
+                f"got {item!r}"
+            )
         try:
             out[key] = json.loads(raw)
         except json.JSONDecodeError:
             out[key] = raw
     return out
+
+
+def env_items(items: Sequence[str] | None) -> dict[str, Any]:
+    """:func:`parse_env_items` for the command line: SystemExit with its message."""
+    try:
+        return parse_env_items(items)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
 
 
 def _env_id(env_id: str) -> str:
@@ -700,7 +712,7 @@ def markdown_table(document: Mapping[str, Any]) -> str:
         columns = [(k, retitle.get(k, t), f, x) for k, t, f, x in columns]
     stationary = document.get("stationary_cost", {})
     header = ["controller", *[t for _, t, _, _ in columns], "stationary cost"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = markdown_header(header)
     rows = sorted(controllers.items(), key=lambda item: -item[1]["mean_cost"]["mean"])
     for name, metrics in rows:
         cells = [name]
@@ -711,7 +723,7 @@ def markdown_table(document: Mapping[str, Any]) -> str:
                 text += " ± " + fmt.format(metrics[key]["std"] * factor)
             cells.append(text)
         cells.append(f"{stationary[name]:.4f}" if name in stationary else "–")
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(markdown_row(cells))
     return "\n".join(lines)
 
 
@@ -722,23 +734,21 @@ def section4_markdown(document: Mapping[str, Any]) -> str:
     keys = [k for k in c["passive"] if k.startswith("rms_")] + ["mean_cost", "optimality_ratio"]
     columns = _columns(keys)
     lines = [
-        "| controller | name | " + " | ".join(t for _, t, _, _ in columns) + " |",
-        "|---|---|" + "---|" * len(columns),
+        *markdown_header(["controller", "name", *(t for _, t, _, _ in columns)]),
     ]
     for name in PAPER_SET:
         cells = [fmt.format(c[name][k]["mean"] * f) for k, _, fmt, f in columns]
-        lines.append(f"| {PAPER_LABELS[name]} | `{name}` | " + " | ".join(cells) + " |")
+        lines.append(markdown_row([PAPER_LABELS[name], f"`{name}`", *cells]))
     change_keys = list(next(iter(s4["change_vs_open_loop"].values())))
     lines += [
         "",
         "Change against the open loop (negative: lower than the passive vehicle):",
         "",
-        "| controller | " + " | ".join(change_keys) + " |",
-        "|---|" + "---|" * len(change_keys),
+        *markdown_header(["controller", *change_keys]),
     ]
     for name, change in s4["change_vs_open_loop"].items():
         cells = [f"{100.0 * change[k]:+.0f} %" for k in change_keys]
-        lines.append(f"| {PAPER_LABELS[name]} | " + " | ".join(cells) + " |")
+        lines.append(markdown_row([PAPER_LABELS[name], *cells]))
     lines += ["", "The paper's claim for α = 1 against α = 0 (true: it holds here):", ""]
     for name, claim in s4["claims_vs_alpha0"].items():
         acc = ", ".join(f"{k}: {v}" for k, v in claim["less_acceleration"].items())
@@ -757,13 +767,10 @@ def section4_markdown(document: Mapping[str, Any]) -> str:
         ]
         for vehicle, laws in stationary.items():
             keys = list(next(iter(laws.values())))
-            lines += [
-                f"| {vehicle} | " + " | ".join(keys) + " |",
-                "|---|" + "---|" * len(keys),
-            ]
+            lines += markdown_header([vehicle, *keys])
             for name, entry in laws.items():
                 cells = [f"{entry[k] * (1e3 if k.endswith('_defl') else 1.0):.4g}" for k in keys]
-                lines.append(f"| {STATIONARY_SECTION4[name]} | " + " | ".join(cells) + " |")
+                lines.append(markdown_row([STATIONARY_SECTION4[name], *cells]))
             lines.append("")
         lines.append("(deflections in mm, forces in N, accelerations in m/s² and rad/s²)")
         lines.append("")
