@@ -36,6 +36,7 @@ from baselines.evaluate import (
     write_report,
 )
 from baselines.rollout import ControllerSpec, evaluate_controllers, summarize
+from baselines.vehicle_evaluate import parse_env_items
 from gym_suspension import VEHICLE_ENV_IDS
 from gym_suspension.config import EnvConfig, make_config
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
@@ -93,19 +94,6 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> int:
     return value
 
 
-def _extra_env_kwargs(items: list[str] | None) -> dict[str, Any]:
-    extra: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--env takes KEY=VALUE items, got {item!r}")
-        try:
-            extra[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            extra[key] = raw
-    return extra
-
-
 def plan_run(args: Any) -> RunPlan:
     """Validate the command line and resolve presets; raises before any training."""
     algo = str(args.algo).lower()
@@ -127,7 +115,7 @@ def plan_run(args: Any) -> RunPlan:
         "road_class": args.road_class,
         "speed": args.speed,
         "dt": args.dt,
-        **_extra_env_kwargs(args.env),
+        **parse_env_items(args.env),
     }
     if "obs_mode" in env_kwargs:
         raise ValueError("give the observation mode with --obs-mode, not --env obs_mode=...")
