@@ -21,113 +21,87 @@ Needs the ``sweep`` extra: ``pip install -e ".[sweep]"``. The task suite is
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from training.cli import dataclass_parser, option
 from training.tasks import SUITE, SUITE_VERSION, Task
-
-
-def _arg(default: Any, help: str, *, default_help: str | None = None, **extra: Any) -> Any:
-    """A SweepArgs field: its ``--help`` text and argparse extras (nargs, type, ...)."""
-    return field(default=default, metadata={"help": help, "default_help": default_help, **extra})
 
 
 @dataclass
 class SweepArgs:
     """Command-line options of sweep.py (each field is one --flag)."""
 
-    tasks: list[str] | None = _arg(
+    tasks: list[str] | None = option(
         None,
         f"tasks of the suite (version {SUITE_VERSION}): {', '.join(SUITE)}",
         default_help="all; with --resume the sweep's",
         nargs="+",
         metavar="TASK",
     )
-    algos: list[str] | None = _arg(
+    algos: list[str] | None = option(
         None,
         "train.py algorithms (any case)",
         default_help="every algorithm with a preset; with --resume the sweep's",
         nargs="+",
         metavar="ALGO",
     )
-    seeds: int | None = _arg(
+    seeds: int | None = option(
         None, "seeds per task and algorithm: 0 .. N-1", default_help="5; with --resume the sweep's"
     )
-    total_timesteps: int | None = _arg(
+    total_timesteps: int | None = option(
         None,
         "training steps of every trial instead of each task's budget",
         default_help="each task's budget",
     )
-    torch_threads: int | None = _arg(
+    torch_threads: int | None = option(
         None, "train.py --torch-threads of every trial", default_help="1"
     )
-    out: str = _arg("results/sweep", "sweep folder: results, run folders, Tune state, leaderboard")
-    address: str | None = _arg(
+    out: str = option(
+        "results/sweep", "sweep folder: results, run folders, Tune state, leaderboard"
+    )
+    address: str | None = option(
         None,
         "Ray cluster to join: auto, HOST:PORT or ray://HOST:PORT",
         default_help="start a local Ray instance",
     )
-    max_concurrent: int | None = _arg(
+    max_concurrent: int | None = option(
         None, "at most this many trials at once", default_help="as many as the CPUs allow"
     )
-    cpus_per_trial: float = _arg(1.0, "CPUs reserved for each trial")
-    max_failures: int = _arg(1, "retries of a failing trial before it is reported as failed")
-    resume: bool = _arg(
+    cpus_per_trial: float = option(1.0, "CPUs reserved for each trial")
+    max_failures: int = option(1, "retries of a failing trial before it is reported as failed")
+    resume: bool = option(
         False, "continue the sweep stored in --out as it is (its tasks, algorithms, seeds)"
     )
-    retry_failed: bool = _arg(False, "on a resumed sweep, run the failed trials again")
-    stop_after: int | None = _arg(
+    retry_failed: bool = option(False, "on a resumed sweep, run the failed trials again")
+    stop_after: int | None = option(
         None,
         "stop the sweep (as Ctrl-C would) after N trials ended; run again to resume",
         default_help="run every trial",
         metavar="N",
     )
-    bootstrap_reps: int = _arg(10_000, "bootstrap replications of the leaderboard's CIs")
-    verbose: int = _arg(1, "Ray Tune's verbosity: 0 silent, 1 status table, 2 every result")
-    aggregate: str | None = _arg(
+    bootstrap_reps: int = option(10_000, "bootstrap replications of the leaderboard's CIs")
+    verbose: int = option(1, "Ray Tune's verbosity: 0 silent, 1 status table, 2 every result")
+    aggregate: str | None = option(
         None,
         "only rebuild the leaderboard of the finished trials in DIR: a sweep folder, or a "
         "folder of sweep folders for one leaderboard of them all (no Ray needed)",
         default_help="run the sweep",
         metavar="DIR",
     )
-    list_tasks: bool = _arg(False, "print the task suite and exit")
-
-
-def _help(f: dataclasses.Field[Any], flag: str) -> str:
-    shown = f.metadata["default_help"]
-    if shown is None:
-        if f.default is None:
-            raise TypeError(f"SweepArgs.{f.name} defaults to None and needs a default_help")
-        shown = "off" if f.default is False else str(f.default)
-    return f"{f.metadata['help']} (default: {shown})".replace("%", "%%")
+    list_tasks: bool = option(False, "print the task suite and exit")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser: one option per :class:`SweepArgs` field."""
-    parser = argparse.ArgumentParser(
+    return dataclass_parser(
+        SweepArgs,
         prog="sweep.py",
         description="Run tasks x algorithms x seeds of the benchmark as Ray Tune trials "
         "(each an ordinary train.py run) and aggregate them into a leaderboard (rliable).",
+        negatable=False,
     )
-    for f in dataclasses.fields(SweepArgs):
-        flag = "--" + f.name.replace("_", "-")
-        kwargs: dict[str, Any] = {"default": f.default}
-        if f.type == "bool":
-            kwargs["action"] = "store_true"
-        elif f.type in ("int", "int | None"):
-            kwargs["type"] = int
-        elif f.type == "float":
-            kwargs["type"] = float
-        for extra in ("nargs", "type", "metavar"):
-            if extra in f.metadata:
-                kwargs[extra] = f.metadata[extra]
-        action = parser.add_argument(flag, **kwargs)
-        action.help = _help(f, flag)
-    return parser
 
 
 def parse_args(argv: list[str] | None = None) -> SweepArgs:
