@@ -56,6 +56,54 @@ PREVIEW = (240, 170, 0)
 TEXT = (20, 20, 20)
 
 
+def draw_spring(
+    pg: Any, surf: Any, cx: float, y_low: float, y_high: float, half_width: float = 10.0
+) -> None:
+    """Zigzag spring at column ``cx`` from the axle (``y_low``) up to the body (``y_high``)."""
+    n = 8
+    end = 8.0  # straight ends (px)
+    ys = np.linspace(y_low - end, y_high + end, 2 * n + 1)
+    xs = cx + np.where(np.arange(ys.size) % 2 == 1, half_width, -half_width)
+    xs[0] = xs[-1] = cx
+    points = [(cx, y_low), *zip(xs.tolist(), ys.tolist(), strict=True), (cx, y_high)]
+    pg.draw.lines(surf, SPRING, False, points, 2)
+
+
+def draw_arrow(
+    pg: Any,
+    surf: Any,
+    cx: float,
+    cy: float,
+    ratio: float,
+    max_len: float = ARROW_MAX,
+    width: int = 5,
+) -> None:
+    """Vertical force arrow from ``(cx, cy)``: up and green for ``ratio > 0``, down and red
+    for ``ratio < 0``, ``|ratio| * max_len`` px long (nothing below 1 px)."""
+    if abs(ratio) * max_len < 1.0:
+        return
+    colour = PUSH_UP if ratio > 0 else PULL_DOWN
+    sign = -1.0 if ratio > 0 else 1.0  # screen y grows downwards
+    tip = cy + sign * abs(ratio) * max_len
+    head = min(10.0, abs(tip - cy))
+    half = width + 3
+    pg.draw.line(surf, colour, (cx, cy), (cx, tip - sign * head), width)
+    pg.draw.polygon(
+        surf, colour, [(cx, tip), (cx - half, tip - sign * head), (cx + half, tip - sign * head)]
+    )
+
+
+def import_pygame() -> Any:
+    """``pygame``, or DependencyNotInstalled with the install hint of the ``render`` extra."""
+    try:
+        import pygame
+    except ImportError as e:
+        raise DependencyNotInstalled(
+            'pygame is not installed, run `pip install "gym-suspension[render]"`'
+        ) from e
+    return pygame
+
+
 class SuspensionRenderer:
     """Draws a :class:`~gym_suspension.env.QuarterCarEnv` with pygame.
 
@@ -65,12 +113,7 @@ class SuspensionRenderer:
     """
 
     def __init__(self, config: EnvConfig, render_mode: str | None) -> None:
-        try:
-            import pygame
-        except ImportError as e:
-            raise DependencyNotInstalled(
-                'pygame is not installed, run `pip install "gym-suspension[render]"`'
-            ) from e
+        pygame = import_pygame()
         if render_mode not in ("rgb_array", "human"):
             raise ValueError(f"render_mode must be 'rgb_array' or 'human', got {render_mode!r}")
         self._pg = pygame
@@ -180,14 +223,7 @@ class SuspensionRenderer:
         return np.ascontiguousarray(np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)))
 
     def _draw_spring(self, surf: Any, cx: float, y_low: float, y_high: float) -> None:
-        """Zigzag from the axle (``y_low``) up to the body (``y_high``)."""
-        n = 8
-        end = 8.0  # straight ends (px)
-        ys = np.linspace(y_low - end, y_high + end, 2 * n + 1)
-        xs = cx + np.where(np.arange(ys.size) % 2 == 1, 10.0, -10.0)
-        xs[0] = xs[-1] = cx
-        points = [(cx, y_low), *zip(xs.tolist(), ys.tolist(), strict=True), (cx, y_high)]
-        self._pg.draw.lines(surf, SPRING, False, points, 2)
+        draw_spring(self._pg, surf, cx, y_low, y_high)
 
     def _draw_damper(self, surf: Any, cx: float, y_low: float, y_high: float) -> None:
         """Cylinder on the axle, rigid piston rod hanging from the body."""
@@ -204,17 +240,7 @@ class SuspensionRenderer:
         pg.draw.line(surf, SPRING, (cx - 7, piston_y), (cx + 7, piston_y), 3)
 
     def _draw_arrow(self, surf: Any, cx: float, cy: float, ratio: float) -> None:
-        if abs(ratio) * ARROW_MAX < 1.0:
-            return
-        pg = self._pg
-        colour = PUSH_UP if ratio > 0 else PULL_DOWN
-        sign = -1.0 if ratio > 0 else 1.0  # screen y grows downwards
-        tip = cy + sign * abs(ratio) * ARROW_MAX
-        head = min(10.0, abs(tip - cy))
-        pg.draw.line(surf, colour, (cx, cy), (cx, tip - sign * head), 5)
-        pg.draw.polygon(
-            surf, colour, [(cx, tip), (cx - 8, tip - sign * head), (cx + 8, tip - sign * head)]
-        )
+        draw_arrow(self._pg, surf, cx, cy, ratio)
 
     def _draw_readout(self, surf: Any, t: float, force: float, ratio: float) -> None:
         pg = self._pg

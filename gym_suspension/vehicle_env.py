@@ -79,7 +79,7 @@ RESET_OPTIONS = ("x0", "road", "road_seed")
 class VehicleEnv(gym.Env):
     """One vehicle of the family on seeded random roads (see the module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
     VEHICLE: ClassVar[str] = "half"
     SCALAR_INFO: ClassVar[bool] = False
     """Report ``force``, ``road_height`` and ``road_velocity`` as floats (one actuator and
@@ -87,13 +87,16 @@ class VehicleEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         config = make_vehicle_config(kwargs, f"{type(self).__name__}.__init__", self.VEHICLE)
-        if render_mode is not None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"the {self.VEHICLE} vehicle does not render (render_mode must be None), got "
-                f"{render_mode!r}"
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
             )
         self._config = config
-        self.render_mode = None
+        self.render_mode = render_mode
+        # Drawn after reset and each step (the quarter car, passing None here, draws itself).
+        self._human = render_mode == "human"
+        self._renderer: Any = None  # gym_suspension.vehicle_render.VehicleRenderer, lazily
         self.vehicle = config.description
         self.vehicle_model = config.vehicle_model  # the exact discrete model the step runs on
         m = self.vehicle.n_inputs
@@ -243,6 +246,8 @@ class VehicleEnv(gym.Env):
         if x0 is None:
             x0 = self.vehicle.at_rest_on(self._inputs.height[0])
         self._build_kernel(x0, 0, np.zeros(self.vehicle.n_inputs))
+        if self._human:
+            self.render()
         return self._observe(), {}
 
     def _episode_model(self) -> VehicleModel:
@@ -265,13 +270,18 @@ class VehicleEnv(gym.Env):
                                   scalar_info=self.SCALAR_INFO, road=self.road)  # fmt: skip
         kernel.set_state(np.array(x, dtype=float), int(k), np.array(u, dtype=float))
         self._kernel = kernel
-        # Bound on the instance: `env.step(a)` calls the step function directly.
-        self.__dict__["step"] = kernel if self._damper is None else self._semi_active_step
+        # Bound on the instance: `env.step(a)` calls the step function directly (in human
+        # render mode the method below, which draws after the step).
+        if self._human:
+            self.__dict__.pop("step", None)
+        else:
+            self.__dict__["step"] = kernel if self._damper is None else self._semi_active_step
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state.pop("step", None)
         state.pop("_coerce", None)  # a closure: rebuilt on unpickling
+        state.pop("_renderer", None)  # pygame surfaces: rebuilt on the next render()
         kernel = state.pop("_kernel")
         state["_saved_step_state"] = None if kernel is None else kernel.get_state()
         return state
@@ -279,6 +289,8 @@ class VehicleEnv(gym.Env):
     def __setstate__(self, state: dict[str, Any]) -> None:
         saved = state.pop("_saved_step_state")
         self.__dict__.update(state)
+        self.__dict__.setdefault("_human", False)
+        self._renderer = None
         self._coerce = coerce_action(self.vehicle.n_inputs)
         self._kernel = None
         if saved is not None:
@@ -289,9 +301,11 @@ class VehicleEnv(gym.Env):
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply ``action`` for one step of ``dt`` (after reset, the episode's step function)."""
         self._require_reset()
-        if self._damper is not None:
-            return self._semi_active_step(action)
-        return self._kernel(action)
+        semi_active = self._damper is not None
+        out = self._semi_active_step(action) if semi_active else self._kernel(action)
+        if self._human:
+            self.render()
+        return out
 
     def _semi_active_step(
         self, action: npt.ArrayLike
@@ -324,8 +338,24 @@ class VehicleEnv(gym.Env):
         )
         return observe(c, x[:, None], inputs, self.np_random)[0]
 
-    def render(self) -> None:
-        return None
+    # ----- rendering ------------------------------------------------------------------------
+    def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
+        """The frame (``rgb_array``: (400, 600, 3) uint8) or None (``human``: drawn in the
+        window); see :mod:`gym_suspension.vehicle_render` (pygame, the ``render`` extra)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
+            return None
+        self._require_reset()
+        from gym_suspension.vehicle_render import VehicleRenderer
+
+        if self._renderer is None:
+            self._renderer = VehicleRenderer(self._config, self.vehicle, self.render_mode)
+        return self._renderer.draw(self)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 class HalfCarEnv(VehicleEnv):

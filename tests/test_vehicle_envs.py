@@ -109,11 +109,12 @@ def test_bad_options_are_refused_clearly(env_id, kwargs, error, match) -> None:
         gym.make(env_id, **kwargs)
 
 
-def test_render_mode_is_refused() -> None:
+def test_unknown_render_mode_is_refused() -> None:
     from gym_suspension.vehicle_env import HalfCarEnv
 
-    with pytest.raises(ValueError, match="does not render"):
-        HalfCarEnv(render_mode="human")  # gym.make warns first (an error under pytest)
+    # The vehicles render (tests/test_vehicle_render.py); other modes are refused.
+    with pytest.raises(ValueError, match="render_mode must be None or one of"):
+        HalfCarEnv(render_mode="ascii")  # gym.make warns first (an error under pytest)
 
 
 def test_bad_actions_and_reset_options_are_refused() -> None:
