@@ -26,6 +26,7 @@ resume a run). A failing trial is retried ``max_failures`` times, then kept as
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -37,7 +38,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -705,6 +706,32 @@ def connect_ray(address: str | None, *, verbose: bool = True) -> bool:
     return True
 
 
+@contextlib.contextmanager
+def ray_session(address: str | None, *, verbose: bool = True) -> Iterator[bool]:
+    """:func:`connect_ray` around a ``with`` block (it yields whether it started Ray); a Ray
+    instance it started is shut down after the block, however the block ends."""
+    owned = connect_ray(address, verbose=verbose)
+    try:
+        yield owned
+    finally:
+        if owned:
+            import ray
+
+            ray.shutdown()
+
+
+def can_restore(experiment: Path, resuming: bool) -> bool:
+    """Whether to restore Tune's ``experiment`` folder: when resuming and Tune saved a state
+    there. Otherwise a folder Tune created but never saved a state in is removed."""
+    from ray import tune
+
+    if resuming and tune.Tuner.can_restore(str(experiment)):
+        return True
+    if experiment.exists():
+        shutil.rmtree(experiment)  # created, but Tune never saved a state
+    return False
+
+
 @dataclass
 class SweepOutcome:
     """What :func:`run_sweep` did."""
@@ -813,14 +840,13 @@ def run_sweep(
 
     from training.leaderboard import write_leaderboard
 
-    owned = connect_ray(address, verbose=verbose > 0)
-    try:
+    with ray_session(address, verbose=verbose > 0):
         out.mkdir(parents=True, exist_ok=True)
         if not resuming:
             _write_json(out / SPEC_FILE, spec.to_json())
         trainable = tune.with_resources(make_trainable(spec, out), {"cpu": cpus_per_trial})
         experiment = out / TUNE_NAME
-        if resuming and tune.Tuner.can_restore(str(experiment)):
+        if can_restore(experiment, resuming):
             if verbose:
                 print(
                     f"resuming the sweep in {out} (with the --max-concurrent and "
@@ -835,8 +861,6 @@ def run_sweep(
                 restart_errored=retry_failed,
             )
         else:
-            if experiment.exists():
-                shutil.rmtree(experiment)  # created, but Tune never saved a state
             callbacks = [] if stop_after is None else [_stop_after_callback(stop_after)]
             tuner = tune.Tuner(
                 trainable,
@@ -860,11 +884,6 @@ def run_sweep(
             )
         grid = tuner.fit()
         _record_errors(grid, out)
-    finally:
-        if owned:
-            import ray
-
-            ray.shutdown()
     board = write_leaderboard(out, **({} if bootstrap_reps is None else {"reps": bootstrap_reps}))
     return SweepOutcome(
         out=out,

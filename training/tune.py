@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import sys
 import time
 from collections.abc import Mapping
@@ -43,8 +42,9 @@ from training.sweep import (
     TRIAL_FILE,
     TRIALS_DIR,
     SweepError,
-    connect_ray,
+    can_restore,
     execute_train_py,
+    ray_session,
     require,
 )
 from training.tasks import SUITE, Task, run_scores, select_tasks
@@ -323,18 +323,15 @@ def run_search(
     # worker's children, i.e. train.py before it could report what it trained. Without
     # that, train.py gets SIGTERM (it dies with its parent thread) and reports.
     os.environ.setdefault(KEEP_CHILDREN, "false")
-    owned = connect_ray(address, verbose=verbose > 0)
-    try:
+    with ray_session(address, verbose=verbose > 0):
         out.mkdir(parents=True, exist_ok=True)
         if not resuming:
             (out / SEARCH_FILE).write_text(json.dumps(spec.to_json(), indent=2))
         trainable = tune.with_resources(make_trainable(spec, out), {"cpu": 1})
         experiment = out / TUNE_NAME
-        if resuming and tune.Tuner.can_restore(str(experiment)):
+        if can_restore(experiment, resuming):
             tuner = tune.Tuner.restore(str(experiment), trainable, resume_unfinished=True)
         else:
-            if experiment.exists():
-                shutil.rmtree(experiment)  # created, but Tune never saved a state
             import optuna
 
             sampler = optuna.samplers.TPESampler(
@@ -375,11 +372,6 @@ def run_search(
             )
         grid = tuner.fit()
         tune_rows = {r.metrics.get("trial_id"): r for r in grid if r.metrics}
-    finally:
-        if owned:
-            import ray
-
-            ray.shutdown()
     seconds = time.perf_counter() - start
     hit = time_budget_s is not None and seconds >= time_budget_s
     return write_record(out, spec, tune_rows, seconds=seconds, time_budget_hit=hit)
