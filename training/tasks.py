@@ -165,6 +165,15 @@ class Task:
         return cls(**copy.deepcopy(dict(data)))
 
 
+OFF_POLICY_STEPS = 300_000
+"""SAC's and TD3's budget in every task of the suite (about PPO's wall time)."""
+
+
+def _off_policy_budgets() -> dict[str, int]:
+    """A task's ``algo_budgets``: SAC and TD3 at :data:`OFF_POLICY_STEPS` (a fresh dict)."""
+    return {"sac": OFF_POLICY_STEPS, "td3": OFF_POLICY_STEPS}
+
+
 SUITE: dict[str, Task] = {
     task.name: task
     for task in (
@@ -175,7 +184,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=1_000_000,
             reference="lqr",
             description="quarter car, full state x (discrete LQR is the best causal law)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         Task(
             name="quarter-preview",
@@ -184,7 +193,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=1_500_000,
             reference="preview_lq",
             description="quarter car, state + 1 s of road preview (discrete LQ preview)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         Task(
             name="quarter-sensors",
@@ -193,7 +202,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=1_500_000,
             reference="sensor_lqg",
             description="quarter car, body acceleration + suspension deflection (sensor LQG)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         Task(
             name="quarter-preview-f150",
@@ -205,7 +214,7 @@ SUITE: dict[str, Task] = {
             yardstick=CONSTRAINED,
             description="quarter car limited to 150 N, state + 1 s of road preview (MPC "
             "with the preview; yardstick J*_c)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         # The vehicle family: budgets of the ppo-VEHICLE-state presets (about 12 minutes of
         # PPO each on a 2-core CPU); SAC and TD3 at the quarter car's wall time.
@@ -217,7 +226,7 @@ SUITE: dict[str, Task] = {
             reference="lqr",
             description="half car (heave, pitch, 2 wheels), state + road under the wheels "
             "(discrete LQR)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         Task(
             name="full-state",
@@ -226,7 +235,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=4_000_000,
             reference="lqr",
             description="full car (7 DOF, 2 tracks), state + road under the wheels (discrete LQR)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
         Task(
             name="tracked-state",
@@ -236,7 +245,7 @@ SUITE: dict[str, Task] = {
             reference="lqr",
             description="tracked vehicle (hull heave, pitch, 6 stations), state + road "
             "under the road wheels (discrete LQR)",
-            algo_budgets={"sac": 300_000, "td3": 300_000},
+            algo_budgets=_off_policy_budgets(),
         ),
     )
 }
