@@ -476,6 +476,27 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
     return path
 
 
+def check_selection(names: Sequence[str], available: Mapping[str, Any], episodes: int) -> None:
+    """The command line's ``--controllers`` (among ``available``) and ``--episodes`` (>= 1),
+    checked; SystemExit naming what is wrong and what is allowed."""
+    unknown = sorted(set(names) - set(available))
+    if unknown:
+        raise SystemExit(f"unknown controller(s) {unknown}; choose from {sorted(available)}")
+    if episodes < 1:
+        raise SystemExit(f"--episodes must be >= 1, got {episodes}")
+
+
+def road_kwargs(args: Any) -> dict[str, Any]:
+    """The env keyword arguments of the command line's road options (``--road-standard``,
+    ``--road-class``, ``--speed``, ``--dt``)."""
+    return {
+        "road_standard": args.road_standard,
+        "road_class": args.road_class,
+        "speed": args.speed,
+        "dt": args.dt,
+    }
+
+
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's default in --help; help that states its own default keeps it."""
 
@@ -621,17 +642,8 @@ def main(
     if args.paper:
         _check_paper_args(args)
     names = args.controllers or list(baseline_controllers())
-    unknown = sorted(set(names) - set(available))
-    if unknown:
-        raise SystemExit(f"unknown controller(s) {unknown}; choose from {sorted(available)}")
-    if args.episodes < 1:
-        raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
-    env_kwargs = {
-        "road_standard": args.road_standard,
-        "road_class": args.road_class,
-        "speed": args.speed,
-        "dt": args.dt,
-    }
+    check_selection(names, available, args.episodes)
+    env_kwargs = road_kwargs(args)
     if args.max_force is not None:
         env_kwargs["max_force"] = args.max_force
     try:

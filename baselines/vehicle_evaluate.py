@@ -33,7 +33,14 @@ import numpy as np
 import numpy.typing as npt
 
 import gym_suspension
-from baselines.evaluate import HelpFormatter, jsonable, markdown_header, markdown_row
+from baselines.evaluate import (
+    HelpFormatter,
+    check_selection,
+    jsonable,
+    markdown_header,
+    markdown_row,
+    road_kwargs,
+)
 from baselines.lq import continuous_lq
 from baselines.rollout import ControllerSpec, Progress
 from baselines.semi_active import ACTIVE_REFERENCES, active_twin_kwargs, semi_active_controllers
@@ -941,18 +948,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if is_semi_active(extra):
         available = semi_active_evaluation_controllers()
     names = args.controllers or list(available if is_semi_active(extra) else vehicle_controllers())
-    unknown = sorted(set(names) - set(available))
-    if unknown:
-        raise SystemExit(f"unknown controller(s) {unknown}; choose from {sorted(available)}")
-    if args.episodes < 1:
-        raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
-    env_kwargs: dict[str, Any] = {
-        "road_standard": args.road_standard,
-        "road_class": args.road_class,
-        "speed": args.speed,
-        "dt": args.dt,
-        "road_length": args.road_length,
-    }
+    check_selection(names, available, args.episodes)
+    env_kwargs: dict[str, Any] = {**road_kwargs(args), "road_length": args.road_length}
     if args.n_harmonics is not None:
         env_kwargs["n_harmonics"] = args.n_harmonics
     env_kwargs.update(extra)

@@ -32,6 +32,7 @@ from baselines.evaluate import (
     baseline_controllers,
     limited_controllers,
     markdown_table,
+    road_kwargs,
     run_evaluation,
     write_report,
 )
@@ -110,13 +111,7 @@ def plan_run(args: Any) -> RunPlan:
     env_id = str(getattr(args, "env_id", ENV_ID))
     if env_id not in TRAINABLE_ENV_IDS:
         raise ValueError(f"--env-id must be one of {TRAINABLE_ENV_IDS}, got {env_id!r}")
-    env_kwargs = {
-        "road_standard": args.road_standard,
-        "road_class": args.road_class,
-        "speed": args.speed,
-        "dt": args.dt,
-        **parse_env_items(args.env),
-    }
+    env_kwargs = {**road_kwargs(args), **parse_env_items(args.env)}
     if "obs_mode" in env_kwargs:
         raise ValueError("give the observation mode with --obs-mode, not --env obs_mode=...")
     vehicle = vehicle_of(env_id, env_kwargs)
