@@ -18,13 +18,20 @@ exact direct sum otherwise; both give the same numbers to rounding.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 import scipy.fft
+
+try:  # the inverse real FFT of scipy.fft.irfft, into a kept buffer (no fresh pages per call)
+    from scipy.fft._pocketfft import pypocketfft as _pocketfft
+    from scipy.fft._pocketfft.helper import _workers as _fft_workers
+except ImportError:  # pragma: no cover - another scipy layout: scipy.fft.irfft, then a copy
+    _pocketfft = None
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -182,13 +189,37 @@ def exosystem_matrices(frequencies: FloatArray) -> tuple[FloatArray, FloatArray]
     return G, F
 
 
+class _Grid(NamedTuple):
+    """An FFT grid of harmonics (see :func:`fft_period`), with how to write their bins."""
+
+    n_period: int
+    bins: npt.NDArray[np.int64]  # read-only
+    unique: bool  # no two harmonics on one bin
+    span: slice | None  # the bins as a slice when they are consecutive
+
+
 def fft_period(frequencies: FloatArray, dt: float) -> tuple[int, npt.NDArray[np.int64]] | None:
     """Length ``P`` of the time grid on which the harmonics are periodic, and their bins.
 
     Returns ``(P, bins)`` when ``w_j = bins_j 2 pi / (P dt)`` with integer bins strictly
     between 0 and ``P / 2`` (no aliasing, no Nyquist bin), else None.
     """
-    w = np.asarray(frequencies, dtype=float)
+    grid = _fft_grid(np.asarray(frequencies, dtype=float), dt)
+    return None if grid is None else (grid.n_period, grid.bins.copy())
+
+
+def _fft_grid(w: FloatArray, dt: float) -> _Grid | None:
+    """:func:`fft_period`'s grid of the frequencies ``w`` (float64), computed once per
+    (frequencies, dt): every reset of every env asks for the same one."""
+    try:
+        return _cached_grid(w.shape, w.tobytes(), dt)
+    except TypeError:  # an unhashable dt (a 0-d array): not cached
+        return _cached_grid.__wrapped__(w.shape, w.tobytes(), dt)
+
+
+@functools.lru_cache(maxsize=256, typed=True)  # typed: dt's type enters the arithmetic
+def _cached_grid(shape: tuple[int, ...], data: bytes, dt: float) -> _Grid | None:
+    w = np.frombuffer(data, dtype=np.float64).reshape(shape)
     if w.size == 0 or np.any(w <= 0):
         return None
     w0 = float(np.min(w))
@@ -202,7 +233,103 @@ def fft_period(frequencies: FloatArray, dt: float) -> tuple[int, npt.NDArray[np.
     bins = np.rint(ratio).astype(np.int64)
     if np.any(bins >= n_period / 2):
         return None
-    return n_period, bins
+    bins.setflags(write=False)
+    flat = bins.reshape(-1)
+    unique = np.unique(flat).size == flat.size
+    consecutive = flat.size > 0 and bool(np.all(np.diff(flat) == 1))
+    span = slice(int(flat[0]), int(flat[-1]) + 1) if bins.ndim == 1 and consecutive else None
+    return _Grid(n_period, bins, unique, span)
+
+
+def _check_method(method: str, grid: _Grid | None, w: FloatArray, dt: float) -> None:
+    if method == "fft" and grid is None:
+        raise ValueError(
+            "method='fft' needs harmonics w_j = b_j 2 pi / (P dt) on an integer grid P with "
+            f"0 < b_j < P/2; got dt={dt} and frequencies {w[:3]}..."
+        )
+    if method not in ("auto", "fft", "direct"):
+        raise ValueError(f"method must be 'auto', 'fft' or 'direct', got {method!r}")
+
+
+def _one_period(
+    c: npt.NDArray[Any],
+    grid: _Grid,
+    single_precision: bool,
+    workers: int | None,
+    work: dict[Any, npt.NDArray[Any]] | None,
+    keep_output: bool,
+) -> FloatArray:
+    """(roads, P) one period of every series (time last), by one inverse real FFT.
+
+    ``keep_output``: the result may go into a buffer of ``work`` that the next call of the
+    same shape overwrites (for callers that copy it out at once).
+    """
+    n_period, bins = grid.n_period, grid.bins
+    flat = c.reshape(c.shape[0], -1).T  # (roads, m): the FFT runs along the last axis
+    shape = (flat.shape[0], n_period // 2 + 1)
+    dtype = np.complex64 if single_precision else np.complex128
+    if work is not None and grid.unique:
+        spectrum = work.get((shape, dtype))
+        if spectrum is None:
+            spectrum = work[shape, dtype] = np.zeros(shape, dtype=dtype)
+    else:
+        spectrum = np.zeros(shape, dtype=dtype)
+    # irfft with norm="forward" sums the Hermitian spectrum without the 1/P factor,
+    # so half of each coefficient gives Re(sum_j c_j e^{i w_j t}). Only the bins are
+    # written: a reused buffer stays zero elsewhere.
+    if not grid.unique:
+        np.add.at(spectrum, (slice(None), bins), 0.5 * flat)
+    elif grid.span is not None:  # halved straight into the bins (exact: 0.5 x in any loop)
+        np.multiply(flat, 0.5, out=spectrum[:, grid.span], casting="same_kind")
+    else:
+        spectrum[:, bins] = 0.5 * flat
+    if keep_output and work is not None and _pocketfft is not None:
+        # scipy.fft.irfft(spectrum, n=P, norm="forward") without a fresh output array:
+        # its own transform (inorm 0: no factor), written into a buffer kept in work.
+        key = ("period", shape, dtype)
+        period = work.get(key)
+        if period is None:
+            real = np.float32 if single_precision else np.float64
+            period = work[key] = np.empty((shape[0], n_period), dtype=real)
+        _pocketfft.c2r(spectrum, (1,), n_period, False, 0, period, _fft_workers(workers))
+        return period
+    return scipy.fft.irfft(spectrum, n=n_period, axis=-1, norm="forward", workers=workers)
+
+
+def periodic_fill(out: npt.NDArray[Any], period: npt.NDArray[Any]) -> None:
+    """``out[k] = period[k % P]`` for every k of ``out`` (time first, ``period`` (P, ...)).
+
+    The series of a harmonic road repeat with the grid's period: a whole episode is one
+    period and the wrapped rows, copied straight into the destination (slices, no gather).
+    """
+    n_steps, n_period = out.shape[0], period.shape[0]
+    for k0 in range(0, n_steps, n_period):
+        k1 = min(n_steps, k0 + n_period)
+        out[k0:k1] = period[: k1 - k0]
+
+
+def fft_series_period(
+    coefficients: npt.NDArray[np.complex128],
+    frequencies: FloatArray,
+    dt: float,
+    *,
+    single_precision: bool = False,
+    workers: int | None = None,
+    work: dict[Any, npt.NDArray[Any]] | None = None,
+) -> npt.NDArray[Any] | None:
+    """One period ``(P, ...)`` of :func:`harmonic_series` (time first, a view), or None
+    when the harmonics are not on an FFT grid of ``dt``.
+
+    Bit for bit the first P rows of ``harmonic_series(coefficients, frequencies, dt, n)``
+    (``start_time=0``); with ``work`` the view is of a buffer that the next call of the
+    same shape overwrites, so copy it out (:func:`periodic_fill`) before that.
+    """
+    c = np.asarray(coefficients)
+    grid = _fft_grid(np.asarray(frequencies, dtype=float), dt)
+    if grid is None:
+        return None
+    period = _one_period(c, grid, single_precision, workers, work, keep_output=True)
+    return period.T.reshape((grid.n_period,) + c.shape[1:])
 
 
 def harmonic_series(
@@ -232,7 +359,8 @@ def harmonic_series(
     workers : int, optional
         Threads of the inverse FFT (:func:`scipy.fft.irfft`).
     work : dict, optional
-        Keeps zeroed spectrum buffers for reuse by later calls of the same shape.
+        Keeps zeroed spectrum buffers (and, with ``out``, the transform's output) for
+        reuse by later calls of the same shape.
 
     Returns
     -------
@@ -243,42 +371,24 @@ def harmonic_series(
     w = np.asarray(frequencies, dtype=float)
     if start_time != 0.0:
         c = c * np.exp(1j * w * start_time).reshape((-1,) + (1,) * (c.ndim - 1))
-    grid = fft_period(w, dt) if method in ("auto", "fft") else None
-    if method == "fft" and grid is None:
-        raise ValueError(
-            "method='fft' needs harmonics w_j = b_j 2 pi / (P dt) on an integer grid P with "
-            f"0 < b_j < P/2; got dt={dt} and frequencies {w[:3]}..."
-        )
-    if method not in ("auto", "fft", "direct"):
-        raise ValueError(f"method must be 'auto', 'fft' or 'direct', got {method!r}")
+    grid = _fft_grid(w, dt) if method in ("auto", "fft") else None
+    _check_method(method, grid, w, dt)
+    batch = c.shape[1:]
+    if out is not None and out.shape != (n_steps,) + batch:
+        raise ValueError(f"out must have shape {(n_steps,) + batch}, got {out.shape}")
     if grid is not None:
-        n_period, bins = grid
-        batch = c.shape[1:]
-        flat = c.reshape(c.shape[0], -1).T  # (roads, m): the FFT runs along the last axis
-        shape = (flat.shape[0], n_period // 2 + 1)
-        dtype = np.complex64 if single_precision else np.complex128
-        unique = np.unique(bins).size == bins.size
-        if work is not None and unique:
-            spectrum = work.get((shape, dtype))
-            if spectrum is None:
-                spectrum = work[shape, dtype] = np.zeros(shape, dtype=dtype)
-        else:
-            spectrum = np.zeros(shape, dtype=dtype)
-        # irfft with norm="forward" sums the Hermitian spectrum without the 1/P factor,
-        # so half of each coefficient gives Re(sum_j c_j e^{i w_j t}). Only the bins are
-        # written: a reused buffer stays zero elsewhere.
-        if unique:
-            spectrum[:, bins] = 0.5 * flat
-        else:
-            np.add.at(spectrum, (slice(None), bins), 0.5 * flat)
-        period = scipy.fft.irfft(spectrum, n=n_period, axis=-1, norm="forward", workers=workers)
-        # The series repeats with period P: tile it over the requested length.
-        index: Any = slice(n_steps) if n_steps <= n_period else np.arange(n_steps) % n_period
-        series = period[:, index].T.reshape((n_steps,) + batch)
-        if out is None:
-            return series
-        out[...] = series
-        return out
+        n_period = grid.n_period
+        period = _one_period(c, grid, single_precision, workers, work, keep_output=out is not None)
+        if out is not None:
+            periodic_fill(out, period.T.reshape((n_period,) + batch))
+            return out
+        # The series repeats with period P: tile it over the requested length (the same
+        # time-last buffer as a gather of columns k % P would give).
+        if n_steps <= n_period:
+            return period[:, :n_steps].T.reshape((n_steps,) + batch)
+        tiled = np.empty((period.shape[0], n_steps), dtype=period.dtype)
+        periodic_fill(tiled.T, period.T)
+        return tiled.T.reshape((n_steps,) + batch)
     if out is None:
         out = np.empty((n_steps,) + c.shape[1:])
     flat = c.reshape(c.shape[0], -1)

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicles.discrete import VehicleModel, vehicle_inputs
+from gym_suspension.vehicles.discrete import VehicleInputs, VehicleModel, vehicle_inputs
 
 FloatArray = npt.NDArray[np.float64]
 Cars = slice | npt.NDArray[np.intp]
@@ -98,26 +98,62 @@ class RoadTables:
         workers: int,
     ) -> None:
         config = self.config
-        T = config.n_episode_steps + 1
         work: dict[Any, Any] = self._work.__dict__.setdefault("buffers", {})  # per thread
         model = config.vehicle_model if models is None else models[b0]
-        inputs = vehicle_inputs(
+        cars = _as_slice(block)
+        if cars is None:  # scattered cars: into block-sized arrays, then gathered in
+            dest = self._block_arrays(b1 - b0)
+        else:  # straight into the tables (time-first views of these cars' columns)
+            preview = None if self.preview is None else self.preview[:, :, None, cars]
+            dest = VehicleInputs(
+                height=self.height[:, None, cars],
+                velocity=self.velocity[:, None, cars],
+                disturbance=self.disturbance[:, :, cars],
+                preview=preview,
+            )
+        vehicle_inputs(
             model,
             config.amplitudes,
             phases[None, :, b0:b1],
-            T,
+            config.n_episode_steps + 1,
             self.offsets,
             workers=workers,
             work=work,
             single_precision_road=True,  # stored as float32 anyway
+            out=dest,
+            preview_unit=config.road_rms,  # the tables hold preview heights / road RMS
         )
-        self.disturbance[:, :, block] = inputs.disturbance
-        self.height[:, block] = inputs.height[:, 0]
-        self.velocity[:, block] = inputs.velocity[:, 0]
-        if self.preview is not None and inputs.preview is not None:
-            self.preview[:, :, block] = inputs.preview[:, :, 0] / config.road_rms
+        if cars is None:
+            self.disturbance[:, :, block] = dest.disturbance
+            self.height[:, block] = dest.height[:, 0]
+            self.velocity[:, block] = dest.velocity[:, 0]
+            if self.preview is not None and dest.preview is not None:
+                self.preview[:, :, block] = dest.preview[:, :, 0]
+
+    def _block_arrays(self, count: int) -> VehicleInputs:
+        """Destinations of ``count`` cars' inputs, of the tables' dtypes."""
+        T = self.config.n_episode_steps + 1
+        preview = None
+        if self.preview is not None:
+            preview = np.empty((T, self.preview.shape[1], 1, count), dtype=np.float32)
+        return VehicleInputs(
+            height=np.empty((T, 1, count), dtype=np.float32),
+            velocity=np.empty((T, 1, count), dtype=np.float32),
+            disturbance=np.empty((T, self.disturbance.shape[1], count)),
+            preview=preview,
+        )
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+
+
+def _as_slice(cars: Cars) -> slice | None:
+    """``cars`` as a slice when they are consecutive columns (every block of a full reset),
+    else None."""
+    if isinstance(cars, slice):
+        return cars
+    if cars.size and cars[-1] - cars[0] == cars.size - 1 and np.all(np.diff(cars) == 1):
+        return slice(int(cars[0]), int(cars[-1]) + 1)
+    return None

@@ -192,17 +192,33 @@ class VehicleVectorEnv(VectorEnv):
                 self._roads[car] = c.piecewise.road(c.amplitudes, self._phases[:, :, car])
         offsets = c.preview_offsets if self._preview is not None else None
         T = c.n_episode_steps + 1
+        from gym_suspension.vehicles.discrete import VehicleInputs  # noqa: PLC0415
+
+        work = self.__dict__.setdefault("_road_work", {})  # zeroed FFT spectra, kept
         for b0 in range(0, cars.size, ROAD_BLOCK):
             block: Any = cars[b0 : b0 + ROAD_BLOCK]
-            if block[-1] - block[0] == block.size - 1:  # consecutive cars (all, at resets):
-                block = slice(int(block[0]), int(block[-1]) + 1)  # a slice copies ~15x faster
-            inputs = vehicle_inputs(self.model, c.amplitudes, self._phases[:, :, block], T, offsets)
-            self._disturbance[:, :, block] = inputs.disturbance
-            self._height[:, :, block] = inputs.height
-            self._velocity[:, :, block] = inputs.velocity
-            if self._preview is not None and inputs.preview is not None:
-                P = inputs.preview
-                self._preview[:, :, block] = P.reshape(T, -1, P.shape[-1]) / c.road_rms
+            # Consecutive cars (all, at resets): the inputs go straight into the tables'
+            # columns; scattered ones into block arrays, then gathered in.
+            size, direct = block.size, bool(np.all(np.diff(block) == 1))
+            if direct:
+                block = slice(int(block[0]), int(block[-1]) + 1)
+            into = (self._height, self._velocity, self._disturbance, self._preview)
+            height, velocity, disturbance, preview = (
+                None if a is None
+                else a[:, :, block] if direct else np.empty((T, a.shape[1], size), a.dtype)
+                for a in into
+            )  # fmt: skip
+            if preview is not None:  # (T, P * tracks, B) as (T, P, tracks, B), a view
+                preview = np.reshape(preview, (T, -1, v.n_tracks, preview.shape[-1]), copy=False)
+            vehicle_inputs(self.model, c.amplitudes, self._phases[:, :, block], T, offsets,
+                           work=work, out=VehicleInputs(height, velocity, disturbance, preview),
+                           preview_unit=c.road_rms)  # fmt: skip
+            if not direct:
+                self._disturbance[:, :, block] = disturbance
+                self._height[:, :, block] = height
+                self._velocity[:, :, block] = velocity
+                if self._preview is not None and preview is not None:
+                    self._preview[:, :, block] = preview.reshape(T, -1, preview.shape[-1])
         if x0 is None:
             self._X[:, cars] = v.at_rest_on(self._height[0][:, cars])
         else:

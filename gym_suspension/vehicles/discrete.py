@@ -24,7 +24,12 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.dynamics import CostWeights, discretize_inputs, harmonic_input_gains
-from gym_suspension.road import harmonic_series, velocity_coefficients
+from gym_suspension.road import (
+    fft_series_period,
+    harmonic_series,
+    periodic_fill,
+    velocity_coefficients,
+)
 from gym_suspension.vehicles.description import LinearVehicle
 
 FloatArray = npt.NDArray[np.float64]
@@ -191,6 +196,8 @@ def vehicle_inputs(
     workers: int | None = None,
     work: dict[Any, npt.NDArray[Any]] | None = None,
     single_precision_road: bool = False,
+    out: VehicleInputs | None = None,
+    preview_unit: float = 1.0,
 ) -> VehicleInputs:
     """The episode sequences for road phases ``phases`` (n_tracks, h, ...) (rad).
 
@@ -198,6 +205,12 @@ def vehicle_inputs(
     track's, delayed. All sequences come from :func:`gym_suspension.road.harmonic_series`
     (inverse real FFTs when the harmonics sit on the grid's bins). ``single_precision_road``
     synthesises ``height`` and ``velocity`` in float32, for callers that store them so.
+
+    ``out`` (optional) holds the destinations, of the shapes of the returned arrays (any
+    float dtype and strides, e.g. views of a vector env's time-first tables): each series
+    is written straight into them (one period and its wrapped rows), with the same bits as
+    a copy of the returned arrays; ``out`` is returned. The preview is divided by
+    ``preview_unit`` (m) before it is stored (``preview / preview_unit`` in float64).
     """
     v = model.vehicle
     phases = np.asarray(phases, dtype=float)
@@ -208,6 +221,9 @@ def vehicle_inputs(
         )
     batch = phases.shape[2:]
     h, q, n, n_tracks = model.frequencies.size, v.n_contacts, v.n_states, v.n_tracks
+    n_preview = 0 if preview_offsets is None else np.size(preview_offsets)
+    if out is not None:
+        _check_destinations(out, n_steps, q, n, n_preview, n_tracks, batch)
     flat = phases.reshape(n_tracks, h, -1)
     vel = np.stack([velocity_coefficients(amplitudes, model.frequencies, flat[t])
                     for t in range(n_tracks)])  # (tracks, h, B)  # fmt: skip
@@ -218,40 +234,76 @@ def vehicle_inputs(
     common: dict[str, Any] = {"workers": workers, "work": work}
     # Two transforms, grouped as v1 grouped them, so the quarter car's sequences keep
     # their bits: the road under the contacts, then the disturbance (and the preview).
-    road = harmonic_series(
-        np.concatenate([contact_vel * inv_iw, contact_vel], axis=1),
-        model.frequencies,
-        model.dt,
-        n_steps,
-        single_precision=single_precision_road,
-        **common,
-    )
+    road_coefficients = np.concatenate([contact_vel * inv_iw, contact_vel], axis=1)
+    road = None
+    if out is not None:
+        road = fft_series_period(road_coefficients, model.frequencies, model.dt,
+                                 single_precision=single_precision_road, **common)  # fmt: skip
+        if road is not None:  # written out before the next transform reuses its buffer
+            periodic_fill(out.height, _split(road[:, :q], q, batch))
+            periodic_fill(out.velocity, _split(road[:, q:], q, batch))
+    if road is None:
+        road = harmonic_series(
+            road_coefficients,
+            model.frequencies,
+            model.dt,
+            n_steps,
+            single_precision=single_precision_road,
+            **common,
+        )
+        if out is not None:  # off the FFT grid: the direct sum, copied
+            out.height[...] = _split(road[:, :q], q, batch)
+            out.velocity[...] = _split(road[:, q:], q, batch)
     # vel * gains in v1's operand order and layout: numpy's complex loops round by layout.
     parts = [sum(vel[t][:, None] * model.gains[:, :, t : t + 1] for t in range(n_tracks))]
-    n_preview = 0
     if preview_offsets is not None:
         tau = np.asarray(preview_offsets, dtype=float)
-        n_preview = tau.size
         shift = np.exp(1j * np.multiply.outer(model.frequencies, tau))  # (h, P)
         ahead = (vel.transpose(1, 0, 2) * inv_iw)[:, None] * shift[:, :, None, None]
         parts.append(ahead.reshape(h, n_preview * n_tracks, -1))  # (h, P * tracks, B)
-    by_time = harmonic_series(
-        parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1),
-        model.frequencies,
-        model.dt,
-        n_steps,
-        **common,
-    )
-
-    def part(a: npt.NDArray[Any], *shape: int) -> FloatArray:
-        return a.reshape((n_steps, *shape, *batch))
-
+    coefficients = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+    if out is not None:
+        by_time = fft_series_period(coefficients, model.frequencies, model.dt, **common)
+        if by_time is not None:
+            if n_preview and preview_unit != 1.0:
+                by_time[:, n:] /= preview_unit  # in place in the period buffer
+            periodic_fill(out.disturbance, _split(by_time[:, :n], n, batch))
+            if n_preview:
+                periodic_fill(out.preview, _split(by_time[:, n:], n_preview, n_tracks, batch))  # type: ignore[arg-type]
+            return out
+    by_time = harmonic_series(coefficients, model.frequencies, model.dt, n_steps, **common)
+    if n_preview and preview_unit != 1.0:
+        by_time[:, n:] /= preview_unit
+    if out is not None:  # off the FFT grid
+        out.disturbance[...] = _split(by_time[:, :n], n, batch)
+        if n_preview:
+            out.preview[...] = _split(by_time[:, n:], n_preview, n_tracks, batch)  # type: ignore[index]
+        return out
     return VehicleInputs(
-        height=part(road[:, :q], q),
-        velocity=part(road[:, q:], q),
-        disturbance=part(by_time[:, :n], n),
-        preview=part(by_time[:, n:], n_preview, n_tracks) if n_preview else None,
+        height=_split(road[:, :q], q, batch),
+        velocity=_split(road[:, q:], q, batch),
+        disturbance=_split(by_time[:, :n], n, batch),
+        preview=_split(by_time[:, n:], n_preview, n_tracks, batch) if n_preview else None,
     )
+
+
+def _split(a: npt.NDArray[Any], *shape: Any) -> FloatArray:
+    """(T, k, B) -> (T, *shape, *batch): the component and batch axes of a series."""
+    *dims, batch = shape
+    return a.reshape((a.shape[0], *dims, *batch))
+
+
+def _check_destinations(out: VehicleInputs, n_steps: int, q: int, n: int, n_preview: int,
+                        n_tracks: int, batch: tuple[int, ...]) -> None:  # fmt: skip
+    wanted = {"height": (n_steps, q, *batch), "velocity": (n_steps, q, *batch),
+              "disturbance": (n_steps, n, *batch)}  # fmt: skip
+    if n_preview:
+        wanted["preview"] = (n_steps, n_preview, n_tracks, *batch)
+    for name, shape in wanted.items():
+        dest = getattr(out, name)
+        if not isinstance(dest, np.ndarray) or dest.shape != shape:
+            got = getattr(dest, "shape", type(dest).__name__)
+            raise ValueError(f"out.{name} must be an array of shape {shape}, got {got}")
 
 
 def draw_track_phases(rng: np.random.Generator, n_tracks: int, n_harmonics: int,
