@@ -283,6 +283,7 @@ def _one_period(
         np.multiply(flat, 0.5, out=spectrum[:, grid.span], casting="same_kind")
     else:
         spectrum[:, bins] = 0.5 * flat
+    global _pocketfft
     if keep_output and work is not None and _pocketfft is not None:
         # scipy.fft.irfft(spectrum, n=P, norm="forward") without a fresh output array:
         # its own transform (inorm 0: no factor), written into a buffer kept in work.
@@ -291,8 +292,11 @@ def _one_period(
         if period is None:
             real = np.float32 if single_precision else np.float64
             period = work[key] = np.empty((shape[0], n_period), dtype=real)
-        _pocketfft.c2r(spectrum, (1,), n_period, False, 0, period, _fft_workers(workers))
-        return period
+        try:
+            _pocketfft.c2r(spectrum, (1,), n_period, False, 0, period, _fft_workers(workers))
+            return period
+        except (TypeError, ValueError, AttributeError):  # pragma: no cover - scipy changed
+            _pocketfft = None  # its private transform: the public one from here on
     return scipy.fft.irfft(spectrum, n=n_period, axis=-1, norm="forward", workers=workers)
 
 
