@@ -114,6 +114,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
         assert row["optimality_ratio"] == agent["optimality_ratio"]["mean"]
         assert report["config"]["road_seeds"] == [1_000_000, 1_000_001]
         assert report["training"]["seed"] == seed
+        assert report["training"]["kernel_threads"] == 1  # trials share the cores
     board = json.loads((out / "leaderboard.json").read_text())
     assert board["sweep"]["suite_version"] == SUITE_VERSION
     assert board["trials"] == {"finished": 2, "failed": 2, "unfinished": 0, "pending": 0}

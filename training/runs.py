@@ -87,6 +87,13 @@ class RunPlan:
     tensorboard: bool
 
 
+def kernel_threads() -> int:
+    """Threads the compiled vector step may use for 1024+ vehicles (1 without it)."""
+    from gym_suspension import vehicle_kernel
+
+    return 1 if vehicle_kernel.compiled is None else int(vehicle_kernel.compiled.threads())
+
+
 def _positive(name: str, value: Any, *, allow_zero: bool = False) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise TypeError(f"{name} must be an integer, got {value!r}")
@@ -417,6 +424,7 @@ def train(plan: RunPlan) -> Path:
         "steps_per_s": done / max(train_time, 1e-9),
         "interrupted": interrupted,
         "torch_threads": plan.torch_threads,
+        "kernel_threads": kernel_threads(),
         "device": plan.device,
         "vector_env": plan.vector,
         "norm_obs": plan.norm_obs,

@@ -44,6 +44,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from gym_suspension.vehicle_kernel import THREADS_VARIABLE
 from training.tasks import SUITE, SUITE_VERSION, Task, select_tasks
 
 REPO = Path(__file__).resolve().parents[1]
@@ -476,6 +477,8 @@ def execute_train_py(
     }
     _write_json(state_path, state)
     env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
+    # Trials share the cores: the compiled step stays on one thread unless told otherwise.
+    env.setdefault(THREADS_VARIABLE, "1")
     start = time.perf_counter()
     log_path = folder / "train.log"
     with log_path.open("a") as log, (folder / "train.err").open("a") as err:
