@@ -214,10 +214,10 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
             cart.step(pool[i & 15])
         return (time.perf_counter() - t0) / count
 
-    # The compiled step splits 1024+ vehicles over two threads when it may (see
-    # vehicle_kernel.default_threads); one thread and two alternate, beside CartPole.
+    # The compiled step can split 1024+ vehicles over two threads (GYM_SUSPENSION_THREADS=2,
+    # see vehicle_kernel.default_threads): one thread and two alternate, beside CartPole.
     kernel = vehicle_kernel.compiled
-    two = kernel is not None and n >= 1024 and vehicle_kernel.default_threads() == 2
+    two = kernel is not None and n >= 1024
     counts = [1, 2] if two else [1]
     default = kernel.threads() if two else 1
     best = dict.fromkeys(counts, math.inf)

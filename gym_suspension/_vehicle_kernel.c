@@ -518,8 +518,8 @@ work_doubles(const Consts *c)
  * core busy with another process) the calling thread takes the chunks itself: two
  * threads never wait for each other longer than one chunk. At 4096 full cars the step is
  * bound by memory traffic, which a second core adds to. The count is set by threads()
- * (gym_suspension.vehicle_kernel sets it at import from GYM_SUSPENSION_THREADS, default
- * min(2, usable CPUs)). */
+ * (gym_suspension.vehicle_kernel sets it at import from GYM_SUSPENSION_THREADS; default 1:
+ * on a virtual machine whose host preempts the helper mid-chunk, the caller waits for it). */
 #define SPLIT_VEHICLES 1024
 #define CHUNK_BLOCKS 2
 /* After a job the helper spins for the next one for SPIN_NS, then sleeps on a condition

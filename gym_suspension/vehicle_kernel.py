@@ -35,21 +35,19 @@ THREADS_VARIABLE = "GYM_SUSPENSION_THREADS"
 def default_threads(environ: Mapping[str, str] | None = None) -> int:
     """Threads the compiled vector step may use for 1024 or more vehicles: 1 or 2.
 
-    ``GYM_SUSPENSION_THREADS`` sets it; by default 2 when this process may run on two or
-    more CPUs (``os.sched_getaffinity``), else 1. Set it to 1 where several envs share the
-    cores (a sweep running trials side by side).
+    ``GYM_SUSPENSION_THREADS=2`` asks for a second thread; by default, or with ``1``, the
+    step runs on the calling thread. Two threads pay where a second core is free and stays
+    free: on the 2-vCPU virtual machine of the README's table a step of 4096 full cars
+    took from 0.7x to 1.6x the time of one thread, run to run (a helper that the host
+    preempts holds up the step it works on).
     """
     environ = os.environ if environ is None else environ
     given = environ.get(THREADS_VARIABLE)
-    if given is not None and given.strip() != "":
-        if given.strip() not in ("1", "2"):
-            raise ValueError(f"{THREADS_VARIABLE} must be 1 or 2, got {given!r}")
-        return int(given)
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        usable = os.cpu_count() or 1
-    return 2 if usable >= 2 else 1
+    if given is None or given.strip() == "":
+        return 1
+    if given.strip() not in ("1", "2"):
+        raise ValueError(f"{THREADS_VARIABLE} must be 1 or 2, got {given!r}")
+    return int(given)
 
 
 if compiled is not None:

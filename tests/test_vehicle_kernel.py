@@ -333,4 +333,5 @@ def test_thread_count_is_checked() -> None:
     with pytest.raises(ValueError, match="GYM_SUSPENSION_THREADS must be 1 or 2, got 'four'"):
         vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": "four"})
     assert vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": "1"}) == 1
-    assert vehicle_kernel.default_threads({}) in (1, 2)
+    assert vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": " 2 "}) == 2
+    assert vehicle_kernel.default_threads({}) == 1  # one thread unless asked
