@@ -187,6 +187,57 @@ free_consts(Consts *c)
     c->first = NULL;
 }
 
+/* ----- memory aligned to cache lines --------------------------------------------------------
+ * The blocks load and store whole vectors of 8 doubles (64 bytes): from a 16-byte aligned
+ * address (malloc's, numpy's) each of them spans two cache lines. Work areas and the
+ * arrays episode_step returns are aligned to ALIGN bytes; the Python side aligns the state,
+ * the forces and the road tables likewise (gym_suspension.vehicle_kernel.aligned_empty).
+ * At 4096 full cars on an AMD EPYC, the aligned work area alone took the step from
+ * 219-268 us (depending on where malloc put it) to 212-226 us, and the aligned state
+ * and tables then took it to 193-201 us. */
+#define ALIGN 64
+
+static void *
+aligned_malloc(void *Py_UNUSED(ctx), size_t size)
+{
+    void *ptr = NULL;
+    return posix_memalign(&ptr, ALIGN, size ? size : 1) == 0 ? ptr : NULL;
+}
+
+static void *
+aligned_calloc(void *ctx, size_t count, size_t size)
+{
+    if (size != 0 && count > (size_t)-1 / size) return NULL;
+    void *ptr = aligned_malloc(ctx, count * size);
+    if (ptr != NULL) memset(ptr, 0, count * size);
+    return ptr;
+}
+
+/* realloc keeps the contents but not the alignment: move them when it is lost. */
+static void *
+aligned_realloc(void *ctx, void *ptr, size_t size)
+{
+    void *moved = realloc(ptr, size ? size : 1);
+    if (moved == NULL || (uintptr_t)moved % ALIGN == 0) return moved;
+    void *fresh = aligned_malloc(ctx, size);
+    if (fresh != NULL) memcpy(fresh, moved, size);
+    free(moved);
+    return fresh;
+}
+
+static void
+aligned_free(void *Py_UNUSED(ctx), void *ptr, size_t Py_UNUSED(size))
+{
+    free(ptr);
+}
+
+/* numpy's allocation policy (NEP 49) while episode_step makes its arrays: they own their
+ * data, freed by aligned_free whatever policy is active then. */
+static PyDataMem_Handler aligned_handler = {
+    "gym_suspension_aligned_64", 1,
+    {NULL, aligned_malloc, aligned_calloc, aligned_realloc, aligned_free}};
+static PyObject *aligned_policy; /* its capsule */
+
 /* ----- the arithmetic of one step of B vehicles ------------------------------------------- */
 
 /* One step's arrays. Inputs and X have rows S doubles apart (row l of X at X + l * S);
@@ -295,15 +346,19 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
         double *restrict local = work + (n + q) * W;                                          \
         vec acc[VECS], cost[VECS], zero = {0};                                                \
         for (Py_ssize_t b = b_first; b < b_end; b++) {                                        \
-            Py_ssize_t j0 = b * W;                                                            \
+            Py_ssize_t j0 = b * W, ahead = b + 1 < b_end ? j0 + W : -1;                       \
             sources(c, R, j0, src);                                                           \
-            if (b + 1 < b_end) prefetch_block(c, R, j0 + W, W);                               \
+            if (ahead >= 0) prefetch_block(c, R, ahead, W);                                   \
             for (int l = 0; l < n + m + 2 * q; l++) { /* rows B apart share L1 sets */       \
                 memcpy(local + l * W, src[l], W * sizeof(double));                            \
                 src[l] = local + l * W;                                                       \
             }                                                                                 \
             for (int v = 0; v < VECS; v++) cost[v] = zero;                                    \
             for (int i = 0; i < p + q + n; i++) {                                             \
+                if (ahead >= 0 && i < n + 2 * q) { /* the next block's table row i */         \
+                    const double *t = table_row(c, R, i) + ahead;                             \
+                    for (int off = 0; off < W; off += 8) __builtin_prefetch(t + off, 0, 2);   \
+                }                                                                             \
                 if (i < p + q)                                                                \
                     for (int v = 0; v < VECS; v++) acc[v] = zero;                             \
                 else                                                                          \
@@ -337,27 +392,34 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
         }                                                                                     \
     }
 
-/* Ask for the next block's rows (inputs to read, outputs to write) while this one is
- * computed: with tens of rows in flight the hardware prefetchers lose track of them. Into
- * L2 (locality 2), not L1: the rows of the block in work fill most of L1 (8-15 % faster
- * than L1 prefetches at 4096 full cars, measured on an AMD EPYC). */
+/* Ask for the rows the next block (from j0) writes and reads, except the road tables,
+ * while this one is computed: X, U and the outputs y, which stay in the caches from step
+ * to step. Into L2 (locality 2), not L1: the rows of the block in work fill most of L1
+ * (8-15 % faster than L1 prefetches at 4096 full cars, measured on an AMD EPYC). */
 static inline void
 prefetch_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W)
 {
-    int n = c->n, m = c->m, q = c->q, p = c->p;
+    int n = c->n, m = c->m, p = c->p;
     Py_ssize_t S = R->S;
     for (int off = 0; off < W; off += 8) {
-        for (int l = 0; l < n; l++) {
-            __builtin_prefetch(R->X + l * S + j0 + off, 1, 2);
-            __builtin_prefetch(R->d + l * S + j0 + off, 0, 2);
-        }
+        for (int l = 0; l < n; l++) __builtin_prefetch(R->X + l * S + j0 + off, 1, 2);
         for (int l = 0; l < m; l++) __builtin_prefetch(R->U + l * S + j0 + off, 0, 2);
-        for (int l = 0; l < q; l++) {
-            __builtin_prefetch(R->r + l * S + j0 + off, 0, 2);
-            __builtin_prefetch(R->pv + l * S + j0 + off, 0, 2);
-        }
         for (int i = 0; i < p; i++) __builtin_prefetch(R->y[i] + j0 + off, 1, 2);
     }
+}
+
+/* The road tables' rows (d, then r, then p: n + 2q rows), read once per episode and so
+ * from memory: the block loop asks for row t of the next block's while it computes its
+ * own row t. Asked for at the start of the block with the other rows, the ~400 lines of a
+ * full car's block queue up and the block waits for its table rows: spread out, the step
+ * of 4096 full cars took 1.5x less time (AMD EPYC). */
+static inline const double *
+table_row(const Consts *c, const Rows *R, int t)
+{
+    int n = c->n, q = c->q;
+    Py_ssize_t S = R->S;
+    if (t < n) return R->d + t * S;
+    return t < n + q ? R->r + (t - n) * S : R->pv + (t - n - q) * S;
 }
 
 /* The flags, the new state and the observation of the block of vehicles [j0, j0 + W). */
@@ -367,15 +429,18 @@ finish_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W, const double 
 {
     int n = c->n, q = c->q;
     Py_ssize_t S = R->S;
+    /* The constants in locals: stores through char pointers may alias them (the loops
+     * would reload them at every vehicle, and not vectorise). */
     char *restrict bump = R->bump + j0, *restrict liftoff = R->liftoff + j0;
+    const double rattle = c->rattle;
     for (int j = 0; j < W; j++) bump[j] = liftoff[j] = 0;
-    for (int s = 0; s < c->ns; s++) {
+    for (int s = 0, ns = c->ns; s < ns; s++) {
         const double *restrict ys = R->y[(int)c->susp_rows[s]] + j0;
-        for (int j = 0; j < W; j++) bump[j] |= (char)(fabs(ys[j]) > c->rattle);
+        for (int j = 0; j < W; j++) bump[j] |= (char)(fabs(ys[j]) > rattle);
     }
     for (int i = 0; i < q; i++) {
         const double *restrict ti = tire + i * W;
-        double load = c->static_load[i];
+        const double load = c->static_load[i];
         for (int j = 0; j < W; j++) liftoff[j] |= (char)(ti[j] > load);
     }
     for (int i = 0; i < n; i++) memcpy(R->X + i * S + j0, next + i * W, W * sizeof(double));
@@ -395,7 +460,8 @@ finish_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W, const double 
         for (int i = 0; i < q; i++) {
             const double *restrict h = R->r_next + i * S + j0;
             float *restrict z = R->obs + (n + i) * S + j0;
-            for (int j = 0; j < W; j++) z[j] = (float)(h[j] * c->inv_road_rms);
+            const double inv_rms = c->inv_road_rms;
+            for (int j = 0; j < W; j++) z[j] = (float)(h[j] * inv_rms);
         }
 }
 
@@ -487,14 +553,22 @@ run_span(const Job *job, Py_ssize_t j0, Py_ssize_t j1, double *restrict work)
     if (j1 == B)
         for (Py_ssize_t j = whole > j0 ? whole : j0; j < B; j++) step_one(c, R, j, work);
     if (job->time == NULL) return 0;
-    int any = job->ended;
+    /* Local restrict pointers: through job-> every char store would reload them. */
+    double *restrict time = job->time, *restrict reward = job->reward;
+    char *restrict terminated = job->terminated, *restrict truncated = job->truncated;
+    const double *restrict cost = R->cost;
+    const char *restrict bump = R->bump, *restrict liftoff = R->liftoff;
+    const double t = job->t, neg_scale = job->neg_scale;
+    const char on_bump = (char)job->stop_on_bump, on_liftoff = (char)job->stop_on_liftoff;
+    const char ended = (char)job->ended;
+    char any = ended;
     for (Py_ssize_t j = j0; j < j1; j++) {
-        job->time[j] = job->t;
-        job->reward[j] = job->neg_scale * R->cost[j];
-        job->terminated[j] = (R->bump[j] && job->stop_on_bump) ||
-                             (R->liftoff[j] && job->stop_on_liftoff);
-        job->truncated[j] = (char)job->ended;
-        any |= job->terminated[j];
+        time[j] = t;
+        reward[j] = neg_scale * cost[j];
+        char stop = (char)((bump[j] & on_bump) | (liftoff[j] & on_liftoff));
+        terminated[j] = stop;
+        truncated[j] = ended;
+        any |= stop;
     }
     copy_rows(R->U, c->m, B, j0, j1, job->force);
     copy_rows(R->r, c->q, B, j0, j1, job->height);
@@ -617,7 +691,7 @@ helper_start(size_t work_doubles)
 {
     Helper *h = calloc(1, sizeof(Helper));
     if (h == NULL) return NULL;
-    h->work = malloc(work_doubles * sizeof(double));
+    h->work = aligned_malloc(NULL, work_doubles * sizeof(double));
     h->owner = getpid();
     if (h->work == NULL || pthread_mutex_init(&h->lock, NULL) != 0) goto fail;
     if (pthread_cond_init(&h->wake, NULL) != 0) goto fail;
@@ -692,15 +766,21 @@ threads(PyObject *Py_UNUSED(module), PyObject *args)
 static void
 forces(const Consts *c, const void *actions, int single, Py_ssize_t B, double *restrict U)
 {
-    const float *af = (const float *)actions;
-    const double *ad = (const double *)actions;
-    for (Py_ssize_t j = 0; j < B; j++)
-        for (int i = 0; i < c->m; i++) {
-            double a = single ? (double)af[j * c->m + i] : ad[j * c->m + i];
+    /* Row by row: stores to the m rows B apart in turn stall on 4K aliasing with the loads
+     * of the actions (one pass over all rows took about a tenth of the full car's step). */
+    const float *restrict af = (const float *)actions;
+    const double *restrict ad = (const double *)actions;
+    int m = c->m;
+    for (int i = 0; i < m; i++) {
+        double limit = c->max_force[i];
+        double *restrict row = U + i * B;
+        for (Py_ssize_t j = 0; j < B; j++) {
+            double a = single ? (double)af[j * m + i] : ad[j * m + i];
             a = a > 1.0 ? 1.0 : a;
             a = a < -1.0 ? -1.0 : a;
-            U[i * B + j] = a * c->max_force[i];
+            row[j] = a * limit;
         }
+    }
 }
 
 /* ValueError naming the first vehicles (up to 8) with a non-finite action; 0 if none. */
@@ -785,7 +865,7 @@ BatchStep_dealloc(BatchStep *self)
 {
     helper_stop(self->helper);
     free_consts(&self->c);
-    PyMem_Free(self->work);
+    free(self->work);
     PyMem_Free(self->yrow);
     Py_XDECREF(self->output_keys);
     Py_TYPE(self)->tp_free((PyObject *)self);
@@ -812,7 +892,7 @@ BatchStep_init(BatchStep *self, PyObject *args, PyObject *kwds)
         PyErr_Format(PyExc_ValueError, "output_keys must be a tuple of %d str", self->c.p);
         return -1;
     }
-    self->work = PyMem_Malloc(work_doubles(&self->c) * sizeof(double));
+    self->work = aligned_malloc(NULL, work_doubles(&self->c) * sizeof(double));
     self->yrow = PyMem_Malloc((size_t)(2 * self->c.p + 1) * sizeof(void *));
     if (self->work == NULL || self->yrow == NULL) {
         PyErr_NoMemory();
@@ -988,33 +1068,39 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     float *z = NULL;
     info = PyDict_New();
     if (info == NULL) goto done;
-    made[0] = new_array(1, B, 0, NPY_DOUBLE, (void **)&time);
-    made[1] = new_array(1, B, 0, NPY_DOUBLE, (void **)&cost);
-    made[2] = new_array(2, m, B, NPY_DOUBLE, (void **)&force); /* rows; info: (B, .) views */
-    made[3] = new_array(2, q, B, NPY_DOUBLE, (void **)&height);
-    made[4] = new_array(2, q, B, NPY_DOUBLE, (void **)&velocity);
-    made[5] = new_array(1, B, 0, NPY_BOOL, (void **)&bump);
-    made[6] = new_array(1, B, 0, NPY_BOOL, (void **)&liftoff);
-    made[7] = new_array(1, B, 0, NPY_DOUBLE, (void **)&reward);
-    for (int i = 0; i < 8; i++)
-        if (made[i] == NULL) goto done;
-    PyObject *term = new_array(1, B, 0, NPY_BOOL, (void **)&terminated);
-    PyObject *trunc = term == NULL ? NULL : new_array(1, B, 0, NPY_BOOL, (void **)&truncated);
-    if (trunc == NULL) {
-        Py_XDECREF(term);
-        goto done;
-    }
+    /* Every array of the results from the aligned policy; on failure (ok = 0, an error
+     * set) the rest are not made. */
+    PyObject *policy = PyDataMem_SetHandler(aligned_policy);
+    if (policy == NULL) goto done;
+    int ok = 1;
+    void **data[8] = {(void **)&time, (void **)&cost, (void **)&force, (void **)&height,
+                      (void **)&velocity, (void **)&bump, (void **)&liftoff, (void **)&reward};
+    int ndims[8] = {1, 1, 2, 2, 2, 1, 1, 1}, types[8] = {NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE,
+        NPY_DOUBLE, NPY_DOUBLE, NPY_BOOL, NPY_BOOL, NPY_DOUBLE};
+    Py_ssize_t lead[8] = {B, B, m, q, q, B, B, B}; /* force, heights, velocities: rows; the
+                                                      info holds their (B, .) views */
+    for (int i = 0; i < 8 && ok; i++)
+        ok = (made[i] = new_array(ndims[i], lead[i], ndims[i] == 2 ? B : 0, types[i], data[i])) != NULL;
+    PyObject *term = NULL, *trunc = NULL, *obs_rows = NULL;
     PyObject **rows = self->rows;
     double **yrow = self->yrow;
-    int bad = 0;
-    for (int i = 0; i < p; i++) {
-        rows[i] = bad ? NULL : new_array(1, B, 0, NPY_DOUBLE, (void **)&yrow[i]);
-        bad = bad || rows[i] == NULL;
-    }
-    PyObject *obs_rows = NULL;
-    if (!bad && with_obs) {
-        obs_rows = new_array(2, n + (road_obs ? q : 0), B, NPY_FLOAT32, (void **)&z);
-        bad = obs_rows == NULL;
+    for (int i = 0; i < p; i++) rows[i] = NULL;
+    ok = ok && (term = new_array(1, B, 0, NPY_BOOL, (void **)&terminated)) != NULL;
+    ok = ok && (trunc = new_array(1, B, 0, NPY_BOOL, (void **)&truncated)) != NULL;
+    for (int i = 0; i < p && ok; i++)
+        ok = (rows[i] = new_array(1, B, 0, NPY_DOUBLE, (void **)&yrow[i])) != NULL;
+    if (ok && with_obs)
+        ok = (obs_rows = new_array(2, n + (road_obs ? q : 0), B, NPY_FLOAT32, (void **)&z)) != NULL;
+    PyObject *previous = PyDataMem_SetHandler(policy); /* back to the caller's policy */
+    Py_DECREF(policy);
+    Py_XDECREF(previous);
+    int bad = !ok || previous == NULL;
+    if (bad) {
+        for (int i = 0; i < p; i++) Py_XDECREF(rows[i]);
+        Py_XDECREF(term);
+        Py_XDECREF(trunc);
+        Py_XDECREF(obs_rows);
+        goto done;
     }
     /* Into the dict in the single env's order (it owns them from here). */
     bad = bad || set_item(info, key_time, Py_NewRef(made[0])) < 0 ||
@@ -1398,6 +1484,8 @@ PyInit__vehicle_kernel(void)
     if (!key_time || !key_cost || !key_force || !key_height || !key_velocity || !key_bump ||
         !key_liftoff)
         return NULL;
+    aligned_policy = PyCapsule_New(&aligned_handler, "mem_handler", NULL);
+    if (aligned_policy == NULL) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) return NULL;
     if (PyModule_AddObjectRef(m, "ScalarStep", (PyObject *)&ScalarStepType) < 0 ||

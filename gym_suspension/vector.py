@@ -36,7 +36,7 @@ from gym_suspension.params import QuarterCarParams
 from gym_suspension.road import RoadProfile
 from gym_suspension.vector_cars import Cars, RoadTables
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_kernel import compiled, kernel_constants
+from gym_suspension.vehicle_kernel import aligned_zeros, compiled, kernel_constants
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
 from gym_suspension.vehicles.discrete import VehicleModel
 from gym_suspension.vehicles.step import vehicle_step
@@ -121,8 +121,8 @@ class QuarterCarVectorEnv(VectorEnv):
         if config.param_ranges:
             self._models = [self.vehicle_model] * n
         self._tables: RoadTables | None = None
-        self._X = np.zeros((states, n))  # the state
-        self._U = np.zeros((1, n))  # the forces of the last step (N)
+        self._X = aligned_zeros((states, n))  # the state (aligned for the compiled step)
+        self._U = aligned_zeros((1, n))  # the forces of the last step (N)
         self._phases = np.zeros((config.n_harmonics, n))
         self._k: int | None = 0  # common step index while the cars are in sync
         self._steps = np.zeros(n, dtype=np.int64)  # per-car step index otherwise

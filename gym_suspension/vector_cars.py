@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.vehicle_config import VehicleConfig
+from gym_suspension.vehicle_kernel import aligned_empty
 from gym_suspension.vehicles.discrete import VehicleInputs, VehicleModel, vehicle_inputs
 
 FloatArray = npt.NDArray[np.float64]
@@ -46,7 +47,7 @@ class RoadTables:
         T = config.n_episode_steps + 1
         n = num_envs
         states = config.description.n_states
-        self.disturbance = np.empty((T, states, n))
+        self.disturbance = aligned_empty((T, states, n))  # read by the compiled step
         self.height = np.empty((T, n), dtype=np.float32)
         self.velocity = np.empty((T, n), dtype=np.float32)
         self.preview: npt.NDArray[np.float32] | None = None

@@ -9,6 +9,7 @@ not know which one it holds. The tests hold them equal.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -52,6 +53,36 @@ def default_threads(environ: Mapping[str, str] | None = None) -> int:
 
 if compiled is not None:
     compiled.threads(default_threads())
+
+
+CACHE_LINE = 64
+"""Bytes the compiled step's vectors span (8 doubles): its arrays start at multiples of it."""
+
+
+Shape = int | tuple[int, ...]
+
+
+def aligned_empty(shape: Shape, dtype: npt.DTypeLike = np.float64) -> npt.NDArray[Any]:
+    """An uninitialised C-ordered array whose data starts at a multiple of :data:`CACHE_LINE`.
+
+    numpy's allocations are 16-byte aligned, so each 64-byte vector the compiled step loads
+    from them (the state, the forces, the road tables) spans two cache lines; aligned, the
+    step of 4096 full cars takes about 10 % less time (AMD EPYC). The array is a view of a
+    slightly larger buffer; it behaves as any other array.
+    """
+    dtype = np.dtype(dtype)
+    dims = (shape,) if isinstance(shape, int) else tuple(shape)
+    size = math.prod(dims) * dtype.itemsize
+    buffer = np.empty(size + CACHE_LINE, dtype=np.uint8)
+    start = -buffer.ctypes.data % CACHE_LINE
+    return buffer[start : start + size].view(dtype).reshape(dims)
+
+
+def aligned_zeros(shape: Shape, dtype: npt.DTypeLike = np.float64) -> npt.NDArray[Any]:
+    """:func:`aligned_empty`, filled with zeros."""
+    out = aligned_empty(shape, dtype)
+    out.fill(0)
+    return out
 
 
 def kernel_constants(model: VehicleModel, config: VehicleConfig) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from gym_suspension.checks import check_option_keys, check_vector_args
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_kernel import compiled, kernel_constants
+from gym_suspension.vehicle_kernel import aligned_empty, aligned_zeros, compiled, kernel_constants
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
 from gym_suspension.vehicles.discrete import draw_track_phases, vehicle_inputs
 from gym_suspension.vehicles.piecewise import ContactRoad, piecewise_vehicle_step
@@ -73,17 +73,18 @@ class VehicleVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._max_forces = config.max_forces[:, None]
         self._damper = config.damper  # semi-active dampers, or None
-        self._X = np.zeros((v.n_states, n))
-        self._U = np.zeros((v.n_inputs, n))  # the last forces (N)
+        # The compiled step's arrays start at cache lines (see vehicle_kernel.aligned_empty).
+        self._X = aligned_zeros((v.n_states, n))
+        self._U = aligned_zeros((v.n_inputs, n))  # the last forces (N)
         self._steps = np.zeros(n, dtype=np.int64)
         self._phases = np.zeros((v.n_tracks, config.n_harmonics, n))
         self._pending: npt.NDArray[np.intp] | None = None
         self._started = False
         self._all = np.arange(n)
         T = config.n_episode_steps + 1  # the observation after the last step needs row T
-        self._disturbance = np.empty((T, v.n_states, n))
-        self._height = np.empty((T, v.n_contacts, n))
-        self._velocity = np.empty((T, v.n_contacts, n))
+        self._disturbance = aligned_empty((T, v.n_states, n))
+        self._height = aligned_empty((T, v.n_contacts, n))
+        self._velocity = aligned_empty((T, v.n_contacts, n))
         self._state_obs = config.obs_mode == "state"
         # The compiled step (the same loops as the single env's), when it is built.
         self._batch = None

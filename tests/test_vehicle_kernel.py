@@ -10,7 +10,7 @@ import pytest
 
 import gym_suspension
 from gym_suspension import vehicle_kernel
-from gym_suspension.vehicle_vector import VehicleVectorEnv
+from gym_suspension.vehicle_vector import FullCarVectorEnv, VehicleVectorEnv
 from gym_suspension.vehicles.discrete import VehicleInputs
 
 IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
@@ -335,3 +335,42 @@ def test_thread_count_is_checked() -> None:
     assert vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": "1"}) == 1
     assert vehicle_kernel.default_threads({"GYM_SUSPENSION_THREADS": " 2 "}) == 2
     assert vehicle_kernel.default_threads({}) == 1  # one thread unless asked
+
+
+@pytest.mark.parametrize("shape", [7, (3, 5), (2, 3, 129), (0,), (4, 0)])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32, np.int64, bool])
+def test_aligned_arrays_start_at_a_cache_line(shape, dtype) -> None:
+    empty = vehicle_kernel.aligned_empty(shape, dtype)
+    zeros = vehicle_kernel.aligned_zeros(shape, dtype)
+    dims = (shape,) if isinstance(shape, int) else shape
+    for a in (empty, zeros):
+        assert a.shape == dims and a.dtype == np.dtype(dtype)
+        assert a.flags.c_contiguous and a.flags.writeable
+        assert a.size == 0 or a.ctypes.data % vehicle_kernel.CACHE_LINE == 0
+    assert not zeros.any()
+    zeros[...] = 1  # writes stay inside the array's own bytes
+    assert zeros.all() and zeros.sum() == zeros.size
+
+
+def test_vector_step_arrays_start_at_cache_lines() -> None:
+    """The state, forces and road tables the compiled step reads, and the observation and
+    info arrays it returns, start at cache lines; numpy's own policy is back afterwards."""
+    from numpy._core.multiarray import get_handler_name
+
+    line = vehicle_kernel.CACHE_LINE
+    venv = FullCarVectorEnv(num_envs=64, **SHORT)
+    venv.reset(seed=0)
+    for name in ("_X", "_U", "_disturbance", "_height", "_velocity"):
+        assert getattr(venv, name).ctypes.data % line == 0, name
+    before = get_handler_name()
+    obs, reward, terminated, truncated, info = venv.step(np.zeros((64, 4)))
+    assert get_handler_name() == before
+    for name, a in [("obs", obs), ("reward", reward), ("terminated", terminated),
+                    ("truncated", truncated), *info.items()]:  # fmt: skip
+        assert a.ctypes.data % line == 0, name
+    # An array made under the aligned policy can still grow (realloc keeps its values).
+    cost = info["cost"].copy()
+    grown = info["cost"]
+    grown.resize(100_000, refcheck=False)
+    np.testing.assert_array_equal(grown[:64], cost)
+    assert grown.ctypes.data % line == 0 and not grown[64:].any()
