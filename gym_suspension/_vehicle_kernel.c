@@ -245,12 +245,20 @@ static PyObject *aligned_policy; /* its capsule */
  * the next step, r_next) float32 rows S apart. */
 typedef struct {
     double *X;
-    const double *U, *d, *r, *pv, *r_next;
+    double *U; /* the forces: read, or (with actions) written from the actions */
+    const double *d, *r, *pv, *r_next;
     double *const *y;
     double *cost;
     char *bump, *liftoff;
     float *obs;
     Py_ssize_t S;
+    /* Optional (NULL): the actions (B, m), float32 if single, from which the step makes
+     * the forces U (clipped to [-1, 1], times max_force) as it loads each block; and rows
+     * (m, B), (q, B), (q, B) into which it copies the forces, road heights and velocities
+     * of the info while they are in L1. */
+    const void *actions;
+    int single;
+    double *info_force, *info_height, *info_velocity;
 } Rows;
 
 static float
@@ -276,6 +284,47 @@ sources(const Consts *c, const Rows *R, Py_ssize_t j, const double **src)
     }
 }
 
+/* Actuator i's force of vehicle j from its action: clipped to [-1, 1], times max_force. */
+static inline double
+force_of(const Consts *c, const Rows *R, Py_ssize_t j, int i)
+{
+    Py_ssize_t at = j * c->m + i;
+    double a = R->single ? (double)((const float *)R->actions)[at]
+                         : ((const double *)R->actions)[at];
+    a = a > 1.0 ? 1.0 : a;
+    a = a < -1.0 ? -1.0 : a;
+    return a * c->max_force[i];
+}
+
+/* The block's source rows [j0, j0 + W) into `local` (rows B apart share L1 sets: the sums
+ * read them from there), src pointing at them. With actions, the force rows are made
+ * from them instead (and stored into U); with info rows, the forces, road heights and
+ * velocities go there too, from L1. */
+static inline void
+load_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W, const double **src,
+           double *restrict local)
+{
+    int n = c->n, m = c->m, q = c->q;
+    Py_ssize_t S = R->S;
+    for (int l = 0; l < n + m + 2 * q; l++) {
+        double *restrict row = local + l * W;
+        if (R->actions != NULL && l >= n && l < n + m) {
+            int i = l - n;
+            for (int j = 0; j < W; j++) row[j] = force_of(c, R, j0 + j, i);
+            memcpy(R->U + i * S + j0, row, W * sizeof(double));
+        } else {
+            memcpy(row, src[l], W * sizeof(double));
+        }
+        src[l] = row;
+    }
+    if (R->info_force == NULL) return;
+    for (int i = 0; i < m; i++) memcpy(R->info_force + i * S + j0, src[n + i], W * sizeof(double));
+    for (int i = 0; i < q; i++) {
+        memcpy(R->info_height + i * S + j0, src[n + m + i], W * sizeof(double));
+        memcpy(R->info_velocity + i * S + j0, src[n + m + q + i], W * sizeof(double));
+    }
+}
+
 /* Vehicle j alone: the reference order of operations (see the blocks below). work: n + q. */
 static void
 step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
@@ -286,6 +335,15 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
     const int *first = c->first;
     const double *src[n + m + 2 * q];
     sources(c, R, j, src);
+    if (R->actions != NULL)
+        for (int i = 0; i < m; i++) R->U[i * S + j] = force_of(c, R, j, i);
+    if (R->info_force != NULL) {
+        for (int i = 0; i < m; i++) R->info_force[i * S + j] = R->U[i * S + j];
+        for (int i = 0; i < q; i++) {
+            R->info_height[i * S + j] = R->r[i * S + j];
+            R->info_velocity[i * S + j] = R->pv[i * S + j];
+        }
+    }
     double cost = 0.0;
     for (int i = 0; i < p; i++) {
         double acc = 0.0;
@@ -349,10 +407,7 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
             Py_ssize_t j0 = b * W, ahead = b + 1 < b_end ? j0 + W : -1;                       \
             sources(c, R, j0, src);                                                           \
             if (ahead >= 0) prefetch_block(c, R, ahead, W);                                   \
-            for (int l = 0; l < n + m + 2 * q; l++) { /* rows B apart share L1 sets */       \
-                memcpy(local + l * W, src[l], W * sizeof(double));                            \
-                src[l] = local + l * W;                                                       \
-            }                                                                                 \
+            load_block(c, R, j0, W, src, local);                                              \
             for (int v = 0; v < VECS; v++) cost[v] = zero;                                    \
             for (int i = 0; i < p + q + n; i++) {                                             \
                 if (ahead >= 0 && i < n + 2 * q) { /* the next block's table row i */         \
@@ -523,21 +578,11 @@ vector_width(PyObject *Py_UNUSED(module), PyObject *args)
 typedef struct {
     const Consts *c;
     const Rows *R;
-    double *time, *reward, *force, *height, *velocity; /* (B), (B), (m, B), (q, B), (q, B) */
+    double *time, *reward; /* (B) each */
     char *terminated, *truncated;
     double t, neg_scale;
     int stop_on_bump, stop_on_liftoff, ended;
 } Job;
-
-/* Columns [j0, j1) of rows (k, B) into out (k, B): the info holds the transpose, (B, k)
- * without a strided copy (about 1.25x faster at 4096 full cars than writing (B, k)). */
-static void
-copy_rows(const double *restrict rows, int k, Py_ssize_t B, Py_ssize_t j0, Py_ssize_t j1,
-          double *restrict out)
-{
-    for (int i = 0; i < k; i++)
-        memcpy(out + i * B + j0, rows + i * B + j0, (size_t)(j1 - j0) * sizeof(double));
-}
 
 /* The vehicles [j0, j1) of the job, j0 a multiple of the block size: their blocks, the
  * vehicles left over one by one (when j1 = B), then their per-vehicle reports. Whether
@@ -570,9 +615,6 @@ run_span(const Job *job, Py_ssize_t j0, Py_ssize_t j1, double *restrict work)
         truncated[j] = ended;
         any |= stop;
     }
-    copy_rows(R->U, c->m, B, j0, j1, job->force);
-    copy_rows(R->r, c->q, B, j0, j1, job->height);
-    copy_rows(R->pv, c->q, B, j0, j1, job->velocity);
     return any;
 }
 
@@ -760,27 +802,6 @@ threads(PyObject *Py_UNUSED(module), PyObject *args)
         max_threads = (int)count;
     }
     return PyLong_FromLong(max_threads);
-}
-
-/* actions (B, m) -> U (m, B) forces: clipped to [-1, 1], times max_force. */
-static void
-forces(const Consts *c, const void *actions, int single, Py_ssize_t B, double *restrict U)
-{
-    /* Row by row: stores to the m rows B apart in turn stall on 4K aliasing with the loads
-     * of the actions (one pass over all rows took about a tenth of the full car's step). */
-    const float *restrict af = (const float *)actions;
-    const double *restrict ad = (const double *)actions;
-    int m = c->m;
-    for (int i = 0; i < m; i++) {
-        double limit = c->max_force[i];
-        double *restrict row = U + i * B;
-        for (Py_ssize_t j = 0; j < B; j++) {
-            double a = single ? (double)af[j * m + i] : ad[j * m + i];
-            a = a > 1.0 ? 1.0 : a;
-            a = a < -1.0 ? -1.0 : a;
-            row[j] = a * limit;
-        }
-    }
 }
 
 /* ValueError naming the first vehicles (up to 8) with a non-finite action; 0 if none. */
@@ -987,9 +1008,8 @@ BatchStep_call(BatchStep *self, PyObject *args, PyObject *kwds)
     double *y = v[6].buf, **yrow = self->yrow;
     for (int i = 0; i < c->p; i++) yrow[i] = y + i * B;
     char *flags = v[8].buf;
-    forces(c, v[0].buf, single, B, v[2].buf);
     Rows R = {v[1].buf, v[2].buf, v[3].buf, v[4].buf, v[5].buf, NULL, yrow, v[7].buf, flags,
-              flags + B, with_obs ? (float *)v[9].buf : NULL, B};
+              flags + B, with_obs ? (float *)v[9].buf : NULL, B, v[0].buf, single};
     Job job = {.c = c, .R = &R};
     run_step(self, &job);
     result = Py_NewRef(Py_None);
@@ -1120,10 +1140,9 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
         Py_XDECREF(obs_rows);
         goto done;
     }
-    forces(c, va.buf, single, B, U);
-    Rows R = {X, U, d, r, pv, r_next, yrow, cost, bump, liftoff, z, B};
-    Job job = {.c = c, .R = &R, .time = time, .reward = reward, .force = force,
-               .height = height, .velocity = velocity, .terminated = terminated,
+    Rows R = {X, U, d, r, pv, r_next, yrow, cost, bump, liftoff, z, B, va.buf, single, force,
+              height, velocity};
+    Job job = {.c = c, .R = &R, .time = time, .reward = reward, .terminated = terminated,
                .truncated = truncated, .t = (double)k * self->dt, .neg_scale = -c->reward_scale,
                .stop_on_bump = self->stop_on_bump, .stop_on_liftoff = self->stop_on_liftoff,
                .ended = k + 1 >= self->n_steps};
@@ -1334,10 +1353,9 @@ ScalarStep_call(ScalarStep *self, PyObject *args, PyObject *kwds)
     const double *pv = (const double *)self->velocities.buf + k * c->q;
     double cost;
     char bump, liftoff;
-    forces(c, a, 0, 1, self->u);
     double *yrow[c->p > 0 ? c->p : 1];
     for (int i = 0; i < c->p; i++) yrow[i] = self->y + i;
-    Rows R = {self->x, self->u, d, r, pv, NULL, yrow, &cost, &bump, &liftoff, NULL, 1};
+    Rows R = {self->x, self->u, d, r, pv, NULL, yrow, &cost, &bump, &liftoff, NULL, 1, a, 0};
     step_one(c, &R, 0, self->work);
     PyObject *info = PyDict_New();
     if (info == NULL) return NULL;
