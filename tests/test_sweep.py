@@ -366,12 +366,14 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     train = _load("train_script", REPO / "train.py")
 
     assert list(SUITE) == ["quarter-state", "quarter-preview", "quarter-sensors",
-                           "quarter-preview-f150", "half-state", "full-state",
-                           "tracked-state"]  # fmt: skip
+                           "quarter-preview-f150", "quarter-semi-active", "half-state",
+                           "full-state", "tracked-state"]  # fmt: skip
     references = {"quarter-state": "lqr", "quarter-preview": "preview_lq",
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
-                  "half-state": "lqr", "full-state": "lqr", "tracked-state": "lqr"}  # fmt: skip
+                  "quarter-semi-active": "clipped_lqr", "half-state": "lqr",
+                  "full-state": "lqr", "tracked-state": "lqr"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
+    assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
     for name, task in SUITE.items():
         check_task(task)
         assert task.reference == references[name] and task.test_episodes == 10
@@ -390,9 +392,18 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     assert Task.from_dict(TINY.to_dict()) == TINY
     with pytest.raises(ValueError, match=r"algo_budgets\['sac'\] must be an integer >= 1, got 0"):
         check_task(dataclasses.replace(TINY, algo_budgets={"sac": 0}))
-    with pytest.raises(ValueError, match=r"yardstick must be one of \('clairvoyant', "
-                                         r"'constrained'\), got 'J'"):  # fmt: skip
+    yardsticks = r"\('clairvoyant', 'constrained', 'semi_active_best'\)"
+    with pytest.raises(ValueError, match=rf"yardstick must be one of {yardsticks}, got 'J'"):
         check_task(dataclasses.replace(TINY, yardstick="J"))
+    with pytest.raises(ValueError, match=r"yardstick 'semi_active_best' goes with env_kwargs "
+                                         r"actuator='semi_active'.*actuator None"):  # fmt: skip
+        check_task(dataclasses.replace(TINY, yardstick="semi_active_best"))
+    semi = SUITE["quarter-semi-active"]
+    with pytest.raises(ValueError, match=r"yardstick 'clairvoyant' with actuator 'semi_active'"):
+        check_task(dataclasses.replace(semi, yardstick="clairvoyant"))
+    with pytest.raises(ValueError, match=r"reference must be an analytic controller with obs "
+                                         r"mode 'state'.*'clipped_lqr'.*got 'lqr'"):  # fmt: skip
+        check_task(dataclasses.replace(semi, reference="lqr"))  # not a semi-active law
 
 
 def test_run_scores_against_the_constrained_optimum() -> None:
@@ -408,6 +419,34 @@ def test_run_scores_against_the_constrained_optimum() -> None:
     assert scores["normalised_score"] == pytest.approx(0.1 / 0.175)  # (0.3-0.2)/(0.3-0.125)
     assert scores["reference"]["optimality_ratio"] == pytest.approx(1.2)
     assert scores["yardstick"] == "constrained" and scores["yardstick_cost"] == 0.125
+
+
+def test_run_scores_of_a_semi_active_task_between_its_two_references() -> None:
+    """Scored over the semi-active best found (upper reference); J* (lower bound) beside."""
+    semi = dataclasses.replace(TINY, env_kwargs={"actuator": "semi_active"},
+                               yardstick="semi_active_best", reference="clipped_lqr")  # fmt: skip
+    star, best = 0.05, 0.1
+
+    def entry(cost: float) -> dict:
+        return {"mean_cost": {"mean": cost}, "optimality_ratio": {"mean": cost / star},
+                "sa_best_ratio": {"mean": cost / best}}  # fmt: skip
+
+    controllers = {"agent": entry(0.12), PASSIVE: entry(0.3),
+                   "semi_active_best": entry(best), "clipped_lqr": entry(0.14)}  # fmt: skip
+    report = {"controllers": controllers}
+    scores = run_scores(report, semi)
+    assert scores["optimality_ratio"] == pytest.approx(1.2)  # 0.12 / 0.1
+    assert scores["normalised_score"] == pytest.approx(0.18 / 0.2)  # (0.3-0.12)/(0.3-0.1)
+    assert scores["yardstick"] == "semi_active_best" and scores["yardstick_cost"] == best
+    assert scores["lower_bound"] == {"name": "J*", "optimality_ratio": pytest.approx(2.4),
+                                     "reference_ratio": pytest.approx(2.8)}  # fmt: skip
+    assert scores["reference"]["optimality_ratio"] == pytest.approx(1.4)
+    report["controllers"]["agent"].pop("sa_best_ratio")
+    with pytest.raises(ValueError, match="no sa_best_ratio"):
+        run_scores(report, semi)
+    del report["controllers"]["semi_active_best"]
+    with pytest.raises(ValueError, match=r"no controller\(s\) \['semi_active_best'\]"):
+        run_scores(report, semi)
 
 
 def _report(agent: float, passive: float = 0.3, star: float = 0.1, ref: float = 0.15) -> dict:
@@ -479,6 +518,38 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
     assert "CI undefined with fewer than 2 finished seeds; 1 failed; 1 not finished" in md
     assert "| ppo | sac | 1.000 |" in md
     assert (out / "figures" / "probability_of_improvement.png").stat().st_size > 0
+
+
+def test_leaderboard_rows_of_a_semi_active_task_show_both_references(tmp_path: Path) -> None:
+    pytest.importorskip("rliable")
+    from training.leaderboard import write_leaderboard
+    from training.sweep import SPEC_FILE, SweepSpec
+
+    semi = dataclasses.replace(TINY, name="tiny-semi", env_kwargs={"actuator": "semi_active"},
+                               yardstick="semi_active_best", reference="clipped_lqr")  # fmt: skip
+    out = tmp_path / "sweep"
+    out.mkdir()
+    spec = SweepSpec(tasks={"tiny-semi": semi}, algos=["ppo"], seeds=[0, 1])
+    (out / SPEC_FILE).write_text(json.dumps(spec.to_json()))
+    for seed, agent in enumerate((0.12, 0.13)):
+        scores = {"optimality_ratio": agent / 0.1, "normalised_score": 0.5,
+                  "reference": {"name": "clipped_lqr", "optimality_ratio": 1.4,
+                                "normalised_score": 0.8},
+                  "lower_bound": {"name": "J*", "optimality_ratio": agent / 0.05,
+                                  "reference_ratio": 2.8}}  # fmt: skip
+        folder = out / "trials" / f"tiny-semi__ppo__seed{seed}"
+        folder.mkdir(parents=True)
+        state = {"status": "finished", "attempts": [{}], "result": scores}
+        (folder / "trial.json").write_text(json.dumps(state))
+    (row,) = write_leaderboard(out, reps=REPS)["rows"]
+    assert row["yardstick"] == "semi_active_best"
+    assert row["lower_bound"] == {"name": "J*", "mean": pytest.approx(2.5),
+                                  "reference": pytest.approx(2.8)}  # fmt: skip
+    md = (out / "leaderboard.md").read_text()
+    assert (
+        "J/J_sa_best: over the clairvoyant semi-active best found (upper reference); over "
+        "the active optimum J* (lower bound): mean 2.500, reference 2.800"
+    ) in md
 
 
 def test_importing_the_env_package_stays_light() -> None:

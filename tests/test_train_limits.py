@@ -76,6 +76,24 @@ def test_train_py_on_the_semi_active_quarter_car_reports_its_laws_and_references
             "semi_active_best", "agent", "passive"} <= set(controllers)  # fmt: skip
     ratios = {n: c["optimality_ratio"]["mean"] for n, c in controllers.items()}
     assert min(ratios.values()) >= 1.0 - 1e-9  # the active optimum bounds them all
+    # The suite's semi-active task scores such a report against the semi-active best found
+    # (upper reference), with the active optimum beside it as the lower bound.
+    from training.tasks import SUITE, run_scores
+
+    task = SUITE["quarter-semi-active"]
+    assert task.train_args("ppo", 0)[-2:] == ["--env", 'actuator="semi_active"']
+    scores = run_scores(report, task)
+    best = controllers["semi_active_best"]["mean_cost"]["mean"]
+    agent = controllers["agent"]["mean_cost"]["mean"]
+    passive = controllers["passive"]["mean_cost"]["mean"]
+    assert scores["yardstick"] == "semi_active_best" and scores["yardstick_cost"] == best
+    upper = controllers["agent"]["sa_best_ratio"]["mean"]
+    assert scores["optimality_ratio"] == pytest.approx(upper)
+    assert scores["normalised_score"] == pytest.approx((passive - agent) / (passive - best))
+    assert scores["lower_bound"]["name"] == "J*"
+    assert scores["lower_bound"]["optimality_ratio"] == ratios["agent"] >= 1.0
+    assert scores["reference"]["name"] == "clipped_lqr"
+    assert scores["lower_bound"]["reference_ratio"] == ratios["clipped_lqr"]
 
 
 @pytest.mark.slow

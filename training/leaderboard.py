@@ -265,6 +265,13 @@ def leaderboard_rows(
                 "optimality_ratio": _mean([r["reference"]["optimality_ratio"] for r in done]),
                 "normalised_score": _mean([r["reference"]["normalised_score"] for r in done]),
             }
+            bounds = [r["lower_bound"] for r in done if r.get("lower_bound")]
+            if bounds:  # semi-active tasks: J over the active optimum beside the upper ref.
+                row["lower_bound"] = {
+                    "name": bounds[0]["name"],
+                    "mean": _mean([b["optimality_ratio"] for b in bounds]),
+                    "reference": _mean([b["reference_ratio"] for b in bounds]),
+                }
             rows.append(row)
     return rows
 
@@ -435,6 +442,22 @@ def _fmt_ci(ci: Sequence[float] | None, digits: int = 3) -> str:
     return "" if ci is None else f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
 
 
+def _yardstick_note(row: Mapping[str, Any]) -> list[str]:
+    """What a row's J/J* is over when it is not the clairvoyant J*."""
+    if row.get("yardstick") == "constrained":
+        return ["J/J*_c: over the constrained optimum"]
+    if row.get("yardstick") == "semi_active_best":
+        note = "J/J_sa_best: over the clairvoyant semi-active best found (upper reference)"
+        bound = row.get("lower_bound")
+        if bound:
+            note += (
+                f"; over the active optimum {bound['name']} (lower bound): mean "
+                f"{_fmt(bound['mean'])}, reference {_fmt(bound['reference'])}"
+            )
+        return [note]
+    return []
+
+
 def markdown(board: Mapping[str, Any]) -> str:
     """``leaderboard.md``: the table, the failed trials, probability of improvement."""
     sweep = board["sweep"]
@@ -460,6 +483,7 @@ def markdown(board: Mapping[str, Any]) -> str:
     for r in board["rows"]:
         ref = r["reference"]
         note = [r["ci_note"]] if r["ci_note"] else []
+        note += _yardstick_note(r)
         if r["failed"]:
             note.append(f"{r['failed']} failed")
         if r["unfinished"]:

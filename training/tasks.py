@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-SUITE_VERSION = "3"
+SUITE_VERSION = "4"
 """Version of :data:`SUITE`; bump it whenever any task of the suite changes."""
 
 QUARTER_CAR = "gym_suspension/QuarterCar-v0"
@@ -51,7 +51,15 @@ CONSTRAINED = "constrained"
 """The yardstick of tasks whose force limit binds: ``J*_c``, the constrained clairvoyant
 optimum of each road (the report's ``constrained_optimum`` and ``constrained_ratio``)."""
 
-YARDSTICKS = (YARDSTICK, CONSTRAINED)
+SEMI_ACTIVE = "semi_active_best"
+"""The yardstick of semi-active tasks (``actuator="semi_active"``): ``J_sa_best``, the
+clairvoyant semi-active best found on each road (the report's ``semi_active_best`` and
+``sa_best_ratio``), an **upper** reference of the semi-active optimum (the search is not
+convex: an agent may beat it, J/J_sa_best < 1). The active optimum J* beside it is a
+**lower** bound (every dissipative force is also an active one); the true semi-active
+optimum lies between the two, and the scores report both."""
+
+YARDSTICKS = (YARDSTICK, CONSTRAINED, SEMI_ACTIVE)
 
 PASSIVE = "passive"
 """The controller whose cost is ``J_passive`` (zero force)."""
@@ -92,9 +100,11 @@ class Task:
     n_envs : int or None
         Parallel cars (``--n-envs``); None keeps the algorithm's preset.
     yardstick : str
-        ``"clairvoyant"`` (J*, the default) or ``"constrained"`` (J*_c, for tasks whose
-        ``max_force`` binds); scores are then J/J*_c and (J_passive - J) /
-        (J_passive - J*_c).
+        ``"clairvoyant"`` (J*, the default), ``"constrained"`` (J*_c, for tasks whose
+        ``max_force`` binds; scores are then J/J*_c and (J_passive - J) /
+        (J_passive - J*_c)) or ``"semi_active_best"`` (the labelled references of a
+        semi-active task, :data:`SEMI_ACTIVE`: scores J/J_sa_best and
+        (J_passive - J) / (J_passive - J_sa_best), with J/J* as the lower bound).
     algo_budgets : dict
         Training steps per algorithm where it differs from ``total_timesteps``. The
         off-policy algorithms (one gradient step per environment step) train about ten
@@ -216,6 +226,19 @@ SUITE: dict[str, Task] = {
             "with the preview; yardstick J*_c)",
             algo_budgets=_off_policy_budgets(),
         ),
+        Task(
+            name="quarter-semi-active",
+            env_id=QUARTER_CAR,
+            obs_mode="state",
+            total_timesteps=1_000_000,
+            reference="clipped_lqr",
+            env_kwargs={"actuator": "semi_active"},
+            yardstick=SEMI_ACTIVE,
+            description="quarter car with a semi-active damper (c in [300, 5000] N s/m) in "
+            "place of its passive one, state (clipped LQR; yardstick: the clairvoyant "
+            "semi-active best found, an upper reference; J* beside it, the lower bound)",
+            algo_budgets=_off_policy_budgets(),
+        ),
         # The vehicle family: budgets of the ppo-VEHICLE-state presets (about 12 minutes of
         # PPO each on a 2-core CPU); SAC and TD3 at the quarter car's wall time.
         Task(
@@ -259,8 +282,17 @@ def _positive_int(name: str, value: Any) -> int:
     return value
 
 
-def reference_controllers(env_id: str) -> dict[str, Any]:
-    """The analytic controllers a run on ``env_id`` is compared with, by name."""
+def reference_controllers(
+    env_id: str, env_kwargs: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The analytic controllers a run on ``env_id`` with ``env_kwargs`` is compared with, by
+    name (with semi-active dampers: the semi-active laws and references)."""
+    from baselines.vehicle_evaluate import is_semi_active
+
+    if is_semi_active(env_kwargs):
+        from baselines.vehicle_evaluate import semi_active_evaluation_controllers
+
+        return semi_active_evaluation_controllers()
     if env_id == QUARTER_CAR:
         from baselines.evaluate import baseline_controllers, limited_controllers
 
@@ -304,7 +336,7 @@ def check_task(task: Task) -> Task:
         )
     if "obs_mode" in task.env_kwargs:
         raise ValueError(f"{where} give the observation mode as obs_mode, not in env_kwargs")
-    controllers = reference_controllers(task.env_id)
+    controllers = reference_controllers(task.env_id, task.env_kwargs)
     same_obs = sorted(n for n, c in controllers.items() if c.obs_mode == task.obs_mode)
     if task.reference not in same_obs:
         raise ValueError(
@@ -317,6 +349,13 @@ def check_task(task: Task) -> Task:
         _positive_int(f"{where} n_envs", task.n_envs)
     if task.yardstick not in YARDSTICKS:
         raise ValueError(f"{where} yardstick must be one of {YARDSTICKS}, got {task.yardstick!r}")
+    semi = task.env_kwargs.get("actuator") == "semi_active"
+    if semi != (task.yardstick == SEMI_ACTIVE):
+        raise ValueError(
+            f"{where} yardstick {SEMI_ACTIVE!r} goes with env_kwargs actuator='semi_active' "
+            f"and only with it (a semi-active report has no clairvoyant force plan); got "
+            f"yardstick {task.yardstick!r} with actuator {task.env_kwargs.get('actuator')!r}"
+        )
     for algo, steps in task.algo_budgets.items():
         _positive_int(f"{where} algo_budgets[{algo!r}]", steps)
     freq = task.eval_freq
@@ -364,15 +403,23 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
     -------
     dict
         ``optimality_ratio`` (mean J/J* over the test roads, J/J*_c for a task with the
-        constrained yardstick), ``normalised_score``, the
+        constrained yardstick, J/J_sa_best for a semi-active one, which also gets
+        ``lower_bound``: the agent's and the reference's J/J*), ``normalised_score``, the
         agent's, passive car's and yardstick's mean costs, and ``reference``: the
         reference controller's name, J/J* and normalised score on the same roads.
     """
     controllers = report["controllers"]
-    missing = [n for n in ("agent", PASSIVE, YARDSTICK, task.reference) if n not in controllers]
+    semi = task.yardstick == SEMI_ACTIVE
+    needed = ("agent", PASSIVE, SEMI_ACTIVE if semi else YARDSTICK, task.reference)
+    missing = [n for n in needed if n not in controllers]
     if missing:
         raise ValueError(f"report.json has no controller(s) {missing} (not a train.py report?)")
-    ratio_key = "optimality_ratio"
+    ratio_key = "sa_best_ratio" if semi else "optimality_ratio"
+    if semi and ratio_key not in controllers["agent"]:
+        raise ValueError(
+            f"task {task.name!r} is scored against the semi-active best found, but "
+            "report.json has no sa_best_ratio (was it a semi-active run with references?)"
+        )
     if task.yardstick == CONSTRAINED:
         ratio_key = "constrained_ratio"
         if "constrained_optimum" not in report or ratio_key not in controllers["agent"]:
@@ -390,6 +437,8 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
     j_passive = cost(PASSIVE)
     if task.yardstick == CONSTRAINED:
         j_star = float(np.mean(list(report["constrained_optimum"]["mean_cost"].values())))
+    elif semi:
+        j_star = cost(SEMI_ACTIVE)
     else:
         j_star = cost(YARDSTICK)
 
@@ -398,7 +447,17 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
         return (j_passive - j) / gap if gap > 0 else math.nan
 
     agent = cost("agent")
+    scores: dict[str, Any] = {}
+    if semi:  # the lower bound beside the upper reference: J over the active optimum
+        bound = "constrained_ratio" if "constrained_ratio" in controllers["agent"] else None
+        bound = bound or "optimality_ratio"
+        scores["lower_bound"] = {
+            "name": "J*_c" if bound == "constrained_ratio" else "J*",
+            "optimality_ratio": float(controllers["agent"][bound]["mean"]),
+            "reference_ratio": float(controllers[task.reference][bound]["mean"]),
+        }
     return {
+        **scores,
         "optimality_ratio": ratio("agent"),
         "normalised_score": normalised(agent),
         "mean_cost": agent,
