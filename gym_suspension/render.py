@@ -104,21 +104,95 @@ def import_pygame() -> Any:
     return pygame
 
 
-class SuspensionRenderer:
-    """Draws a :class:`~gym_suspension.env.QuarterCarEnv` with pygame.
+RENDER_MODES = ("rgb_array", "human")
 
-    ``render_mode="rgb_array"`` draws on an off-screen surface (no display) and ``draw``
-    returns an ``(HEIGHT, WIDTH, 3)`` uint8 array; ``"human"`` shows a window, ticks the
-    clock at ``env.metadata["render_fps"]`` and returns None.
+
+class Canvas:
+    """What every renderer of the package shares: the pygame surface, window, clock and
+    fonts, the road with its ground, and the finished frame.
+
+    ``render_mode="rgb_array"`` draws on an off-screen surface (no display) and a frame is
+    an ``(HEIGHT, WIDTH, 3)`` uint8 array; ``"human"`` shows a window, ticks the clock at
+    the env's ``metadata["render_fps"]`` and gives None.
     """
 
-    def __init__(self, config: EnvConfig, render_mode: str | None) -> None:
+    caption = "gym_suspension"
+
+    def __init__(self, render_mode: str | None) -> None:
         pygame = import_pygame()
-        if render_mode not in ("rgb_array", "human"):
-            raise ValueError(f"render_mode must be 'rgb_array' or 'human', got {render_mode!r}")
+        if render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         self._pg = pygame
-        self.config = config
         self.render_mode = render_mode
+        self.surf: Any = None
+        self.window: Any = None
+        self.clock: Any = None
+        self._drop_fonts()
+        self._font_tried = False
+
+    def _load_fonts(self) -> None:
+        self.font = self._pg.font.Font(None, 20)
+
+    def _drop_fonts(self) -> None:
+        self.font: Any = None
+
+    def _ensure_surfaces(self) -> None:
+        pg = self._pg
+        if self.surf is None:
+            self.surf = pg.Surface((WIDTH, HEIGHT))
+        if self.render_mode == "human" and self.window is None:
+            pg.display.init()
+            pg.display.set_caption(self.caption)
+            self.window = pg.display.set_mode((WIDTH, HEIGHT))
+            self.clock = pg.time.Clock()
+        if not self._font_tried:
+            self._font_tried = True
+            try:
+                pg.font.init()
+                self._load_fonts()
+            except Exception:  # no SDL_ttf or no default font: draw without text
+                self._drop_fonts()
+
+    def _draw_ground(self, surf: Any, road_x: npt.NDArray[np.float64], road_y: Any) -> None:
+        """Sky, then the ground below the road line through (road_x, road_y)."""
+        pg = self._pg
+        surf.fill(SKY)
+        points = np.column_stack([road_x, road_y]).tolist()
+        ground = [*points, (road_x[-1], HEIGHT + 1), (road_x[0], HEIGHT + 1)]
+        pg.draw.polygon(surf, GROUND, ground)
+        pg.draw.lines(surf, ROAD, False, points, 3)
+
+    def _frame(self, env: Any) -> npt.NDArray[np.uint8] | None:
+        """The drawn surface: shown in the window (human, None) or as an RGB array."""
+        pg = self._pg
+        if self.render_mode == "human":
+            self.window.blit(self.surf, (0, 0))
+            pg.event.pump()
+            self.clock.tick(env.metadata["render_fps"])
+            pg.display.flip()
+            return None
+        return np.ascontiguousarray(np.transpose(pg.surfarray.array3d(self.surf), (1, 0, 2)))
+
+    def close(self) -> None:
+        """Close the window (human mode); safe to call more than once."""
+        if self.window is not None:
+            self._pg.display.quit()
+            self.window = None
+            self.clock = None
+        self.surf = None
+        self._drop_fonts()
+        self._font_tried = False
+
+
+class SuspensionRenderer(Canvas):
+    """Draws a :class:`~gym_suspension.env.QuarterCarEnv` with pygame (see :class:`Canvas`
+    for the two render modes)."""
+
+    caption = "gym_suspension QuarterCar"
+
+    def __init__(self, config: EnvConfig, render_mode: str | None) -> None:
+        super().__init__(render_mode)
+        self.config = config
         ahead = max(config.preview_distance, MIN_AHEAD)
         self.px_per_m = (WIDTH - BEHIND_PX - AHEAD_MARGIN_PX) / ahead
         self.wheel_x = BEHIND_PX
@@ -135,29 +209,6 @@ class SuspensionRenderer:
         else:
             self._preview_dt = None
             self._preview_x = None
-        self.surf: Any = None
-        self.window: Any = None
-        self.clock: Any = None
-        self.font: Any = None
-        self._font_tried = False
-
-    # ----- setup ---------------------------------------------------------------------------
-    def _ensure_surfaces(self) -> None:
-        pg = self._pg
-        if self.surf is None:
-            self.surf = pg.Surface((WIDTH, HEIGHT))
-        if self.render_mode == "human" and self.window is None:
-            pg.display.init()
-            pg.display.set_caption("gym_suspension QuarterCar")
-            self.window = pg.display.set_mode((WIDTH, HEIGHT))
-            self.clock = pg.time.Clock()
-        if not self._font_tried:
-            self._font_tried = True
-            try:
-                pg.font.init()
-                self.font = pg.font.Font(None, 20)
-            except Exception:  # no SDL_ttf or no default font: draw without text
-                self.font = None
 
     # ----- drawing -------------------------------------------------------------------------
     def draw(self, env: Any) -> npt.NDArray[np.uint8] | None:
@@ -176,12 +227,7 @@ class SuspensionRenderer:
         def to_y(h: Any) -> Any:
             return np.clip(ROAD_LEVEL_PX - V_SCALE * (np.asarray(h) - ref), -CLIP_PX, CLIP_PX)
 
-        road_y = to_y(heights)
-        surf.fill(SKY)
-        points = np.column_stack([self._road_x, road_y]).tolist()
-        ground = [*points, (self._road_x[-1], HEIGHT + 1), (self._road_x[0], HEIGHT + 1)]
-        pg.draw.polygon(surf, GROUND, ground)
-        pg.draw.lines(surf, ROAD, False, points, 3)
+        self._draw_ground(surf, self._road_x, to_y(heights))
 
         if self._preview_dt is not None:
             preview_y = to_y(road.height(t + self._preview_dt))
@@ -213,14 +259,7 @@ class SuspensionRenderer:
         ratio = float(np.clip(force / max_force, -1.0, 1.0))
         self._draw_arrow(surf, wx + BODY_W // 2 + 25, (body_top + body_bottom) / 2, ratio)
         self._draw_readout(surf, t, force, ratio)
-
-        if self.render_mode == "human":
-            self.window.blit(surf, (0, 0))
-            pg.event.pump()
-            self.clock.tick(env.metadata["render_fps"])
-            pg.display.flip()
-            return None
-        return np.ascontiguousarray(np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)))
+        return self._frame(env)
 
     def _draw_spring(self, surf: Any, cx: float, y_low: float, y_high: float) -> None:
         draw_spring(self._pg, surf, cx, y_low, y_high)
@@ -266,13 +305,3 @@ class SuspensionRenderer:
                 surf.blit(self.font.render(line, True, TEXT), (10, 10 + 18 * i))
         except pg.error:  # font module shut down elsewhere: stop drawing text
             self.font = None
-
-    def close(self) -> None:
-        """Close the window (human mode); safe to call more than once."""
-        if self.window is not None:
-            self._pg.display.quit()
-            self.window = None
-            self.clock = None
-        self.surf = None
-        self.font = None
-        self._font_tried = False

@@ -49,21 +49,19 @@ from gym_suspension.render import (
     ROAD,
     ROAD_LEVEL_PX,
     ROAD_STEP_PX,
-    SKY,
     SPRING,
     TEXT,
     TYRE,
     V_SCALE,
     VERTICAL_EXAGGERATION,
     WIDTH,
+    Canvas,
     draw_arrow,
     draw_spring,
-    import_pygame,
 )
 from gym_suspension.vehicle_config import VehicleConfig
 from gym_suspension.vehicles.description import LinearVehicle
 
-RENDER_MODES = ("rgb_array", "human")
 WHEEL_RADIUS_M = 0.3  # m
 MAX_WHEEL_PX = 34  # px
 BODY_H = 46  # px
@@ -117,23 +115,16 @@ class VehicleGeometry:
         self.n_tracks = vehicle.n_tracks
 
 
-class VehicleRenderer:
-    """Draws a :class:`~gym_suspension.vehicle_env.VehicleEnv` with pygame.
-
-    ``render_mode="rgb_array"`` draws on an off-screen surface (no display) and ``draw``
-    returns an ``(HEIGHT, WIDTH, 3)`` uint8 array; ``"human"`` shows a window, ticks the
-    clock at ``env.metadata["render_fps"]`` and returns None.
-    """
+class VehicleRenderer(Canvas):
+    """Draws a :class:`~gym_suspension.vehicle_env.VehicleEnv` with pygame (see
+    :class:`~gym_suspension.render.Canvas` for the two render modes)."""
 
     def __init__(
         self, config: VehicleConfig, vehicle: LinearVehicle, render_mode: str | None
     ) -> None:
-        pygame = import_pygame()
-        if render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
-        self._pg = pygame
-        self.render_mode = render_mode
+        super().__init__(render_mode)
         self.name = vehicle.name
+        self.caption = f"gym_suspension {vehicle.name} vehicle"
         self.speed = float(config.speed)
         self.max_forces = np.broadcast_to(
             np.asarray(config.max_forces, dtype=float), (vehicle.n_inputs,)
@@ -167,31 +158,14 @@ class VehicleRenderer:
             self.axles = self.axles[: int((HEIGHT - 20) // (PANEL_H + 8))]
             half_track = float(np.max(np.abs(g.lever_y))) or 0.5
             self.inset_px_per_m = (PANEL_W - 50) / (2 * half_track)
-        self.surf: Any = None
-        self.window: Any = None
-        self.clock: Any = None
-        self.font: Any = None
-        self.small_font: Any = None
-        self._font_tried = False
 
-    # ----- setup ---------------------------------------------------------------------------
-    def _ensure_surfaces(self) -> None:
-        pg = self._pg
-        if self.surf is None:
-            self.surf = pg.Surface((WIDTH, HEIGHT))
-        if self.render_mode == "human" and self.window is None:
-            pg.display.init()
-            pg.display.set_caption(f"gym_suspension {self.name} vehicle")
-            self.window = pg.display.set_mode((WIDTH, HEIGHT))
-            self.clock = pg.time.Clock()
-        if not self._font_tried:
-            self._font_tried = True
-            try:
-                pg.font.init()
-                self.font = pg.font.Font(None, 20)
-                self.small_font = pg.font.Font(None, 16)
-            except Exception:  # no SDL_ttf or no default font: draw without text
-                self.font = self.small_font = None
+    def _load_fonts(self) -> None:
+        super()._load_fonts()
+        self.small_font = self._pg.font.Font(None, 16)
+
+    def _drop_fonts(self) -> None:
+        super()._drop_fonts()
+        self.small_font: Any = None
 
     # ----- geometry --------------------------------------------------------------------------
     def body_heights(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -220,11 +194,7 @@ class VehicleRenderer:
         def to_y(h: Any) -> Any:
             return np.clip(ROAD_LEVEL_PX - V_SCALE * (np.asarray(h) - ref), -CLIP_PX, CLIP_PX)
 
-        surf.fill(SKY)
-        points = np.column_stack([self._road_x, to_y(heights)]).tolist()
-        ground = [*points, (self._road_x[-1], HEIGHT + 1), (self._road_x[0], HEIGHT + 1)]
-        pg.draw.polygon(surf, GROUND, ground)
-        pg.draw.lines(surf, ROAD, False, points, 3)
+        self._draw_ground(surf, self._road_x, to_y(heights))
 
         # Body bottom at column X: the line through the side's attachment points.
         side = self.side
@@ -263,14 +233,7 @@ class VehicleRenderer:
         for n, members in enumerate(self.axles):
             self._draw_axle(surf, n, members, x, body, t, road, ratios)
         self._draw_readout(surf, t, forces)
-
-        if self.render_mode == "human":
-            self.window.blit(surf, (0, 0))
-            pg.event.pump()
-            self.clock.tick(env.metadata["render_fps"])
-            pg.display.flip()
-            return None
-        return np.ascontiguousarray(np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)))
+        return self._frame(env)
 
     def _draw_axle(
         self,
@@ -360,13 +323,3 @@ class VehicleRenderer:
                 surf.blit(self.font.render(line, True, TEXT), (10, 10 + 18 * i))
         except self._pg.error:  # font module shut down elsewhere: stop drawing text
             self.font = self.small_font = None
-
-    def close(self) -> None:
-        """Close the window (human mode); safe to call more than once."""
-        if self.window is not None:
-            self._pg.display.quit()
-            self.window = None
-            self.clock = None
-        self.surf = None
-        self.font = self.small_font = None
-        self._font_tried = False
