@@ -167,9 +167,13 @@ VEHICLE_TARGETS = {"HalfCar-v0": 8.0, "FullCar-v0": 4.0, "TrackedVehicle-v0": 4.
 
 def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     """Single-env steps of the half car, full car and 6-station tracked vehicle against
-    Pendulum-v1 (alternating, best of repeats), and the full car's vector step at 4096
-    vehicles against CartPoleVectorEnv."""
-    from gym_suspension.vehicle_vector import FullCarVectorEnv
+    Pendulum-v1 (alternating, best of repeats), and their vector steps at 4096 vehicles
+    against CartPoleVectorEnv (the full car's on one and two threads)."""
+    from gym_suspension.vehicle_vector import (
+        FullCarVectorEnv,
+        HalfCarVectorEnv,
+        TrackedVehicleVectorEnv,
+    )
 
     repeats = 2 if smoke else (3 if quick else 7)
     pend = gym.make("Pendulum-v1")
@@ -194,15 +198,22 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
         out["single"][name] = {"step_us": ours * 1e6, "pendulum_step_us": theirs * 1e6,
                                "ratio": theirs / ours}  # fmt: skip
     n = 16 if smoke else 4096
-    venv = FullCarVectorEnv(n)
-    venv.reset(seed=0)
-    action = np.zeros((n, 4), dtype=np.float32)
+    venvs = {"full": FullCarVectorEnv(n)}  # the target's vehicle first
+    if not smoke:
+        venvs.update(half=HalfCarVectorEnv(n), tracked=TrackedVehicleVectorEnv(n))
+    actions = {}
+    for key, venv in venvs.items():
+        venv.reset(seed=0)
+        actions[key] = np.zeros(venv.action_space.shape, dtype=np.float32)
     cart = CartPoleVectorEnv(num_envs=n)
     cart.reset(seed=0)
     pool = [np.random.default_rng(i).integers(0, 2, size=n) for i in range(16)]
     count = 20 if smoke else 200
 
-    def vehicle_steps() -> float:
+    def vehicle_steps(key: str = "full") -> float:
+        venv, action = venvs[key], actions[key]
+        if int(venv.step_index[0]) + count > venv.n_episode_steps:
+            venv.reset(seed=1)  # stay inside the episode: a step alone, no autoreset
         t0 = time.perf_counter()
         for _ in range(count):
             venv.step(action)
@@ -221,6 +232,7 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     counts = [1, 2] if two else [1]
     default = kernel.threads() if two else 1
     best = dict.fromkeys(counts, math.inf)
+    others = dict.fromkeys([k for k in venvs if k != "full"], math.inf)
     theirs = math.inf
     try:
         for _ in range(repeats):
@@ -228,11 +240,18 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
                 if two:
                     kernel.threads(count)
                 best[count] = min(best[count], vehicle_steps())
+            if two:
+                kernel.threads(default)
+            for key in others:
+                others[key] = min(others[key], vehicle_steps(key))
             theirs = min(theirs, cart_steps())
     finally:
         if two:
             kernel.threads(default)
     ours = best[default]
+    out["other_vectors"] = {
+        key: {"num_envs": n, "step_us": v * 1e6, "ratio": theirs / v} for key, v in others.items()
+    }
     out["full_vector"] = {
         "num_envs": n,
         "step_us": ours * 1e6,
@@ -418,6 +437,11 @@ def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
                              f"{'s' if int(count) > 1 else ''})", f"{us:.1f} µs",
                              "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
                              f"{fv['ratio_by_threads'][count]:.2f}x", "", ""))  # fmt: skip
+        labels = {"half": "half cars", "tracked": "6-station tracked vehicles"}
+        for key, r in family.get("other_vectors", {}).items():
+            rows.append((f"vector step, {r['num_envs']} {labels[key]}", f"{r['step_us']:.1f} µs",
+                         "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
+                         f"{r['ratio']:.2f}x", "", ""))  # fmt: skip
         fs = family.get("full_synthesis")
         if fs is not None:
             rows.append(
