@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from training.tasks import PASSIVE, SUITE, SUITE_VERSION, YARDSTICK, Task, check_task, run_scores
@@ -550,6 +551,25 @@ def test_leaderboard_rows_of_a_semi_active_task_show_both_references(tmp_path: P
         "J/J_sa_best: over the clairvoyant semi-active best found (upper reference); over "
         "the active optimum J* (lower bound): mean 2.500, reference 2.800"
     ) in md
+
+
+def test_bootstrap_intervals_do_not_depend_on_numpys_global_generator() -> None:
+    """rliable's stratified bootstrap draws from numpy's global generator: the leaderboard
+    seeds it for each interval (the same data, the same CI) and leaves it as it was."""
+    pytest.importorskip("rliable")
+    from rliable import metrics
+
+    from training.leaderboard import interval_estimates
+
+    scores = np.array([[1.09], [1.10], [1.08], [1.12], [1.095]])
+    intervals = []
+    for seed in (1, 2):
+        np.random.seed(seed)  # noqa: NPY002 (the global generator is the point)
+        before = np.random.get_state()[1].copy()  # noqa: NPY002
+        intervals.append(interval_estimates(scores, metrics.aggregate_iqm, 500))
+        assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
+    np.testing.assert_array_equal(intervals[0], intervals[1])
+    assert intervals[0][0] <= metrics.aggregate_iqm(scores) <= intervals[0][1]
 
 
 def test_importing_the_env_package_stays_light() -> None:

@@ -166,26 +166,42 @@ def collect_results(out: Path, spec: SweepSpec | None = None) -> list[dict[str, 
     return rows
 
 
+def interval_estimates(scores: Any, func: Callable[..., np.ndarray], reps: int) -> np.ndarray:
+    """rliable's stratified bootstrap CI of ``func`` over ``scores``, the same on every call.
+
+    rliable hands ``random_state`` to arch, but its stratified bootstrap draws the resampled
+    runs from numpy's *global* generator, so the same data gave CIs that differed in the
+    third decimal from one aggregation to the next. The global generator is seeded with
+    :data:`SEED` for the call and restored afterwards.
+    """
+    from rliable import library as rly
+
+    state = np.random.get_state()  # noqa: NPY002 (rliable draws from the global generator)
+    np.random.seed(SEED)  # noqa: NPY002
+    try:
+        with warnings.catch_warnings():
+            # rliable passes arch a RandomState as ``random_state``, which arch deprecates.
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            _, intervals = rly.get_interval_estimates(
+                {"x": scores},
+                func,
+                reps=reps,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(SEED),
+            )
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+    return np.asarray(intervals["x"], dtype=float)
+
+
 def _estimates(
     scores: np.ndarray, func: Callable[[np.ndarray], np.ndarray], reps: int
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Point estimates of ``func`` and their CIs (None with fewer than 2 runs)."""
-    from rliable import library as rly
-
     points = np.asarray(func(scores), dtype=float)
     if scores.shape[0] < 2:
         return points, None
-    with warnings.catch_warnings():
-        # rliable passes arch a RandomState as ``random_state``, which arch deprecates.
-        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        _, intervals = rly.get_interval_estimates(
-            {"x": scores},
-            func,
-            reps=reps,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(SEED),
-        )
-    return points, np.asarray(intervals["x"], dtype=float)
+    return points, interval_estimates(scores, func, reps)
 
 
 def _iqm_and_mean(scores: np.ndarray) -> np.ndarray:
@@ -296,7 +312,6 @@ def probability_of_improvement(
     runs of one task than of another, each task keeps its first ``k`` runs (the fewest of
     them), since the bootstrap needs a (runs x tasks) matrix.
     """
-    from rliable import library as rly
     from rliable import metrics
 
     scores = _scores_by_algo(results, spec, "normalised_score")
@@ -315,18 +330,8 @@ def probability_of_improvement(
                 entry["runs"] = [kx, ky]
                 entry["p"] = float(metrics.probability_of_improvement(sx, sy))
                 if kx >= 2 and ky >= 2:
-                    with warnings.catch_warnings():
-                        warnings.filterwarnings(
-                            "ignore", "random_state is deprecated", FutureWarning
-                        )
-                        _, ci = rly.get_interval_estimates(
-                            {"pair": [sx, sy]},
-                            metrics.probability_of_improvement,
-                            reps=reps,
-                            confidence_interval_size=CONFIDENCE,
-                            random_state=np.random.RandomState(SEED),
-                        )
-                    low, high = np.ravel(ci["pair"])  # rliable returns shape (2, 1)
+                    ci = interval_estimates([sx, sy], metrics.probability_of_improvement, reps)
+                    low, high = np.ravel(ci)  # rliable returns shape (2, 1)
                     entry["ci"] = [float(low), float(high)]
                 else:
                     entry["ci_note"] = CI_UNDEFINED
@@ -353,7 +358,6 @@ def performance_profile(
     reps: int = DEFAULT_REPS,
 ) -> str | None:
     """Fraction of runs with ``J/J* <= tau`` per algorithm (rliable), with CI bands."""
-    from rliable import library as rly
 
     ratios = _scores_by_algo(results, spec, "optimality_ratio")
     runs = {a: np.array(ratios[a].get(task, []))[:, None] for a in spec.algos}
@@ -380,18 +384,8 @@ def performance_profile(
             taus, profile(scores), where="post", lw=1.8, label=f"{algo} ({scores.shape[0]} runs)"
         )
         if scores.shape[0] >= 2:
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-                _, ci = rly.get_interval_estimates(
-                    {"x": scores},
-                    profile,
-                    reps=min(reps, 2000),
-                    confidence_interval_size=CONFIDENCE,
-                    random_state=np.random.RandomState(SEED),
-                )
-            ax.fill_between(
-                taus, ci["x"][0], ci["x"][1], step="post", alpha=0.2, color=line.get_color()
-            )
+            ci = interval_estimates(scores, profile, min(reps, 2000))
+            ax.fill_between(taus, ci[0], ci[1], step="post", alpha=0.2, color=line.get_color())
     name = spec.tasks[task].reference
     ax.axvline(reference, color="k", ls="--", lw=1, label=f"{name} (J/J* {reference:.3f})")
     ax.set_xlabel("τ (J/J*)")
