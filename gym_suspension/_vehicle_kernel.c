@@ -467,7 +467,7 @@ prefetch_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W)
  * from memory: the block loop asks for row t of the next block's while it computes its
  * own row t. Asked for at the start of the block with the other rows, the ~400 lines of a
  * full car's block queue up and the block waits for its table rows: spread out, the step
- * of 4096 full cars took 1.5x less time (AMD EPYC). */
+ * of 4096 full cars took 1.2-1.4x less time (A/B in one process, AMD EPYC). */
 static inline const double *
 table_row(const Consts *c, const Rows *R, int t)
 {
