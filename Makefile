@@ -1,5 +1,6 @@
 # Bootstraps a local virtualenv on a fresh machine, then runs the job asked for.
 #   make test    - the test suite (what CI runs)
+#   make test-cpu-paths - the bit-for-bit tests again on the code paths of other CPUs (CI)
 #   make train   - train the default agent and compare it with the analytic baselines
 #   make bench   - throughput/memory benchmarks (benchmarks/bench.py)
 #   make paper   - reproduce the paper's Section 4 (baselines.evaluate --paper)
@@ -8,7 +9,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test train bench paper lint clean
+.PHONY: install test test-cpu-paths train bench paper lint clean
 
 $(STAMP): pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +21,17 @@ install: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The tests whose results must hold bit for bit on every x86-64 CPU, run again as an
+# AVX2-only CPU runs them (numpy's AVX2 loops, OpenBLAS's Haswell kernels, the compiled
+# step at 256 bits), then with the compiled step at 128 bits (SSE2).
+CPU_PATH_TESTS := tests/test_road_determinism.py tests/test_synthesis_speed.py \
+	tests/test_vehicle_kernel.py tests/test_kernel.py tests/test_vector.py tests/test_vehicle_envs.py
+AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell
+
+test-cpu-paths: $(STAMP)
+	$(AVX2) GYM_SUSPENSION_VECTOR_WIDTH=256 $(PY) -m pytest -q -p no:cacheprovider $(CPU_PATH_TESTS)
+	GYM_SUSPENSION_VECTOR_WIDTH=128 $(PY) -m pytest -q -p no:cacheprovider $(CPU_PATH_TESTS)
 
 train: $(STAMP)
 	$(PY) train.py $(ARGS)

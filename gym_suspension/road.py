@@ -393,15 +393,43 @@ def harmonic_series(
         tiled = np.empty((period.shape[0], n_steps), dtype=period.dtype)
         periodic_fill(tiled.T, period.T)
         return tiled.T.reshape((n_steps,) + batch)
+    series = direct_series(c.reshape(c.shape[0], -1), w, dt, n_steps)
     if out is None:
-        out = np.empty((n_steps,) + c.shape[1:])
-    flat = c.reshape(c.shape[0], -1)
-    chunk = max(1, int(2**22 // max(1, flat.shape[0] + flat.shape[1])))
-    for k0 in range(0, n_steps, chunk):
-        t = dt * np.arange(k0, min(n_steps, k0 + chunk))
-        phase = np.exp(1j * np.multiply.outer(t, w))
-        out.reshape(n_steps, -1)[k0 : k0 + t.size] = (phase @ flat).real
+        return series.reshape((n_steps,) + batch)
+    out[...] = series.reshape((n_steps,) + batch)
     return out
+
+
+DIRECT_ROWS = 2**16
+"""Elements (time rows x series) of the direct sum's accumulator per chunk: 512 kB, in L2."""
+
+
+def direct_series(coefficients: npt.NDArray[np.complex128], frequencies: FloatArray, dt: float,
+                  n_steps: int) -> FloatArray:  # fmt: skip
+    """``s_k[b] = Re(sum_j c[j, b] e^{i w_j k dt})`` (n_steps, B), summed term by term.
+
+    The same sum for every series ``b``, whatever the others: each harmonic adds
+    ``cos(w_j t) Re c - sin(w_j t) Im c`` in its turn, with one rounding per multiply and
+    per add, so a car's road has the same bits alone, in a partial reset or in a full one,
+    on every CPU. A matrix product (BLAS) would sum in an order that depends on the
+    number of series and on the CPU's kernels (one ulp apart between AVX2 and AVX-512).
+    """
+    c = np.asarray(coefficients)
+    re, im = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
+    series = np.empty((n_steps, c.shape[1]))
+    rows = max(1, DIRECT_ROWS // max(1, c.shape[1]))
+    for k0 in range(0, n_steps, rows):
+        acc = series[k0 : k0 + rows]
+        phase = np.exp(1j * np.multiply.outer(dt * np.arange(k0, k0 + acc.shape[0]), frequencies))
+        cos, sin = np.ascontiguousarray(phase.real.T), np.ascontiguousarray(phase.imag.T)
+        term = np.empty_like(acc)
+        acc[...] = 0.0
+        for j in range(c.shape[0]):
+            np.multiply(cos[j, :, None], re[j], out=term)
+            acc += term
+            np.multiply(sin[j, :, None], im[j], out=term)
+            acc -= term
+    return series
 
 
 def height_coefficients(amplitudes: FloatArray, phases: FloatArray) -> npt.NDArray[np.complex128]:

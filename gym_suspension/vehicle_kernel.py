@@ -51,8 +51,29 @@ def default_threads(environ: Mapping[str, str] | None = None) -> int:
     return int(given)
 
 
+WIDTH_VARIABLE = "GYM_SUSPENSION_VECTOR_WIDTH"
+
+
+def forced_width(environ: Mapping[str, str] | None = None) -> int | None:
+    """The compiled step's vector width asked for by ``GYM_SUSPENSION_VECTOR_WIDTH``.
+
+    512, 256 or 128 (bits) runs the blocks of vehicles at that width instead of the widest
+    this CPU has; CI runs the suite's bit-for-bit tests at each width, so a result that
+    held at one width only would fail there. Unset or empty: None (the widest).
+    """
+    environ = os.environ if environ is None else environ
+    given = environ.get(WIDTH_VARIABLE, "").strip()
+    if given == "":
+        return None
+    if given not in ("512", "256", "128"):
+        raise ValueError(f"{WIDTH_VARIABLE} must be 512, 256 or 128, got {given!r}")
+    return int(given)
+
+
 if compiled is not None:
     compiled.threads(default_threads())
+    if forced_width() is not None:
+        compiled.vector_width(forced_width())  # ValueError if this CPU cannot run it
 
 
 CACHE_LINE = 64

@@ -220,6 +220,17 @@ def make_test(tmp: Path) -> None:
     assert re.search(r"^test: \$\(STAMP\)\n\t\$\(PY\) -m pytest", MAKEFILE, flags=re.MULTILINE)
 
 
+def make_test_cpu_paths(tmp: Path) -> None:
+    # CI runs it after `make test`; here, that it is wired to the CPU paths it claims.
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r"^make test-cpu-paths$", ci, flags=re.MULTILINE)
+    (target,) = re.findall(r"^test-cpu-paths: .*\n((?:\t.*\n)+)", MAKEFILE, flags=re.MULTILINE)
+    for width in ("256", "128"):
+        assert f"GYM_SUSPENSION_VECTOR_WIDTH={width}" in target
+    assert "$(AVX2)" in target and "OPENBLAS_CORETYPE=Haswell" in MAKEFILE
+    assert "tests/test_road_determinism.py" in MAKEFILE
+
+
 def pip_editable(tmp: Path) -> None:
     out = run([PY, "-m", "pip", "install", "--dry-run", "--no-deps", "--no-build-isolation",
                "-e", ".[train]"], ROOT)  # fmt: skip
@@ -283,6 +294,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make train": make_train,
     'make train ARGS="--obs-mode preview"': make_train_preview,
     "make test": make_test,
+    "make test-cpu-paths": make_test_cpu_paths,
     "make paper": make_paper,
     'make paper ARGS="--episodes 1 --quick"': make_paper,
     "make bench": make_bench,
