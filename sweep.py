@@ -128,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.list_tasks:
         _print_suite()
         return 0
-    from training.sweep import SweepError, run_sweep
+    from training.sweep import run_sweep
+    from training.trial_files import SweepError
 
     try:
         if args.aggregate is not None:

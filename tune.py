@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from training.sweep import SweepError
+    from training.trial_files import SweepError
 
     args = build_parser().parse_args(argv)
     out = Path(args.out or f"results/tuning/{args.algo}-{args.task}")

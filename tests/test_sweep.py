@@ -226,7 +226,8 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(
 
 
 def test_unknown_names_and_counts_are_refused_with_what_exists(tmp_path: Path) -> None:
-    from training.sweep import SweepError, plan_sweep
+    from training.sweep import plan_sweep
+    from training.trial_files import SweepError
 
     with pytest.raises(ValueError, match=r"unknown task 'nope'.*quarter-state, quarter-preview"):
         plan_sweep(tmp_path / "a", tasks=["nope"])
@@ -240,7 +241,7 @@ def test_unknown_names_and_counts_are_refused_with_what_exists(tmp_path: Path) -
 
 
 def _synthetic_sweep(out: Path, algos: list[str], costs: dict[str, list[float]]) -> None:
-    from training.sweep import SPEC_FILE, SweepSpec
+    from training.trial_files import SPEC_FILE, SweepSpec
 
     spec = SweepSpec(tasks={"tiny-state": TINY}, algos=algos, seeds=[0, 1])
     out.mkdir(parents=True)
@@ -257,7 +258,7 @@ def _synthetic_sweep(out: Path, algos: list[str], costs: dict[str, list[float]])
 def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
     pytest.importorskip("rliable")
     from training.leaderboard import write_leaderboard
-    from training.sweep import SweepError
+    from training.trial_files import SweepError
 
     _synthetic_sweep(tmp_path / "board" / "ppo", ["ppo"], {"ppo": [0.2, 0.2]})
     _synthetic_sweep(tmp_path / "board" / "off", ["sac", "td3"],
@@ -302,7 +303,7 @@ def test_help_documents_every_flag_with_its_default(capsys: pytest.CaptureFixtur
 
 
 def _sweep_folder(tmp_path: Path, **overrides: Any) -> Path:
-    from training.sweep import SPEC_FILE, SweepSpec
+    from training.trial_files import SPEC_FILE, SweepSpec
 
     out = tmp_path / "existing"
     (out / "trials").mkdir(parents=True)
@@ -312,7 +313,8 @@ def _sweep_folder(tmp_path: Path, **overrides: Any) -> Path:
 
 
 def test_a_folder_with_a_different_sweep_is_refused_and_left_alone(tmp_path: Path) -> None:
-    from training.sweep import SweepError, plan_sweep
+    from training.sweep import plan_sweep
+    from training.trial_files import SweepError
 
     out = _sweep_folder(tmp_path)
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
@@ -343,7 +345,8 @@ def test_a_folder_with_a_different_sweep_is_refused_and_left_alone(tmp_path: Pat
 
 def test_an_unreachable_address_is_reported_before_anything_is_written(tmp_path: Path) -> None:
     pytest.importorskip("ray")
-    from training.sweep import SweepError, run_sweep
+    from training.sweep import run_sweep
+    from training.trial_files import SweepError
 
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -484,7 +487,7 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
 ) -> None:
     pytest.importorskip("rliable")
     from training.leaderboard import write_leaderboard
-    from training.sweep import SPEC_FILE, SweepSpec
+    from training.trial_files import SPEC_FILE, SweepSpec
 
     out = tmp_path / "sweep"
     spec = SweepSpec(tasks={"tiny-state": TINY}, algos=["ppo", "sac"], seeds=[0, 1, 2])
@@ -524,7 +527,7 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
 def test_leaderboard_rows_of_a_semi_active_task_show_both_references(tmp_path: Path) -> None:
     pytest.importorskip("rliable")
     from training.leaderboard import write_leaderboard
-    from training.sweep import SPEC_FILE, SweepSpec
+    from training.trial_files import SPEC_FILE, SweepSpec
 
     semi = dataclasses.replace(TINY, name="tiny-semi", env_kwargs={"actuator": "semi_active"},
                                yardstick="semi_active_best", reference="clipped_lqr")  # fmt: skip
@@ -582,7 +585,7 @@ def test_importing_the_env_package_stays_light() -> None:
 
 
 def test_a_trial_is_the_same_run_from_another_checkout_or_folder() -> None:
-    from training.sweep import same_run
+    from training.trial_process import same_run
 
     here = ["/a/python", "/a/train.py", "--seed", "1", "--out", "/a/sw/trials/x", "--no-progress"]
     there = ["/b/python", "/b/train.py", "--seed", "1", "--out", "/b/s/trials/x", "--no-progress"]

@@ -82,7 +82,7 @@ def test_decode_refuses_a_point_of_another_space() -> None:
 
 
 def test_bad_input_is_refused_with_what_exists(tmp_path: Path) -> None:
-    from training.sweep import SweepError
+    from training.trial_files import SweepError
     from training.tune import plan_search
 
     with pytest.raises(SweepError, match=r"--task: unknown task 'nope'.*quarter-state"):
@@ -186,7 +186,7 @@ def test_tiny_search_records_every_trial(tmp_path: Path, monkeypatch: pytest.Mon
     assert md.count("\n| ") == 1 + 2 and "## Best configuration" in md
     assert json.dumps(rows[0]["hyperparams"], sort_keys=True) in md
     # The same search again without --resume is refused; the record stays.
-    from training.sweep import SweepError
+    from training.trial_files import SweepError
 
     with pytest.raises(SweepError, match="pass --resume"):
         run_search(out, task="tiny-state", algo="td3", trials=2, max_steps=1024,

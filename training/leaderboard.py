@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from training.sweep import (
+from training.trial_files import (
     SPEC_FILE,
     TRIAL_FILE,
     TRIALS_DIR,
@@ -227,69 +227,83 @@ def leaderboard_rows(
     for task in spec.tasks:
         for algo in spec.algos:
             cell = [r for r in results if r["task"] == task and r["algo"] == algo]
-            if not cell:
-                continue  # a pair that none of the combined sweeps ran
-            done = [r for r in cell if r["status"] == "finished"]
-            row: dict[str, Any] = {
-                "task": task,
-                "algo": algo,
-                "seeds": len(done),
-                "seed_list": [r["seed"] for r in done],
-                "failed": sum(r["status"] == "failed" for r in cell),
-                "unfinished": sum(r["status"] in ("unfinished", "pending") for r in cell),
-                "budget": spec.budget(task, algo),
-                "iqm": None,
-                "ci": None,
-                "mean": None,
-                "mean_ci": None,
-                "normalised_iqm": None,
-                "normalised_ci": None,
-                "normalised_mean": None,
-                "normalised_mean_ci": None,
-                "ci_note": None,
-                "reference": {
-                    "name": spec.tasks[task].reference,
-                    "optimality_ratio": None,
-                    "normalised_score": None,
-                },
-                "yardstick": spec.tasks[task].yardstick,
-                "wall_time_s": _mean([r.get("trial_time_s") for r in done]),
-                "train_time_s": _mean([r.get("train_time_s") for r in done]),
-                "timesteps_trained": _mean([r.get("timesteps_trained") for r in done]),
-            }
-            if not done:
-                row["ci_note"] = "no finished run"
-                rows.append(row)
-                continue
-            ratios = np.array([[r["optimality_ratio"]] for r in done], dtype=float)
-            normalised = np.array([[r["normalised_score"]] for r in done], dtype=float)
-            points, ci = _estimates(ratios, _iqm_and_mean, reps)
-            n_points, n_ci = _estimates(normalised, _iqm_and_mean, reps)
-            row.update(
-                iqm=float(points[0]),
-                ci=_interval(ci, 0),
-                mean=float(points[1]),
-                mean_ci=_interval(ci, 1),
-                normalised_iqm=float(n_points[0]),
-                normalised_ci=_interval(n_ci, 0),
-                normalised_mean=float(n_points[1]),
-                normalised_mean_ci=_interval(n_ci, 1),
-                ci_note=CI_UNDEFINED if ci is None else None,
-            )
-            row["reference"] = {
-                "name": spec.tasks[task].reference,
-                "optimality_ratio": _mean([r["reference"]["optimality_ratio"] for r in done]),
-                "normalised_score": _mean([r["reference"]["normalised_score"] for r in done]),
-            }
-            bounds = [r["lower_bound"] for r in done if r.get("lower_bound")]
-            if bounds:  # semi-active tasks: J over the active optimum beside the upper ref.
-                row["lower_bound"] = {
-                    "name": bounds[0]["name"],
-                    "mean": _mean([b["optimality_ratio"] for b in bounds]),
-                    "reference": _mean([b["reference_ratio"] for b in bounds]),
-                }
-            rows.append(row)
+            if cell:  # else a pair that none of the combined sweeps ran
+                rows.append(_row(cell, spec, task, algo, reps))
     return rows
+
+
+def _row(
+    cell: Sequence[Mapping[str, Any]], spec: SweepSpec, task: str, algo: str, reps: int
+) -> dict[str, Any]:
+    """The leaderboard row of one (task, algo) from its trials' results."""
+    done = [r for r in cell if r["status"] == "finished"]
+    row: dict[str, Any] = {
+        "task": task,
+        "algo": algo,
+        "seeds": len(done),
+        "seed_list": [r["seed"] for r in done],
+        "failed": sum(r["status"] == "failed" for r in cell),
+        "unfinished": sum(r["status"] in ("unfinished", "pending") for r in cell),
+        "budget": spec.budget(task, algo),
+        **dict.fromkeys(
+            (
+                "iqm",
+                "ci",
+                "mean",
+                "mean_ci",
+                "normalised_iqm",
+                "normalised_ci",
+                "normalised_mean",
+                "normalised_mean_ci",
+                "ci_note",
+            )
+        ),  # fmt: skip
+        "reference": {
+            "name": spec.tasks[task].reference,
+            "optimality_ratio": None,
+            "normalised_score": None,
+        },
+        "yardstick": spec.tasks[task].yardstick,
+        "wall_time_s": _mean([r.get("trial_time_s") for r in done]),
+        "train_time_s": _mean([r.get("train_time_s") for r in done]),
+        "timesteps_trained": _mean([r.get("timesteps_trained") for r in done]),
+    }
+    if not done:
+        row["ci_note"] = "no finished run"
+        return row
+    row.update(_aggregates(done, reps))
+    row["reference"] = {
+        "name": spec.tasks[task].reference,
+        "optimality_ratio": _mean([r["reference"]["optimality_ratio"] for r in done]),
+        "normalised_score": _mean([r["reference"]["normalised_score"] for r in done]),
+    }
+    bounds = [r["lower_bound"] for r in done if r.get("lower_bound")]
+    if bounds:  # semi-active tasks: J over the active optimum beside the upper ref.
+        row["lower_bound"] = {
+            "name": bounds[0]["name"],
+            "mean": _mean([b["optimality_ratio"] for b in bounds]),
+            "reference": _mean([b["reference_ratio"] for b in bounds]),
+        }
+    return row
+
+
+def _aggregates(done: Sequence[Mapping[str, Any]], reps: int) -> dict[str, Any]:
+    """IQM, mean and their bootstrap CIs of J/J* and of the normalised score."""
+    ratios = np.array([[r["optimality_ratio"]] for r in done], dtype=float)
+    normalised = np.array([[r["normalised_score"]] for r in done], dtype=float)
+    points, ci = _estimates(ratios, _iqm_and_mean, reps)
+    n_points, n_ci = _estimates(normalised, _iqm_and_mean, reps)
+    return {
+        "iqm": float(points[0]),
+        "ci": _interval(ci, 0),
+        "mean": float(points[1]),
+        "mean_ci": _interval(ci, 1),
+        "normalised_iqm": float(n_points[0]),
+        "normalised_ci": _interval(n_ci, 0),
+        "normalised_mean": float(n_points[1]),
+        "normalised_mean_ci": _interval(n_ci, 1),
+        "ci_note": CI_UNDEFINED if ci is None else None,
+    }
 
 
 def _scores_by_algo(

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from training.search_space import decode
-from training.sweep import RUN_NAME, TRIAL_FILE, TRIALS_DIR
+from training.trial_files import RUN_NAME, TRIAL_FILE, TRIALS_DIR
 
 SEARCH_FILE = "search.json"
 SEARCH_MD = "search.md"
@@ -49,27 +49,13 @@ def wait_for_stopped_runs(trials_dir: Path, timeout: float = ORPHAN_WAIT_S) -> N
 
 
 def _row(folder: Path, spec: Any, tune_row: Any) -> dict[str, Any]:
-    from training.tasks import run_scores
-
+    """The record's row of one trial folder (with Tune's result row, if any)."""
     state = _read(folder / TRIAL_FILE)
     run = folder / RUN_NAME
-    curve = (
-        json.loads((run / "learning_curve.json").read_text())
-        if (run / "learning_curve.json").is_file()
-        else []
-    )
-    if not curve:
-        curve = _curve_from_log(folder / "train.log")
+    curve = _learning_curve(folder)
     config = state.get("config") or (tune_row.config if tune_row is not None else {})
     overrides, norm_reward = decode(spec.algo, config) if config else ({}, None)
-    report = _read(run / "report.json")
-    source = "report.json"
-    if not report and (run / "reevaluation" / "report.json").is_file():
-        # The run was killed before its report; its model.zip evaluated by --eval-only.
-        report = _read(run / "reevaluation" / "report.json")
-        source = (
-            "reevaluation/report.json (train.py --eval-only: the run was killed before it reported)"
-        )
+    report, source = _report(run)
     training = report.get("training", {})
     metrics = dict(tune_row.metrics) if tune_row is not None and tune_row.metrics else {}
     error = None if tune_row is None or tune_row.error is None else str(tune_row.error)
@@ -97,27 +83,52 @@ def _row(folder: Path, spec: Any, tune_row: Any) -> dict[str, Any]:
         "test": None,
     }
     if report.get("controllers"):
-        scores = run_scores(report, spec.task)
-        ref = scores["reference"]
-        row["test"] = {
-            "optimality_ratio": scores["optimality_ratio"],
-            "reference": ref["name"],
-            "reference_ratio": ref["optimality_ratio"],
-            "ratio_to_reference": scores["mean_cost"] / ref["mean_cost"],
-            "normalised_score": scores["normalised_score"],
-            "interrupted": bool(training.get("interrupted")),
-            "model_timesteps": training.get("model_timesteps"),
-            "train_time_s": training.get("train_time_s"),
-            "source": source,
-        }
+        row["test"] = {**_test_scores(report, spec.task), "source": source}
     return row
+
+
+def _learning_curve(folder: Path) -> list[dict[str, Any]]:
+    """The run's validation points: its learning_curve.json, else its log's lines."""
+    path = folder / RUN_NAME / "learning_curve.json"
+    curve = json.loads(path.read_text()) if path.is_file() else []
+    return curve or _curve_from_log(folder / "train.log")
+
+
+def _report(run: Path) -> tuple[dict[str, Any], str]:
+    """The run's report and where it came from."""
+    report = _read(run / "report.json")
+    if not report and (run / "reevaluation" / "report.json").is_file():
+        # The run was killed before its report; its model.zip evaluated by --eval-only.
+        return _read(run / "reevaluation" / "report.json"), (
+            "reevaluation/report.json (train.py --eval-only: the run was killed before it reported)"
+        )
+    return report, "report.json"
+
+
+def _test_scores(report: Mapping[str, Any], task: Any) -> dict[str, Any]:
+    """The trial's scores on the task's test roads, against the task's reference."""
+    from training.tasks import run_scores
+
+    scores = run_scores(report, task)
+    ref = scores["reference"]
+    training = report.get("training", {})
+    return {
+        "optimality_ratio": scores["optimality_ratio"],
+        "reference": ref["name"],
+        "reference_ratio": ref["optimality_ratio"],
+        "ratio_to_reference": scores["mean_cost"] / ref["mean_cost"],
+        "normalised_score": scores["normalised_score"],
+        "interrupted": bool(training.get("interrupted")),
+        "model_timesteps": training.get("model_timesteps"),
+        "train_time_s": training.get("train_time_s"),
+    }
 
 
 _LINE = "validation at "
 
 
 def _curve_from_log(log: Path) -> list[dict[str, Any]]:
-    from training.sweep import validation_metrics
+    from training.trial_process import validation_metrics
 
     if not log.is_file():
         return []

@@ -1,17 +1,8 @@
 """Tasks x algorithms x seeds as Ray Tune trials, each an ordinary ``train.py`` run.
 
-Layout of a sweep folder ``OUT``:
-
-- ``sweep.json``: what the sweep is (suite version, the full definition of each task,
-  algorithms, seeds, budget override, torch threads); a folder holds one sweep only.
-- ``tune/``: the Ray Tune experiment (its state is what :meth:`ray.tune.Tuner.restore`
-  resumes from).
-- ``trials/TASK__ALGO__seedN/``: one folder per trial: ``trial.json`` (status, attempts,
-  the exact ``train.py`` command, the error of a failed attempt, the run's scores),
-  ``train.log`` / ``train.err`` (the run's stdout / stderr, appended per attempt) and
-  ``run/``, the ``train.py`` run folder (models, ``report.json``, checkpoints, figures).
-- ``results.json``, ``leaderboard.json``, ``leaderboard.md``, ``figures/``: written by
-  :func:`training.leaderboard.write_leaderboard` at the end (and by ``--aggregate``).
+The sweep folder's layout is :mod:`training.trial_files`; each trial is one ``train.py``
+run supervised by :mod:`training.trial_process`; the leaderboard is written by
+:func:`training.leaderboard.write_leaderboard` at the end (and by ``--aggregate``).
 
 A trial runs ``python train.py ... --out trials/NAME --run-name run`` as a subprocess,
 so ``trial.json``'s command reproduces any trial alone. Each validation point that
@@ -27,143 +18,39 @@ resume a run). A failing trial is retried ``max_failures`` times, then kept as
 from __future__ import annotations
 
 import contextlib
-import json
 import os
-import re
-import shlex
 import shutil
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gym_suspension.vehicle_kernel import THREADS_VARIABLE
-from training.tasks import SUITE, SUITE_VERSION, Task, select_tasks
+from training.leaderboard import write_leaderboard
+from training.tasks import SUITE, Task, select_tasks
+from training.trial_files import (
+    RUN_NAME,
+    SPEC_FILE,
+    TRIAL_FILE,
+    TRIALS_DIR,
+    TUNE_NAME,
+    SweepError,
+    SweepSpec,
+    now,
+    read_json,
+    read_spec,
+    require,
+    trial_name,
+    write_json,
+)
+from training.trial_process import execute_train_py
 
-REPO = Path(__file__).resolve().parents[1]
-TRAIN_SCRIPT = REPO / "train.py"
-SPEC_FILE = "sweep.json"
-TUNE_NAME = "tune"
-TRIALS_DIR = "trials"
-TRIAL_FILE = "trial.json"
-RUN_NAME = "run"
 DEFAULT_SEEDS = 5
 DEFAULT_MAX_FAILURES = 1
-INSTALL_HINT = (
-    'sweeps need the "sweep" extra (ray[tune], optuna, rliable): '
-    'pip install -e ".[train,sweep]" (add -c constraints-cpu.txt on a CPU-only machine)'
-)
-_VALIDATION = re.compile(
-    r"^validation at (?P<steps>\d+) steps \((?P<updates>\d+) updates\): "
-    r"J/J\* (?P<ratio>[0-9.eE+-]+|nan|inf), mean cost (?P<cost>[0-9.eE+-]+|nan|inf); "
-    r"best J/J\* (?P<best>[0-9.eE+-]+|nan|inf)"
-)
-
-
-class SweepError(ValueError):
-    """A sweep that cannot start as asked (bad input, foreign folder, no cluster)."""
-
-
-def require(*modules: str) -> None:
-    """Import-check the sweep's optional dependencies; raise with the install hint."""
-    import importlib
-
-    for name in modules:
-        try:
-            importlib.import_module(name)
-        except ImportError as e:
-            raise ImportError(f"{INSTALL_HINT} (missing: {name}: {e})") from e
-
-
-def trial_name(task: str, algo: str, seed: int) -> str:
-    """The folder name of a trial: ``TASK__ALGO__seedN``."""
-    return f"{task}__{algo}__seed{seed}"
-
-
-@dataclass
-class SweepSpec:
-    """What a sweep runs: its identity, stored in ``sweep.json``.
-
-    Parameters
-    ----------
-    tasks : dict of str to Task
-        The tasks, in order, with their full definitions.
-    algos : list of str
-        ``train.py --algo`` values.
-    seeds : list of int
-        ``train.py --seed`` values (``0 .. n - 1``).
-    total_timesteps : int or None
-        Budget override for every task; None keeps each task's budget.
-    torch_threads : int
-        ``train.py --torch-threads`` of every trial.
-    suite_version : str
-        :data:`training.tasks.SUITE_VERSION` when the sweep was created.
-    """
-
-    tasks: dict[str, Task]
-    algos: list[str]
-    seeds: list[int]
-    total_timesteps: int | None = None
-    torch_threads: int = 1
-    suite_version: str = SUITE_VERSION
-    created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat())
-
-    def identity(self) -> dict[str, Any]:
-        """Everything that decides the trials and their results (not ``created``)."""
-        return {
-            "suite_version": self.suite_version,
-            "tasks": {name: task.to_dict() for name, task in self.tasks.items()},
-            "algos": list(self.algos),
-            "seeds": list(self.seeds),
-            "total_timesteps": self.total_timesteps,
-            "torch_threads": self.torch_threads,
-        }
-
-    def to_json(self) -> dict[str, Any]:
-        return {**self.identity(), "created": self.created}
-
-    @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> SweepSpec:
-        return cls(
-            tasks={n: Task.from_dict(t) for n, t in data["tasks"].items()},
-            algos=list(data["algos"]),
-            seeds=[int(s) for s in data["seeds"]],
-            total_timesteps=data.get("total_timesteps"),
-            torch_threads=int(data.get("torch_threads", 1)),
-            suite_version=str(data["suite_version"]),
-            created=str(data.get("created", "")),
-        )
-
-    def trials(self) -> list[tuple[str, str, int]]:
-        """Every (task, algo, seed) of the sweep, tasks outermost."""
-        return [(t, a, s) for t in self.tasks for a in self.algos for s in self.seeds]
-
-    def budget(self, task: str, algo: str) -> int:
-        """Training steps of a trial of ``algo`` on ``task``."""
-        return self.total_timesteps or self.tasks[task].budget(algo)
-
-    def command(self, task: str, algo: str, seed: int, out: Path, python: str) -> list[str]:
-        """The ``train.py`` command line of one trial."""
-        args = self.tasks[task].train_args(
-            algo, seed, total_timesteps=self.total_timesteps, torch_threads=self.torch_threads
-        )
-        folder = Path(out) / TRIALS_DIR / trial_name(task, algo, seed)
-        return [python, str(TRAIN_SCRIPT), *args, "--out", str(folder), "--run-name", RUN_NAME]
-
-
-def read_spec(out: Path) -> SweepSpec:
-    """The :class:`SweepSpec` stored in ``out/sweep.json``."""
-    path = Path(out) / SPEC_FILE
-    if not path.is_file():
-        raise SweepError(f"{out} holds no {SPEC_FILE}: not a sweep folder")
-    return SweepSpec.from_json(json.loads(path.read_text()))
 
 
 def _differences(stored: Mapping[str, Any], wanted: Mapping[str, Any]) -> list[str]:
@@ -281,266 +168,6 @@ def plan_sweep(
     return spec, True
 
 
-# --------------------------------------------------------------------------- trials
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return {}
-
-
-def _write_json(path: Path, data: Mapping[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-
-
-def _now() -> str:
-    return datetime.now(timezone.utc).isoformat()
-
-
-def _die_with_parent() -> Any:
-    """A preexec_fn that makes the child get SIGTERM when its parent thread dies (Linux).
-
-    A trial that Tune stops (or whose worker is killed) must not leave its train.py
-    running on the machine's few cores.
-    """
-    if not sys.platform.startswith("linux"):
-        return None
-    import ctypes
-
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    pr_set_pdeathsig = 1
-
-    def preexec() -> None:
-        libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
-
-    return preexec
-
-
-def _stop_leftover(pid: int | None, folder: Path, timeout: float = 10.0) -> None:
-    """End the train.py of an interrupted attempt if it still runs on this machine.
-
-    It would go on writing into the folder that the new attempt starts afresh.
-    """
-    if pid is None:
-        return
-    try:
-        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-    except OSError:
-        return  # gone, or not on this machine's /proc
-    if str(folder).encode() not in cmdline:
-        return  # the pid now belongs to another process
-    try:
-        os.kill(pid, signal.SIGTERM)
-        deadline = time.monotonic() + timeout
-        while Path(f"/proc/{pid}").exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        if Path(f"/proc/{pid}").exists():
-            os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-
-
-def _error_text(stderr_tail: str, returncode: int) -> str:
-    lines = [line for line in stderr_tail.splitlines() if line.strip()]
-    errors = [line for line in lines if line.startswith("train.py: error:")]
-    detail = errors[-1] if errors else (lines[-1] if lines else "no output on stderr")
-    return f"train.py exited with code {returncode}: {detail}"
-
-
-def same_run(stored: Sequence[str] | None, command: Sequence[str]) -> bool:
-    """Whether a stored trial command runs what ``command`` runs.
-
-    The interpreter, the train.py path and the --out folder may differ (the sweep folder
-    was moved, or the sweep resumes from another checkout or machine); the train.py
-    arguments may not.
-    """
-    if not stored or len(stored) != len(command):
-        return False
-
-    def arguments(cmd: Sequence[str]) -> list[str]:
-        args = list(cmd[2:])
-        if "--out" in args:
-            del args[args.index("--out") + 1]
-        return args
-
-    return arguments(stored) == arguments(command)
-
-
-def validation_metrics(line: str) -> dict[str, Any] | None:
-    """The Tune metrics of one ``validation at N steps ...`` line of train.py (else None)."""
-    match = _VALIDATION.match(line)
-    if not match:
-        return None
-    return {
-        "timesteps": int(match["steps"]),
-        "n_updates": int(match["updates"]),
-        "validation_ratio": float(match["ratio"]),
-        "best_validation_ratio": float(match["best"]),
-        "final": False,
-    }
-
-
-def _stream(proc: subprocess.Popen, log_path: Path, offset: int, report: Any) -> int:
-    """Report each validation line train.py appends to ``log_path`` until it exits.
-
-    train.py writes its stdout straight into the log file (not into a pipe), so a run that
-    outlives this process (stopped by Tune's scheduler: it saves and evaluates what it
-    trained) can still write its output.
-    """
-    pending = ""
-    with log_path.open() as log:
-        log.seek(offset)
-        while True:
-            returncode = proc.poll()
-            chunk = log.read()
-            pending += chunk
-            *lines, pending = pending.split("\n")
-            for line in lines:
-                metrics = validation_metrics(line)
-                if metrics is not None:
-                    report(metrics)
-            if returncode is not None and not chunk:
-                return returncode
-            if not chunk:
-                time.sleep(0.2)
-
-
-def execute_train_py(
-    command: Sequence[str], folder: Path, identity: Mapping[str, Any], report: Any
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Run (or reuse) one train.py run as a trial in ``folder``; its state and report.
-
-    ``folder`` receives ``trial.json`` (``identity``'s fields, status, attempts, the
-    command, the error of a failed attempt), ``train.log`` / ``train.err`` (appended per
-    attempt) and the run folder ``run/`` (``command`` must write there: ``--out folder
-    --run-name run``). A finished run with the same command (see :func:`same_run`) is not
-    run again; an interrupted earlier attempt is ended and its run folder removed.
-
-    Parameters
-    ----------
-    command : sequence of str
-        The ``train.py`` command line.
-    folder : Path
-        The trial folder.
-    identity : dict
-        Fields of ``trial.json`` that name the trial.
-    report : callable
-        Called with the metrics of each validation point (:func:`validation_metrics`).
-
-    Returns
-    -------
-    state : dict
-        ``trial.json`` so far (status ``running``, the attempt's ``seconds``); the caller
-        adds the result.
-    document : dict
-        The run's ``report.json``.
-
-    Raises
-    ------
-    RuntimeError
-        When train.py fails or was interrupted; ``trial.json`` then holds status
-        ``failed`` and the error.
-    """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    command = list(command)
-    state_path = folder / TRIAL_FILE
-    state = _read_json(state_path)
-    run_dir = folder / RUN_NAME
-    if (
-        state.get("status") == "finished"
-        and same_run(state.get("command"), command)
-        and (run_dir / "report.json").is_file()
-    ):
-        # finished before the sweep was interrupted: not run again
-        return state, json.loads((run_dir / "report.json").read_text())
-    attempts = list(state.get("attempts", []))
-    for earlier in attempts:
-        if "ended" not in earlier:
-            earlier["interrupted"] = True  # the sweep stopped while it ran
-            _stop_leftover(earlier.get("pid"), folder)
-    if run_dir.exists():
-        shutil.rmtree(run_dir)  # what an interrupted or failed attempt left
-    attempt = {"attempt": len(attempts) + 1, "started": _now(), "pid": None}
-    attempts.append(attempt)
-    state = {
-        "trial": folder.name,
-        **identity,
-        "status": "running",
-        "command": command,
-        "command_line": shlex.join(command),
-        "attempts": attempts,
-    }
-    _write_json(state_path, state)
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
-    # Trials share the cores: the compiled step stays on one thread unless told otherwise.
-    env.setdefault(THREADS_VARIABLE, "1")
-    start = time.perf_counter()
-    log_path = folder / "train.log"
-    with log_path.open("a") as log, (folder / "train.err").open("a") as err:
-        header = f"=== attempt {attempt['attempt']} at {attempt['started']}: "
-        header += state["command_line"] + "\n"
-        log.write(header)
-        log.flush()
-        err.write(header)
-        err.flush()
-        log_offset, err_offset = log.tell(), err.tell()
-        proc = subprocess.Popen(
-            command,
-            cwd=REPO,
-            env=env,
-            stdout=log,
-            stderr=err,
-            text=True,
-            preexec_fn=_die_with_parent(),
-            # Its own process group: Ray's cleanup of a stopped trial's worker must not
-            # kill the run while it saves and reports what it trained.
-            start_new_session=True,
-        )
-    attempt["pid"] = proc.pid
-    _write_json(state_path, state)
-    try:
-        returncode = _stream(proc, log_path, log_offset, report)
-    except BaseException:
-        # The trial is being stopped (Tune ends a stopped trial's thread with an exception,
-        # Ctrl-C): train.py stops training on SIGTERM and still saves and reports what it
-        # trained, into its log file; it is not waited for.
-        if proc.poll() is None:
-            proc.terminate()
-        raise
-    seconds = time.perf_counter() - start
-    attempt.update(ended=_now(), returncode=returncode, seconds=seconds)
-    state["seconds"] = seconds
-    report_path = run_dir / "report.json"
-    document: dict[str, Any] = {}
-    if returncode != 0:
-        with (folder / "train.err").open() as f:
-            f.seek(err_offset)
-            error = _error_text(f.read()[-4000:], returncode)
-    elif not report_path.is_file():
-        error = f"train.py exited with code 0 but wrote no {report_path}"
-    else:
-        document = json.loads(report_path.read_text())
-        training = document.get("training", {})
-        error = None
-        if training.get("interrupted"):
-            # On SIGINT/SIGTERM train.py saves and reports what it trained: not the budget.
-            error = (
-                f"train.py was interrupted after {training.get('total_timesteps_trained')} "
-                f"of {training.get('total_timesteps_requested')} steps"
-            )
-    if error is not None:
-        attempt["error"] = error
-        state.update(status="failed", error=error)
-        _write_json(state_path, state)
-        raise RuntimeError(f"trial {folder.name} failed: {error}")
-    return state, document
-
-
 def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any) -> dict:
     """One trial: run (or reuse) the ``train.py`` run and return its result row.
 
@@ -578,7 +205,7 @@ def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any
     scores = run_scores(document, spec.tasks[task])
     state.update(
         status="finished",
-        finished=_now(),
+        finished=now(),
         error=None,
         result={
             **scores,
@@ -591,7 +218,7 @@ def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any
             "run_dir": str((folder / RUN_NAME).relative_to(out)),
         },
     )
-    _write_json(folder / TRIAL_FILE, state)
+    write_json(folder / TRIAL_FILE, state)
     return state
 
 
@@ -665,9 +292,6 @@ def _stop_after_callback(n: int) -> Any:
             self._ended()
 
     return StopAfter()
-
-
-# --------------------------------------------------------------------------- the driver
 
 
 def _check_reachable(address: str, timeout: float = 5.0) -> None:
@@ -811,6 +435,45 @@ def run_sweep(
     """
     start = time.perf_counter()
     out = Path(out).resolve()
+    _check_run_options(max_failures, max_concurrent, stop_after, cpus_per_trial)
+    spec, resuming = plan_sweep(
+        out,
+        tasks=tasks,
+        algos=algos,
+        seeds=seeds,
+        total_timesteps=total_timesteps,
+        torch_threads=torch_threads,
+        resume=resume,
+        suite=suite,
+    )
+    require("ray.tune", "rliable")
+    from ray import tune
+
+    with ray_session(address, verbose=verbose > 0):
+        out.mkdir(parents=True, exist_ok=True)
+        if not resuming:
+            write_json(out / SPEC_FILE, spec.to_json())
+        trainable = tune.with_resources(make_trainable(spec, out), {"cpu": cpus_per_trial})
+        tuner = _tuner(trainable, spec, out, resuming, max_concurrent=max_concurrent,
+                       max_failures=max_failures, retry_failed=retry_failed,
+                       stop_after=stop_after, verbose=verbose)  # fmt: skip
+        grid = tuner.fit()
+        _record_errors(grid, out)
+    board = write_leaderboard(out, **({} if bootstrap_reps is None else {"reps": bootstrap_reps}))
+    return SweepOutcome(
+        out=out,
+        spec=spec,
+        resumed=resuming,
+        rows=board["results"],
+        leaderboard=board,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def _check_run_options(
+    max_failures: Any, max_concurrent: Any, stop_after: Any, cpus_per_trial: Any
+) -> None:
+    """Refuse the driver's options that no sweep could run with, naming the flag."""
     if isinstance(max_failures, bool) or not isinstance(max_failures, int) or max_failures < 0:
         raise SweepError(f"--max-failures must be an integer >= 0, got {max_failures!r}")
     if max_concurrent is not None:
@@ -828,74 +491,62 @@ def run_sweep(
             raise SweepError("--stop-after needs SIGUSR1, which this platform lacks")
     if not cpus_per_trial > 0:
         raise SweepError(f"--cpus-per-trial must be > 0, got {cpus_per_trial!r}")
-    spec, resuming = plan_sweep(
-        out,
-        tasks=tasks,
-        algos=algos,
-        seeds=seeds,
-        total_timesteps=total_timesteps,
-        torch_threads=torch_threads,
-        resume=resume,
-        suite=suite,
-    )
-    require("ray.tune", "rliable")
+
+
+def _tuner(
+    trainable: Any,
+    spec: SweepSpec,
+    out: Path,
+    resuming: bool,
+    *,
+    max_concurrent: int | None,
+    max_failures: int,
+    retry_failed: bool,
+    stop_after: int | None,
+    verbose: int,
+) -> Any:
+    """The Tune experiment of the sweep: restored from ``out/tune`` when it resumes one that
+    Tune saved, else a new grid of every (task, algo, seed)."""
     from ray import tune
 
-    from training.leaderboard import write_leaderboard
-
-    with ray_session(address, verbose=verbose > 0):
-        out.mkdir(parents=True, exist_ok=True)
-        if not resuming:
-            _write_json(out / SPEC_FILE, spec.to_json())
-        trainable = tune.with_resources(make_trainable(spec, out), {"cpu": cpus_per_trial})
-        experiment = out / TUNE_NAME
-        if can_restore(experiment, resuming):
-            if verbose:
-                print(
-                    f"resuming the sweep in {out} (with the --max-concurrent and "
-                    "--max-failures it was started with: Tune restores them)",
-                    flush=True,
-                )
-            tuner = tune.Tuner.restore(
-                str(experiment),
-                trainable,
-                resume_unfinished=True,
-                resume_errored=False,
-                restart_errored=retry_failed,
+    experiment = out / TUNE_NAME
+    if can_restore(experiment, resuming):
+        if verbose:
+            print(
+                f"resuming the sweep in {out} (with the --max-concurrent and "
+                "--max-failures it was started with: Tune restores them)",
+                flush=True,
             )
-        else:
-            callbacks = [] if stop_after is None else [_stop_after_callback(stop_after)]
-            tuner = tune.Tuner(
-                trainable,
-                param_space={
-                    "task": tune.grid_search(list(spec.tasks)),
-                    "algo": tune.grid_search(spec.algos),
-                    "seed": tune.grid_search(spec.seeds),
-                },
-                tune_config=tune.TuneConfig(
-                    max_concurrent_trials=max_concurrent,
-                    trial_name_creator=_trial_dirname,
-                    trial_dirname_creator=_trial_dirname,
-                ),
-                run_config=tune.RunConfig(
-                    name=TUNE_NAME,
-                    storage_path=str(out),
-                    failure_config=tune.FailureConfig(max_failures=max_failures),
-                    verbose=verbose,
-                    callbacks=callbacks,
-                ),
-            )
-        grid = tuner.fit()
-        _record_errors(grid, out)
-    board = write_leaderboard(out, **({} if bootstrap_reps is None else {"reps": bootstrap_reps}))
-    return SweepOutcome(
-        out=out,
-        spec=spec,
-        resumed=resuming,
-        rows=board["results"],
-        leaderboard=board,
-        seconds=time.perf_counter() - start,
-    )
+        tuner = tune.Tuner.restore(
+            str(experiment),
+            trainable,
+            resume_unfinished=True,
+            resume_errored=False,
+            restart_errored=retry_failed,
+        )
+    else:
+        callbacks = [] if stop_after is None else [_stop_after_callback(stop_after)]
+        tuner = tune.Tuner(
+            trainable,
+            param_space={
+                "task": tune.grid_search(list(spec.tasks)),
+                "algo": tune.grid_search(spec.algos),
+                "seed": tune.grid_search(spec.seeds),
+            },
+            tune_config=tune.TuneConfig(
+                max_concurrent_trials=max_concurrent,
+                trial_name_creator=_trial_dirname,
+                trial_dirname_creator=_trial_dirname,
+            ),
+            run_config=tune.RunConfig(
+                name=TUNE_NAME,
+                storage_path=str(out),
+                failure_config=tune.FailureConfig(max_failures=max_failures),
+                verbose=verbose,
+                callbacks=callbacks,
+            ),
+        )
+    return tuner
 
 
 def _record_errors(grid: Any, out: Path) -> None:
@@ -907,7 +558,7 @@ def _record_errors(grid: Any, out: Path) -> None:
         if not {"task", "algo", "seed"} <= set(config):
             continue
         folder = out / TRIALS_DIR / trial_name(config["task"], config["algo"], config["seed"])
-        state = _read_json(folder / TRIAL_FILE)
+        state = read_json(folder / TRIAL_FILE)
         if state.get("status") != "failed":
             folder.mkdir(parents=True, exist_ok=True)
             lines = [s for s in str(result.error).strip().splitlines() if s.strip()]
@@ -919,4 +570,4 @@ def _record_errors(grid: Any, out: Path) -> None:
                 status="failed",
                 error=lines[-1] if lines else repr(result.error),
             )
-            _write_json(folder / TRIAL_FILE, state)
+            write_json(folder / TRIAL_FILE, state)

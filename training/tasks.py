@@ -409,24 +409,7 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
         reference controller's name, J/J* and normalised score on the same roads.
     """
     controllers = report["controllers"]
-    semi = task.yardstick == SEMI_ACTIVE
-    needed = ("agent", PASSIVE, SEMI_ACTIVE if semi else YARDSTICK, task.reference)
-    missing = [n for n in needed if n not in controllers]
-    if missing:
-        raise ValueError(f"report.json has no controller(s) {missing} (not a train.py report?)")
-    ratio_key = "sa_best_ratio" if semi else "optimality_ratio"
-    if semi and ratio_key not in controllers["agent"]:
-        raise ValueError(
-            f"task {task.name!r} is scored against the semi-active best found, but "
-            "report.json has no sa_best_ratio (was it a semi-active run with references?)"
-        )
-    if task.yardstick == CONSTRAINED:
-        ratio_key = "constrained_ratio"
-        if "constrained_optimum" not in report or ratio_key not in controllers["agent"]:
-            raise ValueError(
-                f"task {task.name!r} is scored against J*_c, but report.json has no "
-                "constrained optimum (does max_force bind in its env kwargs?)"
-            )
+    ratio_key = _ratio_key(report, task)
 
     def cost(name: str) -> float:
         return float(controllers[name]["mean_cost"]["mean"])
@@ -437,10 +420,8 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
     j_passive = cost(PASSIVE)
     if task.yardstick == CONSTRAINED:
         j_star = float(np.mean(list(report["constrained_optimum"]["mean_cost"].values())))
-    elif semi:
-        j_star = cost(SEMI_ACTIVE)
     else:
-        j_star = cost(YARDSTICK)
+        j_star = cost(SEMI_ACTIVE if task.yardstick == SEMI_ACTIVE else YARDSTICK)
 
     def normalised(j: float) -> float:
         gap = j_passive - j_star
@@ -448,14 +429,8 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
 
     agent = cost("agent")
     scores: dict[str, Any] = {}
-    if semi:  # the lower bound beside the upper reference: J over the active optimum
-        bound = "constrained_ratio" if "constrained_ratio" in controllers["agent"] else None
-        bound = bound or "optimality_ratio"
-        scores["lower_bound"] = {
-            "name": "J*_c" if bound == "constrained_ratio" else "J*",
-            "optimality_ratio": float(controllers["agent"][bound]["mean"]),
-            "reference_ratio": float(controllers[task.reference][bound]["mean"]),
-        }
+    if task.yardstick == SEMI_ACTIVE:
+        scores["lower_bound"] = _lower_bound(controllers, task)
     return {
         **scores,
         "optimality_ratio": ratio("agent"),
@@ -471,4 +446,42 @@ def run_scores(report: Mapping[str, Any], task: Task) -> dict[str, Any]:
             "mean_cost": cost(task.reference),
         },
         "test_roads": list(report.get("config", {}).get("road_seeds", [])),
+    }
+
+
+def _ratio_key(report: Mapping[str, Any], task: Task) -> str:
+    """The report's ratio that scores ``task`` (J/J*, J/J*_c or J/J_sa_best), after checking
+    that the report holds everything the task's yardstick needs."""
+    controllers = report["controllers"]
+    semi = task.yardstick == SEMI_ACTIVE
+    needed = ("agent", PASSIVE, SEMI_ACTIVE if semi else YARDSTICK, task.reference)
+    missing = [n for n in needed if n not in controllers]
+    if missing:
+        raise ValueError(f"report.json has no controller(s) {missing} (not a train.py report?)")
+    if semi and "sa_best_ratio" not in controllers["agent"]:
+        raise ValueError(
+            f"task {task.name!r} is scored against the semi-active best found, but "
+            "report.json has no sa_best_ratio (was it a semi-active run with references?)"
+        )
+    if task.yardstick == CONSTRAINED and (
+        "constrained_optimum" not in report or "constrained_ratio" not in controllers["agent"]
+    ):
+        raise ValueError(
+            f"task {task.name!r} is scored against J*_c, but report.json has no "
+            "constrained optimum (does max_force bind in its env kwargs?)"
+        )
+    if semi:
+        return "sa_best_ratio"
+    return "constrained_ratio" if task.yardstick == CONSTRAINED else "optimality_ratio"
+
+
+def _lower_bound(controllers: Mapping[str, Any], task: Task) -> dict[str, Any]:
+    """A semi-active task's lower bound beside its upper reference: the agent's and the
+    reference's J over the active optimum (J*_c where the report has it, else J*)."""
+    bound = "constrained_ratio" if "constrained_ratio" in controllers["agent"] else None
+    bound = bound or "optimality_ratio"
+    return {
+        "name": "J*_c" if bound == "constrained_ratio" else "J*",
+        "optimality_ratio": float(controllers["agent"][bound]["mean"]),
+        "reference_ratio": float(controllers[task.reference][bound]["mean"]),
     }

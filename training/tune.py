@@ -36,18 +36,10 @@ from typing import Any
 
 from training.search_record import SEARCH_FILE, write_record
 from training.search_space import SEARCH_SPACES, decode, describe_space, preset_point, tune_space
-from training.sweep import (
-    RUN_NAME,
-    TRAIN_SCRIPT,
-    TRIAL_FILE,
-    TRIALS_DIR,
-    SweepError,
-    can_restore,
-    execute_train_py,
-    ray_session,
-    require,
-)
+from training.sweep import can_restore, ray_session
 from training.tasks import SUITE, Task, run_scores, select_tasks
+from training.trial_files import RUN_NAME, TRAIN_SCRIPT, TRIAL_FILE, TRIALS_DIR, SweepError, require
+from training.trial_process import execute_train_py
 
 TUNE_NAME = "tune"
 METRIC = "validation_ratio"
@@ -315,9 +307,6 @@ def run_search(
     )
     require("ray.tune", "optuna")
     from ray import tune
-    from ray.tune.schedulers import ASHAScheduler
-    from ray.tune.search import ConcurrencyLimiter
-    from ray.tune.search.optuna import OptunaSearch
 
     # A trial that ASHA stops ends its Ray worker; by default Ray then SIGKILLs the
     # worker's children, i.e. train.py before it could report what it trained. Without
@@ -332,46 +321,63 @@ def run_search(
         if can_restore(experiment, resuming):
             tuner = tune.Tuner.restore(str(experiment), trainable, resume_unfinished=True)
         else:
-            import optuna
-
-            sampler = optuna.samplers.TPESampler(
-                seed=spec.seed, n_startup_trials=min(5, max(1, spec.trials // 2))
-            )
-            searcher = OptunaSearch(
-                metric=METRIC,
-                mode="min",
-                sampler=sampler,
-                points_to_evaluate=[preset_point(spec.algo)],
-            )
-            scheduler = ASHAScheduler(
-                time_attr="timesteps",
-                metric=METRIC,
-                mode="min",
-                # Above the last validation point (train.py validates the final policy
-                # too, after SB3's rounding up of the budget): ASHA stops a trial that
-                # reaches max_t, which would cut short the final comparison of a run.
-                max_t=spec.max_steps + spec.eval_freq,
-                grace_period=spec.grace_steps,
-                reduction_factor=spec.reduction,
-            )
-            tuner = tune.Tuner(
-                trainable,
-                param_space=tune_space(spec.algo),
-                tune_config=tune.TuneConfig(
-                    search_alg=ConcurrencyLimiter(searcher, max_concurrent=max_concurrent),
-                    scheduler=scheduler,
-                    num_samples=spec.trials,
-                    time_budget_s=time_budget_s,
-                ),
-                run_config=tune.RunConfig(
-                    name=TUNE_NAME,
-                    storage_path=str(out),
-                    failure_config=tune.FailureConfig(max_failures=0),
-                    verbose=verbose,
-                ),
-            )
+            tuner = _new_tuner(trainable, spec, out, max_concurrent, time_budget_s, verbose)
         grid = tuner.fit()
         tune_rows = {r.metrics.get("trial_id"): r for r in grid if r.metrics}
     seconds = time.perf_counter() - start
     hit = time_budget_s is not None and seconds >= time_budget_s
     return write_record(out, spec, tune_rows, seconds=seconds, time_budget_hit=hit)
+
+
+def _new_tuner(
+    trainable: Any,
+    spec: SearchSpec,
+    out: Path,
+    max_concurrent: int,
+    time_budget_s: float | None,
+    verbose: int,
+) -> Any:
+    """A new search: TPE proposals (the preset first), ASHA stopping on validation."""
+    import optuna
+    from ray import tune
+    from ray.tune.schedulers import ASHAScheduler
+    from ray.tune.search import ConcurrencyLimiter
+    from ray.tune.search.optuna import OptunaSearch
+
+    sampler = optuna.samplers.TPESampler(
+        seed=spec.seed, n_startup_trials=min(5, max(1, spec.trials // 2))
+    )
+    searcher = OptunaSearch(
+        metric=METRIC,
+        mode="min",
+        sampler=sampler,
+        points_to_evaluate=[preset_point(spec.algo)],
+    )
+    scheduler = ASHAScheduler(
+        time_attr="timesteps",
+        metric=METRIC,
+        mode="min",
+        # Above the last validation point (train.py validates the final policy
+        # too, after SB3's rounding up of the budget): ASHA stops a trial that
+        # reaches max_t, which would cut short the final comparison of a run.
+        max_t=spec.max_steps + spec.eval_freq,
+        grace_period=spec.grace_steps,
+        reduction_factor=spec.reduction,
+    )
+    tuner = tune.Tuner(
+        trainable,
+        param_space=tune_space(spec.algo),
+        tune_config=tune.TuneConfig(
+            search_alg=ConcurrencyLimiter(searcher, max_concurrent=max_concurrent),
+            scheduler=scheduler,
+            num_samples=spec.trials,
+            time_budget_s=time_budget_s,
+        ),
+        run_config=tune.RunConfig(
+            name=TUNE_NAME,
+            storage_path=str(out),
+            failure_config=tune.FailureConfig(max_failures=0),
+            verbose=verbose,
+        ),
+    )
+    return tuner

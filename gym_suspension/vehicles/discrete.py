@@ -231,53 +231,21 @@ def vehicle_inputs(
     contact_vel = vel[v.tracks].transpose(1, 0, 2)  # (h, q, B)
     if np.any(model.delays):
         contact_vel = contact_vel * model.contact_phase[:, :, None]
-    common: dict[str, Any] = {"workers": workers, "work": work}
+    series = _SeriesMaker(model, n_steps, out is not None, workers, work)
     # Two transforms, grouped as v1 grouped them, so the quarter car's sequences keep
     # their bits: the road under the contacts, then the disturbance (and the preview).
-    road_coefficients = np.concatenate([contact_vel * inv_iw, contact_vel], axis=1)
-    road = None
-    if out is not None:
-        road = fft_series_period(road_coefficients, model.frequencies, model.dt,
-                                 single_precision=single_precision_road, **common)  # fmt: skip
-        if road is not None:  # written out before the next transform reuses its buffer
-            periodic_fill(out.height, _split(road[:, :q], q, batch))
-            periodic_fill(out.velocity, _split(road[:, q:], q, batch))
-    if road is None:
-        road = harmonic_series(
-            road_coefficients,
-            model.frequencies,
-            model.dt,
-            n_steps,
-            single_precision=single_precision_road,
-            **common,
-        )
-        if out is not None:  # off the FFT grid: the direct sum, copied
-            out.height[...] = _split(road[:, :q], q, batch)
-            out.velocity[...] = _split(road[:, q:], q, batch)
-    # vel * gains in v1's operand order and layout: numpy's complex loops round by layout.
-    parts = [sum(vel[t][:, None] * model.gains[:, :, t : t + 1] for t in range(n_tracks))]
-    if preview_offsets is not None:
-        tau = np.asarray(preview_offsets, dtype=float)
-        shift = np.exp(1j * np.multiply.outer(model.frequencies, tau))  # (h, P)
-        ahead = (vel.transpose(1, 0, 2) * inv_iw)[:, None] * shift[:, :, None, None]
-        parts.append(ahead.reshape(h, n_preview * n_tracks, -1))  # (h, P * tracks, B)
-    coefficients = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
-    if out is not None:
-        by_time = fft_series_period(coefficients, model.frequencies, model.dt, **common)
-        if by_time is not None:
-            if n_preview and preview_unit != 1.0:
-                by_time[:, n:] /= preview_unit  # in place in the period buffer
-            periodic_fill(out.disturbance, _split(by_time[:, :n], n, batch))
-            if n_preview:
-                periodic_fill(out.preview, _split(by_time[:, n:], n_preview, n_tracks, batch))  # type: ignore[arg-type]
-            return out
-    by_time = harmonic_series(coefficients, model.frequencies, model.dt, n_steps, **common)
+    road = series(np.concatenate([contact_vel * inv_iw, contact_vel], axis=1),
+                  single_precision_road)  # fmt: skip
+    if out is not None:  # written out before the next transform reuses its buffer
+        series.write(out.height, _split(road[:, :q], q, batch))
+        series.write(out.velocity, _split(road[:, q:], q, batch))
+    by_time = series(_input_coefficients(model, vel, inv_iw, preview_offsets), False)
     if n_preview and preview_unit != 1.0:
-        by_time[:, n:] /= preview_unit
-    if out is not None:  # off the FFT grid
-        out.disturbance[...] = _split(by_time[:, :n], n, batch)
+        by_time[:, n:] /= preview_unit  # in place (in the period buffer on the FFT path)
+    if out is not None:
+        series.write(out.disturbance, _split(by_time[:, :n], n, batch))
         if n_preview:
-            out.preview[...] = _split(by_time[:, n:], n_preview, n_tracks, batch)  # type: ignore[index]
+            series.write(out.preview, _split(by_time[:, n:], n_preview, n_tracks, batch))  # type: ignore[arg-type]
         return out
     return VehicleInputs(
         height=_split(road[:, :q], q, batch),
@@ -285,6 +253,57 @@ def vehicle_inputs(
         disturbance=_split(by_time[:, :n], n, batch),
         preview=_split(by_time[:, n:], n_preview, n_tracks, batch) if n_preview else None,
     )
+
+
+def _input_coefficients(
+    model: VehicleModel,
+    vel: npt.NDArray[np.complex128],
+    inv_iw: npt.NDArray[np.complex128],
+    preview_offsets: FloatArray | None,
+) -> npt.NDArray[np.complex128]:
+    """(h, n + P * tracks, B): the disturbance's harmonics, then the previewed heights'."""
+    n_tracks, h = vel.shape[0], vel.shape[1]
+    # vel * gains in v1's operand order and layout: numpy's complex loops round by layout.
+    parts = [sum(vel[t][:, None] * model.gains[:, :, t : t + 1] for t in range(n_tracks))]
+    if preview_offsets is not None:
+        tau = np.asarray(preview_offsets, dtype=float)
+        shift = np.exp(1j * np.multiply.outer(model.frequencies, tau))  # (h, P)
+        ahead = (vel.transpose(1, 0, 2) * inv_iw)[:, None] * shift[:, :, None, None]
+        parts.append(ahead.reshape(h, tau.size * n_tracks, -1))  # (h, P * tracks, B)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+
+class _SeriesMaker:
+    """The time series of harmonic coefficients, and their writing into destinations.
+
+    With destinations (``periodic``) a series on the FFT grid is kept as one period (a
+    view of a reused buffer) and written as that period and its wrapped rows; otherwise
+    it is the whole ``n_steps`` series (the direct sum off the grid), copied.
+    """
+
+    def __init__(self, model: VehicleModel, n_steps: int, periodic: bool,
+                 workers: int | None, work: dict[Any, Any] | None) -> None:  # fmt: skip
+        self.model, self.n_steps, self.periodic = model, n_steps, periodic
+        self.common: dict[str, Any] = {"workers": workers, "work": work}
+        self.period = False  # whether the last series made is one period
+
+    def __call__(self, coefficients: npt.NDArray[np.complex128], single: bool) -> FloatArray:
+        m = self.model
+        if self.periodic:
+            period = fft_series_period(coefficients, m.frequencies, m.dt,
+                                       single_precision=single, **self.common)  # fmt: skip
+            if period is not None:
+                self.period = True
+                return period
+        self.period = False
+        return harmonic_series(coefficients, m.frequencies, m.dt, self.n_steps,
+                               single_precision=single, **self.common)  # fmt: skip
+
+    def write(self, dest: npt.NDArray[Any], series: npt.NDArray[Any]) -> None:
+        if self.period:
+            periodic_fill(dest, series)
+        else:
+            dest[...] = series
 
 
 def _split(a: npt.NDArray[Any], *shape: Any) -> FloatArray:
