@@ -4,7 +4,10 @@
     python -m baselines.evaluate --episodes 3 --quick # a fast look
     python -m baselines.evaluate --paper --out results/paper   # the paper's Section 4
     python -m training.evaluate --model runs/x/model.zip    # the same, with a trained agent
+    python -m baselines.evaluate --policy my_policy:skyhook # your own policy beside them
     python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0  # baselines.vehicle_evaluate
+
+From Python, :func:`baselines.scoring.score` scores any policy on any env id the same way.
 
 Writes ``metrics.json`` (``{"config", "controllers": {NAME: {metric: {mean, std, min,
 max}}}}``), ``metrics.md`` and PNG figures to ``--out``; ``--paper`` adds ``paper.md``.
@@ -16,20 +19,31 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from baselines.observer import SensorLQGPolicy
-from baselines.policies import (
-    ClairvoyantPolicy,
-    FullInformationPolicy,
-    LQRPolicy,
-    PassivePolicy,
-    PreviewPolicy,
-    SkyhookPolicy,
+from baselines.controllers import (
+    CAUSAL,
+    baseline_controllers,
+    limited_controllers,
+    semi_active_evaluation_controllers,
+    vehicle_controllers,
+    vehicle_limited_controllers,
+)
+from baselines.evaluation_common import (
+    ENV_IDS,
+    EVAL_SEED_BASE,
+    HelpFormatter,
+    check_selection,
+    jsonable,
+    markdown_header,
+    markdown_row,
+    resolve_params,
+    road_kwargs,
+    road_seeds_of,
 )
 from baselines.rollout import (
     METRICS,
@@ -37,11 +51,9 @@ from baselines.rollout import (
     evaluate_controllers,
     summarize,
 )
+from baselines.user_policy import AgentLoader, add_policy_arguments, cli_controllers
 from gym_suspension import ENV_ID
 from gym_suspension.config import make_config
-
-EVAL_SEED_BASE = 1_000_000
-"""Evaluation roads use seeds from here on; training never draws roads from them."""
 
 PAPER_SETTING: dict[str, Any] = {
     "road_standard": "paper",
@@ -59,67 +71,6 @@ PAPER_FIGURES = (
     ("psd_body_acc", "body-acceleration PSD with the ISO 2631-1 Wk weighting"),
     ("robustness_ms", "robustness to the sprung mass"),
 )
-
-
-def baseline_controllers() -> dict[str, ControllerSpec]:
-    """Every analytic baseline, each in the observation mode it needs."""
-
-    def cfg(env: Any):
-        return env.unwrapped.config
-
-    return {
-        "passive": ControllerSpec("state", lambda e: PassivePolicy(cfg(e)), "open loop"),
-        "skyhook": ControllerSpec("state", lambda e: SkyhookPolicy(cfg(e)), "skyhook (tuned)"),
-        "lqr": ControllerSpec("state", lambda e: LQRPolicy(cfg(e)), "discrete LQR on x"),
-        "lqr_alpha1": ControllerSpec(
-            "state",
-            lambda e: LQRPolicy(cfg(e), discrete=False, alpha=1.0),
-            "continuous LQ on x, alpha = 1",
-        ),
-        "preview_lq": ControllerSpec(
-            "preview", lambda e: PreviewPolicy(cfg(e)), "discrete LQ preview"
-        ),
-        "optimal_alpha0": ControllerSpec(
-            "full",
-            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=0.0),
-            "Theorem 1, alpha = 0 (ordinary optimal)",
-        ),
-        "published_alpha1": ControllerSpec(
-            "full",
-            lambda e: FullInformationPolicy(cfg(e), form="published", alpha=1.0),
-            "Theorem 1 as published, alpha = 1",
-        ),
-        "exact_alpha1": ControllerSpec(
-            "full",
-            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=1.0),
-            "Theorem 1 corrected, alpha = 1",
-        ),
-        "full_information_discrete": ControllerSpec(
-            "full",
-            lambda e: FullInformationPolicy(cfg(e), form="discrete"),
-            "discrete full-information LQ",
-        ),
-        "sensor_lqg": ControllerSpec(
-            "sensors",
-            lambda e: SensorLQGPolicy(cfg(e)),
-            "LQG from body acc + susp defl (Kalman filter on car + road)",
-        ),
-        "clairvoyant": ControllerSpec("state", ClairvoyantPolicy, "clairvoyant optimum (oracle)"),
-    }
-
-
-CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alpha0", "sensor_lqg")
-
-
-def limited_controllers() -> dict[str, ControllerSpec]:
-    """MPC in each information mode (:mod:`baselines.mpc`): added when ``max_force`` binds."""
-    from baselines.mpc import MPCPolicy
-
-    return {
-        "mpc_state": ControllerSpec("state", MPCPolicy, "MPC (horizon 50) on x"),
-        "mpc_preview": ControllerSpec("preview", MPCPolicy, "MPC (horizon 50) with the preview"),
-        "mpc_full": ControllerSpec("full", MPCPolicy, "MPC (horizon 50), full information"),
-    }
 
 
 def constrained_yardstick(env_kwargs: Mapping[str, Any], seeds: Sequence[int]) -> dict | None:
@@ -164,19 +115,21 @@ def run_evaluation(
     progress: bool = True,
     keep_trajectories: bool = False,
     limited: Mapping[str, ControllerSpec] | None = None,
+    road_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``controllers`` on ``episodes`` paired roads; the metrics.json document.
+
+    The roads are ``road_seeds`` if given, else ``episodes`` consecutive seeds from
+    ``seed_base`` (:func:`baselines.evaluation_common.road_seeds_of`).
 
     When ``max_force`` binds (:func:`constrained_yardstick`), every controller also gets
     ``constrained_ratio`` (J/J*_c, J*_c once per road) and the ``limited`` controllers
     (e.g. :func:`limited_controllers`) join.
     """
-    env_kwargs = dict(env_kwargs or {})
+    env_kwargs = resolve_params(ENV_ID, env_kwargs or {})
     env_kwargs.pop("obs_mode", None)
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    seeds = road_seeds_of(episodes, seed_base, road_seeds)
     config = make_config(env_kwargs)  # validates before any rollout
-    seeds = list(range(seed_base, seed_base + episodes))
     start = time.perf_counter()
     constrained = constrained_yardstick(env_kwargs, seeds)
     if constrained is not None:
@@ -293,16 +246,6 @@ _TABLE_COLUMNS = (
 _MILLI = {"rms_susp_defl", "max_susp_defl", "rms_tire_defl"}
 
 
-def markdown_row(cells: Sequence[str]) -> str:
-    """One row of a Markdown table: ``| a | b |``."""
-    return "| " + " | ".join(cells) + " |"
-
-
-def markdown_header(titles: Sequence[str]) -> list[str]:
-    """A Markdown table's header: its titles' row and the separator row."""
-    return [markdown_row(titles), "|" + "---|" * len(titles)]
-
-
 def markdown_table(document: Mapping[str, Any]) -> str:
     """The controllers' metrics (mean ± std over episodes) as a Markdown table.
 
@@ -365,15 +308,6 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path, stem: str = "
     return out
 
 
-def jsonable(value: Any) -> Any:
-    """``json.dumps``'s ``default``: numpy scalars and arrays as Python numbers and lists."""
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot serialise {type(value).__name__}")
-
-
 def best_causal(document: Mapping[str, Any], obs_mode: str | None = None) -> str:
     """The causal baseline with the lowest mean cost (among those of ``obs_mode`` if given)."""
     specs = baseline_controllers()
@@ -395,7 +329,7 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
     the conditions of Theorem 1 per alpha, the robustness sweep when the document holds
     one, and the figures. Returns the path of the file.
     """
-    from baselines.figures import PAPER_LABELS, PAPER_SET
+    from baselines.evaluation_common import PAPER_LABELS, PAPER_SET
 
     c = document["controllers"]
     missing = [name for name in PAPER_SET if name not in c]
@@ -476,52 +410,38 @@ def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path
     return path
 
 
-def check_selection(names: Sequence[str], available: Mapping[str, Any], episodes: int) -> None:
-    """The command line's ``--controllers`` (among ``available``) and ``--episodes`` (>= 1),
-    checked; SystemExit naming what is wrong and what is allowed."""
-    unknown = sorted(set(names) - set(available))
-    if unknown:
-        raise SystemExit(f"unknown controller(s) {unknown}; choose from {sorted(available)}")
-    if episodes < 1:
-        raise SystemExit(f"--episodes must be >= 1, got {episodes}")
+PROG = "python -m baselines.evaluate"
+FAMILY_OPTIONS = ("--env", "--start")
+"""Options only the family's evaluation takes: given for the quarter car, it runs there."""
 
 
-def road_kwargs(args: Any) -> dict[str, Any]:
-    """The env keyword arguments of the command line's road options (``--road-standard``,
-    ``--road-class``, ``--speed``, ``--dt``)."""
-    return {
-        "road_standard": args.road_standard,
-        "road_class": args.road_class,
-        "speed": args.speed,
-        "dt": args.dt,
-    }
-
-
-class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Every option's default in --help; help that states its own default keeps it."""
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.help and "default:" in action.help:
-            return action.help
-        return super()._get_help_string(action)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command-line parser of ``python -m baselines.evaluate``."""
+def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentParser:
+    """The command-line parser of ``prog`` (``python -m baselines.evaluate``, or with
+    ``agents`` the ``--model`` and ``--algo`` of ``python -m training.evaluate``)."""
     parser = argparse.ArgumentParser(
-        prog="python -m baselines.evaluate",
-        description="Evaluate analytic baselines (and SB3 agents) on the same seeded roads.",
+        prog=prog,
+        description="Score analytic baselines, your own policies"
+        + (" and trained SB3 agents" if agents else "")
+        + " on the same seeded test roads of any vehicle. The quarter car's own evaluation "
+        "runs unless --env-id names another vehicle or a family option (--env, --start) "
+        f"is given; then the family's evaluation runs ({prog} --env-id ID --help).",
         formatter_class=HelpFormatter,
         allow_abbrev=False,  # "--env" must not silently mean "--env-id"
     )
     parser.add_argument(
         "--env-id",
         default=ENV_ID,
-        help="the vehicle; gym_suspension/HalfCar-v0, FullCar-v0 and TrackedVehicle-v0, and "
-        "the quarter car with --env options (e.g. --env actuator=semi_active), run "
-        "baselines.vehicle_evaluate (its options: python -m baselines.vehicle_evaluate --help)",
+        choices=sorted(ENV_IDS.values()),
+        metavar="ENV_ID",
+        help=f"the vehicle, one of {sorted(ENV_IDS.values())}; every one but the quarter car "
+        "(and the quarter car with --env or --start) runs the family's evaluation, "
+        "baselines.vehicle_evaluate",
     )
-    parser.add_argument("--out", default="results/evaluate", help="output folder")
+    parser.add_argument(
+        "--out",
+        default="results/evaluate",
+        help="output folder (the family's evaluation: results/evaluate_<vehicle>)",
+    )
     parser.add_argument("--episodes", type=int, default=10, help="paired roads per controller")
     parser.add_argument(
         "--paper",
@@ -532,21 +452,44 @@ def build_parser() -> argparse.ArgumentParser:
         "the Theorem 1 report and paper.md",
     )
     parser.add_argument(
-        "--controllers",
-        nargs="+",
-        default=None,
-        metavar="NAME",
-        help=f"subset of baselines {sorted(baseline_controllers())} (default: all) or of "
-        f"{sorted(limited_controllers())} (added by default when max_force binds)",
+        "--controllers", nargs="+", default=None, metavar="NAME", help=controllers_help()
     )
+    add_policy_arguments(parser, agents=agents)
+    _add_road_arguments(parser)
     parser.add_argument(
-        "--model",
-        action="append",
-        default=[],
-        metavar="PATH",
-        help="SB3 model.zip to add, through python -m training.evaluate; repeat for several "
-        "(default: none)",
+        "--max-force",
+        type=float,
+        default=None,
+        help="force limit in N (default: the env's, 2000 N; the family's evaluation takes "
+        "one per actuator too); when it binds the table gains J/J*_c and MPC in each "
+        "information mode",
     )
+    _add_family_arguments(parser)
+    parser.add_argument("--no-figures", action="store_true", help="tables only")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="coarse robustness sweep: 3 sprung masses on 1 road instead of 7 on 2 (the "
+        "quarter car's own evaluation)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def controllers_help() -> str:
+    """``--controllers``' help: every name either evaluation accepts, and when."""
+    quarter = sorted(baseline_controllers())
+    vehicle = sorted(set(vehicle_controllers()) - set(quarter))
+    limited = sorted({**limited_controllers(), **vehicle_limited_controllers()})
+    return (
+        f"subset of the baselines {quarter}, for the other vehicles also {vehicle}; "
+        f"of {limited} (added by default when max_force binds; clairvoyant_constrained "
+        "in the family's evaluation); with --env actuator=semi_active the semi-active laws "
+        f"{sorted(semi_active_evaluation_controllers())} (default: all)"
+    )
+
+
+def _add_road_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--road-standard",
         default=PAPER_SETTING["road_standard"],
@@ -561,20 +504,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--dt", type=float, default=PAPER_SETTING["dt"], help="time step (s)")
     parser.add_argument(
-        "--max-force",
-        type=float,
-        default=None,
-        help="force limit in N (default: the env's, 2000 N); when it binds the table gains "
-        "J/J*_c and MPC in each information mode",
+        "--road-length", type=float, default=None, help="road length in m (default: 400)"
     )
-    parser.add_argument("--no-figures", action="store_true", help="tables only")
     parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="coarse robustness sweep: 3 sprung masses on 1 road instead of 7 on 2",
+        "--n-harmonics", type=int, default=None, help="road harmonics (default: the env's, 200)"
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return parser
+
+
+def _add_family_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the family's evaluation, listed here too: given for the quarter car,
+    they send it to that evaluation."""
+    parser.add_argument(
+        "--start",
+        default="rest",
+        choices=["rest", "flat"],
+        help="episode start of the family's evaluation: at rest on the road (the env's), or x0 = 0",
+    )
+    parser.add_argument(
+        "--env",
+        nargs="+",
+        default=None,
+        metavar="KEY=VALUE",
+        help="env keyword arguments of the family's evaluation, VALUE as JSON (else a "
+        "string), e.g. --env actuator=semi_active 'params={\"ms\": 1200}' (params: the "
+        "vehicle's parameter fields to change) (default: none)",
+    )
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -583,9 +537,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def _check_paper_args(args: argparse.Namespace) -> None:
     """``--paper`` fixes the setting and the outputs: refuse options that would change them."""
-    for key, value in PAPER_SETTING.items():
+    setting = {**PAPER_SETTING, "road_length": 400.0, "n_harmonics": 200}
+    for key, value in setting.items():
         given = getattr(args, key)
-        if given != value:
+        if given is not None and given != value:
             option = "--" + key.replace("_", "-")
             raise SystemExit(
                 f"--paper uses the paper's setting: {option} must be {value!r} "
@@ -603,29 +558,31 @@ def family_argv(argv: Sequence[str]) -> list[str] | None:
     """``argv`` for the family's evaluation (:mod:`baselines.vehicle_evaluate`), or None.
 
     The family's evaluation runs when ``--env-id`` names a vehicle other than the quarter
-    car, or when ``--env`` options are given (the quarter car's own evaluation has none:
-    actuator variants and nonlinear elements are the family's); then ``--env-id`` is added
-    for the quarter car if absent.
+    car, or when a family option (:data:`FAMILY_OPTIONS`: ``--env``, ``--start``) is given
+    (the quarter car's own evaluation has none: actuator variants and nonlinear elements
+    are the family's); then ``--env-id`` is added for the quarter car if absent.
     """
-    env_id, has_env = None, False
+    env_id, family = None, False
     for i, arg in enumerate(argv):
         if arg == "--env-id" and i + 1 < len(argv):
             env_id = argv[i + 1]
         elif arg.startswith("--env-id="):
             env_id = arg.split("=", 1)[1]
-        has_env = has_env or arg == "--env" or arg.startswith("--env=")
+        option = arg.split("=", 1)[0]
+        family = family or option in FAMILY_OPTIONS
     if env_id is not None and env_id != ENV_ID:
         return list(argv)
-    if has_env:
+    if family:
         return list(argv) if env_id is not None else ["--env-id", ENV_ID, *argv]
     return None
 
 
 def main(
     argv: Sequence[str] | None = None,
-    agent_loader: Callable[[str], ControllerSpec] | None = None,
+    agent_loader: AgentLoader | None = None,
+    prog: str = PROG,
 ) -> dict[str, Any]:
-    """``python -m baselines.evaluate``; returns the metrics document.
+    """``prog`` (``python -m baselines.evaluate``); returns the metrics document.
 
     ``agent_loader`` turns a ``--model`` path into a :class:`ControllerSpec` (any object
     with ``predict`` behind it): the training side hands its agents in this way
@@ -636,29 +593,16 @@ def main(
     if family is not None:
         from baselines.vehicle_evaluate import main as vehicle_main
 
-        return vehicle_main(family)
-    args = parse_args(argv)
+        return vehicle_main(family, agent_loader=agent_loader, prog=prog)
+    args = build_parser(prog, agents=agent_loader is not None).parse_args(argv)
     available = {**baseline_controllers(), **limited_controllers()}
     if args.paper:
         _check_paper_args(args)
     names = args.controllers or list(baseline_controllers())
     check_selection(names, available, args.episodes)
-    env_kwargs = road_kwargs(args)
-    if args.max_force is not None:
-        env_kwargs["max_force"] = args.max_force
-    try:
-        make_config(env_kwargs)
-    except (TypeError, ValueError) as e:
-        raise SystemExit(f"invalid environment option: {e}") from e
+    env_kwargs = _env_kwargs(args)
     controllers = {n: available[n] for n in names}
-    if args.model and agent_loader is None:
-        raise SystemExit(
-            "--model: trained agents are loaded by the training side: "
-            "python -m training.evaluate --model PATH [options of this script]"
-        )
-    for path in args.model:
-        name = f"agent:{Path(path).parent.name or Path(path).stem}"
-        controllers[name] = agent_loader(path)  # type: ignore[misc]
+    controllers.update(cli_controllers(args, agent_loader, taken=controllers))
     document = run_evaluation(
         controllers,
         env_kwargs,
@@ -667,6 +611,27 @@ def main(
         keep_trajectories=not args.no_figures,
         limited=limited_controllers() if args.controllers is None else None,
     )
+    _write_outputs(document, args, env_kwargs)
+    return document
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The env options of the quarter car's command line, validated (SystemExit if not)."""
+    env_kwargs = road_kwargs(args)
+    for key in ("road_length", "n_harmonics", "max_force"):
+        if getattr(args, key) is not None:
+            env_kwargs[key] = getattr(args, key)
+    try:
+        make_config(env_kwargs)
+    except (TypeError, ValueError) as e:
+        raise SystemExit(f"invalid environment option: {e}") from e
+    return env_kwargs
+
+
+def _write_outputs(
+    document: dict[str, Any], args: argparse.Namespace, env_kwargs: Mapping[str, Any]
+) -> None:
+    """Figures, metrics.json/.md (and paper.md) into ``--out``; the table to stdout."""
     if args.paper:
         document["mode"] = "paper"
     out = Path(args.out)
@@ -682,18 +647,28 @@ def main(
         written.append(write_paper_report(document, out))
     print(markdown_table(document))
     print(f"\nwrote {', '.join(map(str, written[:-1]))} and {written[-1]}")
-    return document
 
 
 if __name__ == "__main__":
     main()
 
 __all__ = [
+    "CAUSAL",
+    "EVAL_SEED_BASE",
     "METRICS",
     "PAPER_SETTING",
     "baseline_controllers",
+    "best_causal",
     "build_parser",
+    "check_selection",
+    "family_argv",
+    "jsonable",
+    "limited_controllers",
+    "main",
+    "markdown_header",
+    "markdown_row",
     "markdown_table",
+    "road_kwargs",
     "run_evaluation",
     "write_paper_report",
     "write_report",

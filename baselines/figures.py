@@ -12,17 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from baselines.controllers import baseline_controllers
+from baselines.evaluation_common import EVAL_SEED_BASE, PAPER_LABELS, PAPER_SET
 from baselines.rollout import evaluate_controllers, summarize
 from gym_suspension import comfort
 from gym_suspension.config import make_config
 
-PAPER_SET = ("passive", "optimal_alpha0", "published_alpha1", "exact_alpha1")
-PAPER_LABELS = {
-    "passive": "open loop",
-    "optimal_alpha0": "ordinary optimal (α = 0)",
-    "published_alpha1": "α = 1, as published",
-    "exact_alpha1": "α = 1, exact",
-}
 CONTROLLER_STYLES: dict[str, dict[str, str]] = {
     "passive": {"color": "0.45", "linestyle": "--"},
     "skyhook": {"color": "tab:purple", "linestyle": "-."},
@@ -48,7 +43,7 @@ def controller_style(name: str) -> dict[str, str]:
     ----------
     name : str
         A key of :data:`CONTROLLER_STYLES` (the baselines of
-        :func:`baselines.evaluate.baseline_controllers`), or ``"agent"`` /
+        :func:`baselines.controllers.baseline_controllers`), or ``"agent"`` /
         ``"agent:<run>"`` for a trained agent.
 
     Returns
@@ -95,8 +90,6 @@ def write_all(
     progress: bool = True,
 ) -> dict[str, str]:
     """Every figure into ``out_dir``; adds ``document["robustness"]``; returns the paths."""
-    from baselines.evaluate import baseline_controllers
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trajectories = document.get("_trajectories", {})
@@ -196,8 +189,6 @@ def robustness_sweep(
     The plant's ``ms`` is set through a degenerate ``param_ranges`` interval, so the
     observation scaling and every controller stay those of the nominal configuration.
     """
-    from baselines.evaluate import EVAL_SEED_BASE, baseline_controllers
-
     factors = [0.8, 1.0, 1.4] if quick else [0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]
     seeds = [EVAL_SEED_BASE] if quick else [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
     available = baseline_controllers()

@@ -33,17 +33,32 @@ import numpy as np
 import numpy.typing as npt
 
 import gym_suspension
-from baselines.evaluate import (
+from baselines.controllers import (
+    is_semi_active,
+    semi_active_evaluation_controllers,
+    vehicle_controllers,
+)
+from baselines.controllers import vehicle_limited_controllers as limited_controllers
+from baselines.evaluation_common import (
+    EVAL_SEED_BASE,
+    PAPER_LABELS,
+    PAPER_SET,
     HelpFormatter,
     check_selection,
+    env_id_vehicle,
+    env_items,
     jsonable,
     markdown_header,
     markdown_row,
+    parse_env_items,
+    resolve_params,
     road_kwargs,
+    road_seeds_of,
 )
 from baselines.lq import continuous_lq
 from baselines.rollout import ControllerSpec, Progress
 from baselines.semi_active import ACTIVE_REFERENCES, active_twin_kwargs, semi_active_controllers
+from baselines.user_policy import AgentLoader, add_policy_arguments, cli_controllers
 from baselines.vehicle_control import (
     exosystem_feedforward,
     stationary_cost,
@@ -52,14 +67,9 @@ from baselines.vehicle_control import (
     vehicle_exosystem,
     without_pitch,
 )
-from baselines.vehicle_mpc import VehicleMPCPolicy
-from baselines.vehicle_observer import VehicleSensorLQGPolicy
 from baselines.vehicle_policies import (
-    VehicleClairvoyantPolicy,
-    VehicleConstrainedClairvoyantPolicy,
     VehicleFullInformationPolicy,
     VehicleLQRPolicy,
-    VehiclePassivePolicy,
     VehiclePreviewPolicy,
     VehicleSkyhookPolicy,
     episode_optimum,
@@ -71,16 +81,7 @@ FloatArray = npt.NDArray[np.float64]
 
 VEHICLE_ENV_IDS: dict[str, str] = dict(gym_suspension.VEHICLE_ENV_IDS)
 """Vehicle name -> env id of the vehicles this module evaluates."""
-EVAL_SEED_BASE = 1_000_000
-"""The quarter car's evaluation seeds (:data:`baselines.evaluate.EVAL_SEED_BASE`)."""
 STARTS = ("rest", "flat")
-PAPER_SET = ("passive", "optimal_alpha0", "published_alpha1", "exact_alpha1")
-PAPER_LABELS = {
-    "passive": "open loop",
-    "optimal_alpha0": "ordinary optimal (α = 0)",
-    "published_alpha1": "α = 1, as published",
-    "exact_alpha1": "α = 1, exact",
-}
 DEFAULTS: dict[str, Any] = {
     "road_standard": "paper",
     "road_class": "D",
@@ -89,79 +90,7 @@ DEFAULTS: dict[str, Any] = {
     "road_length": 400.0,
 }
 """The CLI's environment defaults: the quarter car's (the paper's Section 4)."""
-
-
-def vehicle_controllers() -> dict[str, ControllerSpec]:
-    """Every analytic baseline of the vehicles, each in the observation mode it needs."""
-    return {
-        "passive": ControllerSpec("state", VehiclePassivePolicy, "open loop"),
-        "skyhook": ControllerSpec(
-            "state", VehicleSkyhookPolicy, "skyhook at every station, one c (exact cost)"
-        ),
-        "lqr": ControllerSpec(
-            "state", VehicleLQRPolicy, "discrete LQR on x and the heights under the contacts"
-        ),
-        "lqr_x": ControllerSpec(
-            "state",
-            lambda e: VehicleLQRPolicy(e, road=False),
-            "discrete LQR on x alone (the road taken as 0)",
-        ),
-        "lqr_alpha1": ControllerSpec(
-            "state",
-            lambda e: VehicleLQRPolicy(e, discrete=False, alpha=1.0),
-            "continuous LQ with alpha = 1 on x and the heights under the contacts",
-        ),
-        "preview_lq": ControllerSpec(
-            "preview", VehiclePreviewPolicy, "discrete LQ preview (wheelbase preview)"
-        ),
-        "optimal_alpha0": ControllerSpec(
-            "full",
-            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=0.0),
-            "Theorem 1, alpha = 0 (ordinary optimal, continuous design)",
-        ),
-        "published_alpha1": ControllerSpec(
-            "full",
-            lambda e: VehicleFullInformationPolicy(e, form="published", alpha=1.0),
-            "Theorem 1 as published, alpha = 1",
-        ),
-        "exact_alpha1": ControllerSpec(
-            "full",
-            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=1.0),
-            "Theorem 1 corrected, alpha = 1",
-        ),
-        "full_information_discrete": ControllerSpec(
-            "full",
-            lambda e: VehicleFullInformationPolicy(e, form="discrete"),
-            "discrete full-information LQ (road-height terms included)",
-        ),
-        "sensor_lqg": ControllerSpec(
-            "sensors",
-            VehicleSensorLQGPolicy,
-            "LQG from body accelerations + suspension deflections (Kalman filter on vehicle "
-            "+ per-track road)",
-        ),
-        "clairvoyant": ControllerSpec(
-            "state", VehicleClairvoyantPolicy, "clairvoyant optimum J* (oracle, unconstrained)"
-        ),
-    }
-
-
-def limited_controllers() -> dict[str, ControllerSpec]:
-    """The controllers added when ``max_force`` binds: MPC per information, the J*_c replay."""
-    return {
-        "mpc_state": ControllerSpec(
-            "state", VehicleMPCPolicy, "MPC (horizon 50), x and the heights under the contacts"
-        ),
-        "mpc_preview": ControllerSpec(
-            "preview", VehicleMPCPolicy, "MPC (horizon 50) with the preview road"
-        ),
-        "mpc_full": ControllerSpec(
-            "full", VehicleMPCPolicy, "MPC (horizon 50) with full road information"
-        ),
-        "clairvoyant_constrained": ControllerSpec(
-            "state", VehicleConstrainedClairvoyantPolicy, "replays J*_c (oracle within max_force)"
-        ),
-    }
+PROG = "python -m baselines.evaluate"
 
 
 def episode_yardsticks(
@@ -205,17 +134,6 @@ def episode_yardsticks(
         "solve_time_s": {s: p.solve_time for s, p in plans.items()},
         "n_force_active": {s: p.n_force_active for s, p in plans.items()},
     }
-
-
-def is_semi_active(env_kwargs: Mapping[str, Any] | None) -> bool:
-    """Whether ``env_kwargs`` ask for semi-active dampers (``actuator="semi_active"``)."""
-    return (env_kwargs or {}).get("actuator") == "semi_active"
-
-
-def semi_active_evaluation_controllers() -> dict[str, ControllerSpec]:
-    """The controllers of a semi-active env: its laws, the clairvoyant semi-active best
-    and the active references (:mod:`baselines.semi_active`)."""
-    return {**semi_active_controllers(), **ACTIVE_REFERENCES}
 
 
 # ----- rollouts ---------------------------------------------------------------------------
@@ -355,43 +273,6 @@ def summarize(
     return out
 
 
-def env_id_vehicle(env_id: str) -> str:
-    """The vehicle name of a family env id (``"quarter"`` for QuarterCar-v0)."""
-    if env_id == gym_suspension.ENV_ID:
-        return "quarter"
-    for vehicle, vehicle_id in VEHICLE_ENV_IDS.items():
-        if vehicle_id == env_id:
-            return vehicle
-    allowed = sorted([gym_suspension.ENV_ID, *VEHICLE_ENV_IDS.values()])
-    raise ValueError(f"env_id must be one of {allowed}, got {env_id!r}")
-
-
-def parse_env_items(items: Sequence[str] | None) -> dict[str, Any]:
-    """``--env KEY=VALUE`` items as env keyword arguments (VALUE parsed as JSON, else kept as
-    a string); a ValueError names an item without a KEY or an ``=``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise ValueError(
-                f"--env takes KEY=VALUE items (a non-empty KEY; VALUE as JSON, else a string), "
-                f"got {item!r}"
-            )
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
-
-
-def env_items(items: Sequence[str] | None) -> dict[str, Any]:
-    """:func:`parse_env_items` for the command line: SystemExit with its message."""
-    try:
-        return parse_env_items(items)
-    except ValueError as e:
-        raise SystemExit(str(e)) from None
-
-
 def _env_id(env_id: str) -> str:
     env_id_vehicle(env_id)  # a ValueError listing the ids for any other
     return env_id
@@ -408,8 +289,12 @@ def run_evaluation(
     progress: bool = False,
     limited: Mapping[str, ControllerSpec] | None = None,
     references: bool = True,
+    road_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``controllers`` (default all) on ``episodes`` paired roads of ``env_id``.
+
+    The roads are ``road_seeds`` if given, else ``episodes`` consecutive seeds from
+    ``seed_base`` (:func:`baselines.evaluation_common.road_seeds_of`).
 
     With ``actuator="semi_active"`` in ``env_kwargs`` the default controllers are
     :func:`semi_active_evaluation_controllers`; J/J* (and J/J*_c where ``max_force`` binds)
@@ -440,13 +325,11 @@ def run_evaluation(
     controllers = dict(vehicle_controllers() if controllers is None else controllers)
     if not controllers:
         raise ValueError("controllers must name at least one controller")
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    seeds = road_seeds_of(episodes, seed_base, road_seeds)
     if start not in STARTS:
         raise ValueError(f"start must be one of {STARTS}, got {start!r}")
-    kwargs = dict(env_kwargs or {})
+    kwargs = resolve_params(env_id, env_kwargs or {})
     kwargs.pop("obs_mode", None)
-    seeds = list(range(seed_base, seed_base + episodes))
     began = time.perf_counter()
     yardsticks = episode_yardsticks(env_id, kwargs, seeds, start)
     optimum: dict[int, tuple[float, float]] = dict(yardsticks["optimum"])
@@ -869,12 +752,14 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]
 
 
 # ----- command line -----------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of ``python -m baselines.evaluate --env-id <vehicle env id>``."""
+def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentParser:
+    """The parser of ``prog --env-id <vehicle env id>`` (with ``agents``: ``--model`` and
+    ``--algo``, as ``python -m training.evaluate`` takes them)."""
     parser = argparse.ArgumentParser(
-        prog="python -m baselines.evaluate",
-        description="Evaluate the analytic baselines of a vehicle of the family on the same "
-        "seeded roads.",
+        prog=prog,
+        description="Score the analytic baselines of a vehicle of the family, your own "
+        "policies" + (" and trained SB3 agents" if agents else "") + " on the same seeded "
+        "test roads.",
         formatter_class=HelpFormatter,
         allow_abbrev=False,  # "--env" must not silently mean "--env-id"
     )
@@ -882,7 +767,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--env-id",
         required=True,
         choices=sorted([gym_suspension.ENV_ID, *VEHICLE_ENV_IDS.values()]),
-        help="vehicle env (required; the quarter car: leave --env-id out, or give "
+        metavar="ENV_ID",
+        help=f"vehicle env, one of {sorted([gym_suspension.ENV_ID, *VEHICLE_ENV_IDS.values()])} "
+        "(required; the quarter car: leave --env-id out, or give "
         "gym_suspension/QuarterCar-v0 for its family options such as --env "
         "actuator=semi_active)",
     )
@@ -896,8 +783,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="NAME",
         help=f"subset of {sorted({**vehicle_controllers(), **limited_controllers()})} "
-        "(default: all; the MPC and J*_c replay only when max_force binds)",
+        "(default: all; the MPC and J*_c replay only when max_force binds); with --env "
+        f"actuator=semi_active of {sorted(semi_active_evaluation_controllers())}",
     )
+    add_policy_arguments(parser, agents=agents)
     parser.add_argument(
         "--max-force",
         type=float,
@@ -907,6 +796,25 @@ def build_parser() -> argparse.ArgumentParser:
         help="force limit (N): one for every actuator or one per actuator (default: the "
         "env's, 2000 N)",
     )
+    _add_road_arguments(parser)
+    parser.add_argument(
+        "--paper", action="store_true", help="also write paper.md (the paper's Section 4)"
+    )
+    parser.add_argument("--no-figures", action="store_true", help="tables only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--env",
+        nargs="+",
+        default=None,
+        metavar="KEY=VALUE",
+        help="extra env keyword arguments, VALUE as JSON (else a string), e.g. --env "
+        "actuator=semi_active 'damping_range=[300, 5000]' 'params={\"ms\": 1200}' (params: "
+        "the vehicle's parameter fields to change)",
+    )
+    return parser
+
+
+def _add_road_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--road-standard", default=DEFAULTS["road_standard"],
                         choices=["paper", "iso8608"], help="road spectra")  # fmt: skip
     parser.add_argument("--road-class", default=DEFAULTS["road_class"], help="road class letter")
@@ -924,31 +832,50 @@ def build_parser() -> argparse.ArgumentParser:
         choices=STARTS,
         help="episode start: at rest on the road (the env's default), or x0 = 0",
     )
-    parser.add_argument(
-        "--paper", action="store_true", help="also write paper.md (the paper's Section 4)"
-    )
-    parser.add_argument("--no-figures", action="store_true", help="tables only")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "--env",
-        nargs="+",
-        default=None,
-        metavar="KEY=VALUE",
-        help="extra env keyword arguments, VALUE as JSON (else a string), e.g. --env "
-        "actuator=semi_active 'damping_range=[300, 5000]'",
-    )
-    return parser
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
-    """Run the evaluation of the command line ``argv``; returns the document."""
-    args = build_parser().parse_args(argv)
+def main(
+    argv: Sequence[str] | None = None,
+    agent_loader: AgentLoader | None = None,
+    prog: str = PROG,
+) -> dict[str, Any]:
+    """Run the evaluation of the command line ``argv``; returns the document.
+
+    ``agent_loader`` loads ``--model`` paths (:data:`baselines.user_policy.AgentLoader`).
+    """
+    args = build_parser(prog, agents=agent_loader is not None).parse_args(argv)
     extra = env_items(args.env)
     available = {**vehicle_controllers(), **limited_controllers()}
     if is_semi_active(extra):
         available = semi_active_evaluation_controllers()
     names = args.controllers or list(available if is_semi_active(extra) else vehicle_controllers())
     check_selection(names, available, args.episodes)
+    env_kwargs = _env_kwargs(args, extra)
+    controllers = None if args.controllers is None else {n: available[n] for n in names}
+    limited = None
+    added = cli_controllers(args, agent_loader, taken=available)
+    if added:  # the defaults spelled out, then the user's rows
+        if controllers is None:
+            controllers = dict(vehicle_controllers())
+            limited = limited_controllers()
+            if is_semi_active(extra):
+                controllers, limited = dict(semi_active_evaluation_controllers()), {}
+        controllers.update(added)
+    document = run_evaluation(
+        args.env_id,
+        controllers,
+        env_kwargs,
+        episodes=args.episodes,
+        start=args.start,
+        progress=not args.no_progress,
+        limited=limited,
+    )
+    _write_outputs(document, args)
+    return document
+
+
+def _env_kwargs(args: argparse.Namespace, extra: Mapping[str, Any]) -> dict[str, Any]:
+    """The env options of the command line, validated (SystemExit naming what is wrong)."""
     env_kwargs: dict[str, Any] = {**road_kwargs(args), "road_length": args.road_length}
     if args.n_harmonics is not None:
         env_kwargs["n_harmonics"] = args.n_harmonics
@@ -970,17 +897,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                 + (f" and --controllers {args.controllers}" if args.controllers else "")
             )
     try:
+        env_kwargs = resolve_params(args.env_id, env_kwargs)
         gym.make(args.env_id, **env_kwargs).close()
     except (TypeError, ValueError) as e:
         raise SystemExit(f"invalid environment option: {e}") from e
-    document = run_evaluation(
-        args.env_id,
-        None if args.controllers is None else {n: available[n] for n in names},
-        env_kwargs,
-        episodes=args.episodes,
-        start=args.start,
-        progress=not args.no_progress,
-    )
+    return env_kwargs
+
+
+def _write_outputs(document: dict[str, Any], args: argparse.Namespace) -> None:
+    """Figures, metrics.json/.md (and paper.md) into ``--out``; the tables to stdout."""
     if args.paper:
         document["mode"] = "paper"
     vehicle = document["config"]["vehicle"]
@@ -996,26 +921,30 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     print(f"\nwrote {', '.join(map(str, written))}" + (
         f" and {', '.join(Path(p).name for p in document['figures'].values())}"
         if "figures" in document else ""))  # fmt: skip
-    return document
 
 
 if __name__ == "__main__":
-    main()
+    main(prog="python -m baselines.vehicle_evaluate")
 
 __all__ = [
+    "EVAL_SEED_BASE",
     "PAPER_SET",
     "STARTS",
     "VEHICLE_ENV_IDS",
     "VehicleTrajectory",
     "build_parser",
     "episode_metrics",
+    "env_id_vehicle",
     "episode_yardsticks",
+    "is_semi_active",
     "limited_controllers",
     "main",
     "markdown_table",
+    "parse_env_items",
     "rollout",
     "run_evaluation",
     "section4",
+    "semi_active_evaluation_controllers",
     "stationary_section4",
     "vehicle_controllers",
     "write_report",

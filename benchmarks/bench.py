@@ -4,7 +4,8 @@ Usage::
 
     python benchmarks/bench.py [--quick | --smoke] [--json out.json] [--markdown table.md]
 
-Measures, in one run: the single env through ``gym.make`` against ``Pendulum-v1``; the
+Measures, in one run: each id's single env through ``gym.make`` (with Gymnasium's default
+wrappers) against ``gym.make("Pendulum-v1")`` (with its own), and both bare; the
 vector env at 1 to 65536 cars against Gymnasium's ``CartPoleVectorEnv`` (step alone,
 and full episodes with next-step autoresets that draw fresh roads); the peak memory of
 reset + one episode at 4096 and 65536 cars (tracemalloc and RSS, each in a fresh
@@ -66,35 +67,65 @@ def kernel_width() -> int | None:
 
 
 # ----- single env --------------------------------------------------------------------------
-def single_env(quick: bool) -> dict[str, float]:
-    repeats = 3 if quick else 7
-    qc = gym.make(ENV_ID)
-    pend = gym.make("Pendulum-v1")
-    a_qc = np.zeros(1, dtype=np.float32)
-    a_pend = np.zeros(1, dtype=np.float32)
-    qc_steps = qc.unwrapped.n_episode_steps
-    pend_steps = 200  # Pendulum-v1's time limit
+# Each id's single-step target against Pendulum-v1, both made by gym.make with Gymnasium's
+# defaults (passive env checker, order enforcing; Pendulum also its TimeLimit).
+SINGLE_TARGETS = {"QuarterCar-v0": 12.0, "HalfCar-v0": 8.0, "FullCar-v0": 4.0,
+                  "TrackedVehicle-v0": 4.0}  # fmt: skip
+PENDULUM_STEPS = 200  # Pendulum-v1's time limit
+PENDULUM_ALONE = 150  # its steps timed without a reset, well inside the limit
 
-    def steps(env: gym.Env, action: np.ndarray, count: int, with_reset: bool) -> float:
-        env.reset(seed=0)
+
+def per_step(env: gym.Env, action: np.ndarray, count: int, with_reset: bool) -> float:
+    """Seconds per step of ``count`` steps after a reset (the reset timed too if
+    ``with_reset``). ``env.step`` is looked up once, as a tight training loop would."""
+    env.reset(seed=0)
+    if with_reset:
+        t0 = time.perf_counter()
+        env.reset()
+        step = env.step  # after the reset: the bare env binds each episode's step function
+    else:
         step = env.step
         t0 = time.perf_counter()
-        if with_reset:
-            env.reset()
-        for _ in range(count):
-            step(action)
-        return (time.perf_counter() - t0) / count
+    for _ in range(count):
+        step(action)
+    return (time.perf_counter() - t0) / count
 
-    pend_alone = 150
-    out = {
-        "qc_step_us": best_of(lambda: steps(qc, a_qc, qc_steps - 1, False), repeats) * 1e6,
-        "pendulum_step_us": best_of(lambda: steps(pend, a_pend, pend_alone, False), repeats) * 1e6,
-        "qc_episode_step_us": best_of(lambda: steps(qc, a_qc, qc_steps, True), repeats) * 1e6,
-        "pendulum_episode_step_us": best_of(lambda: steps(pend, a_pend, pend_steps, True), repeats)
-        * 1e6,
+
+def single_env(quick: bool, smoke: bool) -> dict[str, dict[str, float]]:
+    """Each id's single env against Pendulum-v1, by id (see :func:`single_env_of`)."""
+    repeats = 2 if smoke else (3 if quick else 7)
+    pend = gym.make("Pendulum-v1")
+    return {name: single_env_of(f"gym_suspension/{name}", pend, repeats, smoke)
+            for name in SINGLE_TARGETS}  # fmt: skip
+
+
+def single_env_of(env_id: str, pend: gym.Env, repeats: int, smoke: bool) -> dict[str, float]:
+    """Microseconds per step of ``gym.make(env_id)`` and of Pendulum-v1, both with their
+    default wrappers: steps alone, whole episodes with their reset, and, to show what the
+    wrappers cost, the bare envs (``env.unwrapped``). Measured in alternation, best of
+    ``repeats``, so that a background load slows both alike."""
+    env = gym.make(env_id)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    a_pend = np.zeros(1, dtype=np.float32)
+    T = env.unwrapped.n_episode_steps
+    alone = 500 if smoke else T - 1
+    cases: dict[str, Callable[[], float]] = {
+        "step_us": lambda: per_step(env, action, alone, False),
+        "pendulum_step_us": lambda: per_step(pend, a_pend, PENDULUM_ALONE, False),
+        "episode_step_us": lambda: per_step(env, action, T, True),
+        "pendulum_episode_step_us": lambda: per_step(pend, a_pend, PENDULUM_STEPS, True),
+        "bare_step_us": lambda: per_step(env.unwrapped, action, alone, False),
+        "pendulum_bare_step_us": lambda: per_step(pend.unwrapped, a_pend, PENDULUM_ALONE, False),
     }
-    out["step_ratio"] = out["pendulum_step_us"] / out["qc_step_us"]
-    out["episode_ratio"] = out["pendulum_episode_step_us"] / out["qc_episode_step_us"]
+    best = dict.fromkeys(cases, math.inf)
+    for _ in range(repeats):
+        for key, run in cases.items():
+            best[key] = min(best[key], run())
+    env.close()
+    out = {key: seconds * 1e6 for key, seconds in best.items()}
+    out["ratio"] = out["pendulum_step_us"] / out["step_us"]
+    out["episode_ratio"] = out["pendulum_episode_step_us"] / out["episode_step_us"]
+    out["bare_ratio"] = out["pendulum_bare_step_us"] / out["bare_step_us"]
     return out
 
 
@@ -162,13 +193,10 @@ def vector_env(n: int, quick: bool) -> dict[str, float]:
 
 
 # ----- the vehicle family ------------------------------------------------------------------
-VEHICLE_TARGETS = {"HalfCar-v0": 8.0, "FullCar-v0": 4.0, "TrackedVehicle-v0": 4.0}
-
-
 def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
-    """Single-env steps of the half car, full car and 6-station tracked vehicle against
-    Pendulum-v1 (alternating, best of repeats), and their vector steps at 4096 vehicles
-    against CartPoleVectorEnv (the full car's on one and two threads)."""
+    """The vector steps of the half car, full car and 6-station tracked vehicle at 4096
+    vehicles against CartPoleVectorEnv (the full car's on one and two threads; alternating,
+    best of repeats), and the full car's controller synthesis."""
     from gym_suspension.vehicle_vector import (
         FullCarVectorEnv,
         HalfCarVectorEnv,
@@ -176,27 +204,7 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     )
 
     repeats = 2 if smoke else (3 if quick else 7)
-    pend = gym.make("Pendulum-v1")
-    a_pend = np.zeros(1, dtype=np.float32)
-
-    def steps(env: gym.Env, action: np.ndarray, count: int) -> float:
-        env.reset(seed=0)
-        step = env.step
-        t0 = time.perf_counter()
-        for _ in range(count):
-            step(action)
-        return (time.perf_counter() - t0) / count
-
-    out: dict[str, Any] = {"single": {}}
-    for name in VEHICLE_TARGETS:
-        env = gym.make(f"gym_suspension/{name}")
-        action = np.zeros(env.action_space.shape, dtype=np.float32)
-        ours = theirs = math.inf
-        for _ in range(repeats):
-            ours = min(ours, steps(env, action, 500 if smoke else 1999))
-            theirs = min(theirs, steps(pend, a_pend, 150))
-        out["single"][name] = {"step_us": ours * 1e6, "pendulum_step_us": theirs * 1e6,
-                               "ratio": theirs / ours}  # fmt: skip
+    out: dict[str, Any] = {}
     n = 16 if smoke else 4096
     venvs = {"full": FullCarVectorEnv(n)}  # the target's vehicle first
     if not smoke:
@@ -386,17 +394,30 @@ def verdict(value: float, target: float, higher_is_better: bool) -> str:
     return "met" if ok else "MISSED"
 
 
+def single_rows(single: dict[str, dict[str, float]]) -> list[tuple[str, ...]]:
+    """Per id: the step of ``gym.make(id)`` against ``gym.make("Pendulum-v1")`` (the target),
+    whole episodes with their resets, and the two bare envs' steps."""
+    rows: list[tuple[str, ...]] = []
+    for name, r in single.items():
+        aim = SINGLE_TARGETS[name]
+        rows += [
+            (f"single env step, {name} (gym.make)", f"{r['step_us']:.2f} µs",
+             "Pendulum-v1 (gym.make)", f"{r['pendulum_step_us']:.2f} µs", f"{r['ratio']:.1f}x",
+             f">= {aim:g}x", verdict(r["ratio"], aim, True)),
+            (f"single env, episodes with resets, {name} (gym.make)",
+             f"{r['episode_step_us']:.2f} µs", "Pendulum-v1 (gym.make)",
+             f"{r['pendulum_episode_step_us']:.2f} µs", f"{r['episode_ratio']:.1f}x", "", ""),
+            (f"single env step, {name} (env.unwrapped)", f"{r['bare_step_us']:.2f} µs",
+             "Pendulum-v1 (env.unwrapped)", f"{r['pendulum_bare_step_us']:.2f} µs",
+             f"{r['bare_ratio']:.1f}x", "", ""),
+        ]  # fmt: skip
+    return rows
+
+
 def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
     """(measure, ours, reference, reference value, ratio, target, verdict) per line."""
-    single, base = results["single"], results["baselines"]
-    rows = [
-        ("single env step", f"{single['qc_step_us']:.2f} µs", "Pendulum-v1",
-         f"{single['pendulum_step_us']:.2f} µs", f"{single['step_ratio']:.1f}x", ">= 12x",
-         verdict(single["step_ratio"], 12.0, True)),
-        ("single env, episodes with resets", f"{single['qc_episode_step_us']:.2f} µs",
-         "Pendulum-v1", f"{single['pendulum_episode_step_us']:.2f} µs",
-         f"{single['episode_ratio']:.1f}x", "", ""),
-    ]  # fmt: skip
+    base = results["baselines"]
+    rows = single_rows(results["single"])
     for v in results["vector"]:
         n = v["num_envs"]
         aim = n in TARGET_CARS
@@ -420,11 +441,6 @@ def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
                      verdict(peak, 400.0, False) if at_target else ""))  # fmt: skip
     family = results.get("family")
     if family is not None:
-        for name, r in family["single"].items():
-            aim = VEHICLE_TARGETS[name]
-            rows.append((f"single env step, {name}", f"{r['step_us']:.2f} µs", "Pendulum-v1",
-                         f"{r['pendulum_step_us']:.2f} µs", f"{r['ratio']:.1f}x", f">= {aim:g}x",
-                         verdict(r["ratio"], aim, True)))  # fmt: skip
         fv = family["full_vector"]
         threads = fv.get("threads", 1)
         rows.append((f"vector step, {fv['num_envs']} full cars ({threads} thread"
@@ -540,7 +556,7 @@ def main() -> None:
         results["kernel_threads"],
     )
     print(f"load average at start: {results['load_average']}")
-    results["single"] = single_env(quick)
+    results["single"] = single_env(quick, args.smoke)
     counts = SMOKE_CAR_COUNTS if args.smoke else CAR_COUNTS
     results["vector"] = [vector_env(n, quick) for n in counts]
     results["memory"] = [] if args.smoke else [memory(n, quick) for n in (4096, 65536)]

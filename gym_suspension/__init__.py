@@ -14,6 +14,9 @@ from gym_suspension.dynamics import CostWeights
 from gym_suspension.env import QuarterCarEnv
 from gym_suspension.params import QuarterCarParams
 from gym_suspension.road import RoadProfile
+from gym_suspension.vehicles.full import FullCarParams
+from gym_suspension.vehicles.half import HalfCarParams
+from gym_suspension.vehicles.tracked import TrackedVehicleParams
 
 __version__ = "0.1.0"
 
@@ -26,30 +29,26 @@ VEHICLE_ENV_IDS = {
 }
 _VEHICLE_CLASSES = {"half": "HalfCar", "full": "FullCar", "tracked": "TrackedVehicle"}
 
+# Gymnasium's defaults (the passive env checker and order enforcing) stay on: tools that
+# inspect the made env expect them (skrl's wrap_env picks its wrapper from the classes). No
+# TimeLimit: the env truncates at the end of its road itself, and each made env's spec
+# states its own max_episode_steps, which a registered limit would contradict for a longer
+# road.
 if ENV_ID not in registry:
-    # No TimeLimit (the env truncates at the end of the road itself) and no passive
-    # checker or order wrapper: each would cost more than the physics of a step. The env
-    # raises ResetNeeded itself, and passes gymnasium's check_env.
     register(
         id=ENV_ID,
         entry_point="gym_suspension.env:QuarterCarEnv",
         vector_entry_point="gym_suspension.vector:QuarterCarVectorEnv",
         max_episode_steps=None,
-        order_enforce=False,
-        disable_env_checker=True,
     )
 
 for _vehicle, _env_id in VEHICLE_ENV_IDS.items():
     if _env_id not in registry:
-        # As QuarterCar-v0: no TimeLimit (the env truncates at the end of its road; every
-        # made env's spec states its own max_episode_steps), no checker, no order wrapper.
-        register(
+        register(  # as QuarterCar-v0: Gymnasium's default wrappers, no TimeLimit
             id=_env_id,
             entry_point=f"gym_suspension.vehicle_env:{_VEHICLE_CLASSES[_vehicle]}Env",
             vector_entry_point=f"gym_suspension.vehicle_vector:{_VEHICLE_CLASSES[_vehicle]}VectorEnv",
             max_episode_steps=None,
-            order_enforce=False,
-            disable_env_checker=True,
         )
 
 __all__ = [
@@ -57,8 +56,11 @@ __all__ = [
     "ENV_ID",
     "CostWeights",
     "EnvConfig",
+    "FullCarParams",
+    "HalfCarParams",
     "QuarterCarEnv",
     "QuarterCarParams",
     "RoadProfile",
+    "TrackedVehicleParams",
     "__version__",
 ]

@@ -8,7 +8,9 @@
  *
  * BatchStep steps the vector env; ScalarStep is one vehicle of the single env, which also
  * builds the info dict and the state observation in C (in CPython the dict and the small
- * arrays cost more than the arithmetic). BatchStep.episode_step does the same for the
+ * arrays cost more than the arithmetic). The info's "force" is the force applied at the
+ * start of the step: the command, or with actuator lag (constant "lag") the force states
+ * then, the command going to "force_command". BatchStep.episode_step does the same for the
  * vector env's common step. Every output row is a list of the nonzero terms of the
  * matrices (the "program", built once), summed in the reference step's order; blocks of
  * vehicles run it on vectors with the sums in registers, and the vehicles left over
@@ -50,6 +52,7 @@ typedef struct {
     double force_weight, reward_scale, rattle, limit, inv_road_rms;
     int road_obs;                        /* state observation: also the q road heights */
     int scalar_info;                     /* m = q = 1: force, road height/velocity as floats */
+    int lag;                             /* actuator lag: the last m states are the forces */
     double *memory;                      /* one allocation holding every array above */
     Term *terms;                         /* the program: nonzero terms of every output row */
     int *first;                          /* row i's terms are terms[first[i] .. first[i + 1]) */
@@ -138,6 +141,14 @@ read_consts(PyObject *dict, Consts *c)
         read_scalar(dict, "scalar_info", &scalar_info) < 0)
         return -1;
     c->scalar_info = (int)scalar_info;
+    double lag = 0.0;
+    if (PyDict_GetItemString(dict, "lag") != NULL && read_scalar(dict, "lag", &lag) < 0)
+        return -1;
+    c->lag = (int)lag;
+    if (c->lag && c->m > c->n) {
+        PyErr_SetString(PyExc_ValueError, "lag needs the m force states among the n states");
+        return -1;
+    }
     Py_ssize_t expect[N_ARRAYS] = {
         c->n * c->n, c->n * c->m, c->p * c->n, c->p * c->m, c->p * c->q, c->p,
         c->q * c->n, c->q * c->q, c->q * c->q, c->q, c->n, c->m, c->ns};
@@ -255,10 +266,12 @@ typedef struct {
     /* Optional (NULL): the actions (B, m), float32 if single, from which the step makes
      * the forces U (clipped to [-1, 1], times max_force) as it loads each block; and rows
      * (m, B), (q, B), (q, B) into which it copies the forces, road heights and velocities
-     * of the info while they are in L1. */
+     * of the info while they are in L1. The info's forces are the applied ones: U, or with
+     * actuator lag the force states at the start of the step, the commands U then going
+     * to info_command (m, B) when given. */
     const void *actions;
     int single;
-    double *info_force, *info_height, *info_velocity;
+    double *info_force, *info_height, *info_velocity, *info_command;
 } Rows;
 
 static float
@@ -318,7 +331,12 @@ load_block(const Consts *c, const Rows *R, Py_ssize_t j0, int W, const double **
         src[l] = row;
     }
     if (R->info_force == NULL) return;
-    for (int i = 0; i < m; i++) memcpy(R->info_force + i * S + j0, src[n + i], W * sizeof(double));
+    int applied = c->lag ? n - m : n; /* first source row of the applied forces */
+    for (int i = 0; i < m; i++)
+        memcpy(R->info_force + i * S + j0, src[applied + i], W * sizeof(double));
+    if (R->info_command != NULL)
+        for (int i = 0; i < m; i++)
+            memcpy(R->info_command + i * S + j0, src[n + i], W * sizeof(double));
     for (int i = 0; i < q; i++) {
         memcpy(R->info_height + i * S + j0, src[n + m + i], W * sizeof(double));
         memcpy(R->info_velocity + i * S + j0, src[n + m + q + i], W * sizeof(double));
@@ -337,8 +355,11 @@ step_one(const Consts *c, const Rows *R, Py_ssize_t j, double *restrict work)
     sources(c, R, j, src);
     if (R->actions != NULL)
         for (int i = 0; i < m; i++) R->U[i * S + j] = force_of(c, R, j, i);
-    if (R->info_force != NULL) {
-        for (int i = 0; i < m; i++) R->info_force[i * S + j] = R->U[i * S + j];
+    if (R->info_force != NULL) { /* before the state moves on: see Rows */
+        const double *applied = c->lag ? R->X + (n - m) * S : R->U;
+        for (int i = 0; i < m; i++) R->info_force[i * S + j] = applied[i * S + j];
+        if (R->info_command != NULL)
+            for (int i = 0; i < m; i++) R->info_command[i * S + j] = R->U[i * S + j];
         for (int i = 0; i < q; i++) {
             R->info_height[i * S + j] = R->r[i * S + j];
             R->info_velocity[i * S + j] = R->pv[i * S + j];
@@ -855,8 +876,8 @@ check_finite(const void *actions, int single, Py_ssize_t B, int m)
 }
 
 /* ----- BatchStep: the vector env ---------------------------------------------------------- */
-static PyObject *key_time, *key_cost, *key_force, *key_height, *key_velocity, *key_bump,
-    *key_liftoff;
+static PyObject *key_time, *key_cost, *key_force, *key_command, *key_height, *key_velocity,
+    *key_bump, *key_liftoff;
 
 /* dict[key] = value, taking the reference to value (NULL: an error is set). */
 static int
@@ -1069,7 +1090,7 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     int single;
     Py_ssize_t B;
     if (get_actions(c, o[0], &va, &single, &B) < 0) return NULL;
-    PyObject *made[8] = {NULL};
+    PyObject *made[9] = {NULL};
     PyObject *info = NULL, *obs = Py_None, *result = NULL;
     double *X = array_data(o[1], NPY_DOUBLE, n * B, 1, "X");
     double *U = X == NULL ? NULL : array_data(o[2], NPY_DOUBLE, m * B, 1, "U");
@@ -1081,9 +1102,10 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     if (pv != NULL && road_obs) r_next = array_data(o[6], NPY_DOUBLE, q * B, 0, "r_next");
     if (pv == NULL || (road_obs && r_next == NULL) || check_finite(va.buf, single, B, m) < 0)
         goto done;
-    /* The results: time, cost, force, y rows, heights, velocities, flags, reward. */
+    /* The results: time, cost, force, y rows, heights, velocities, flags, reward, and
+     * with actuator lag the commands (made[8]). */
     double *time = NULL, *cost = NULL, *force = NULL, *height = NULL, *velocity = NULL;
-    double *reward = NULL;
+    double *reward = NULL, *command = NULL;
     char *bump = NULL, *liftoff = NULL, *terminated = NULL, *truncated = NULL;
     float *z = NULL;
     info = PyDict_New();
@@ -1101,6 +1123,7 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
                                                       info holds their (B, .) views */
     for (int i = 0; i < 8 && ok; i++)
         ok = (made[i] = new_array(ndims[i], lead[i], ndims[i] == 2 ? B : 0, types[i], data[i])) != NULL;
+    if (ok && c->lag) ok = (made[8] = new_array(2, m, B, NPY_DOUBLE, (void **)&command)) != NULL;
     PyObject *term = NULL, *trunc = NULL, *obs_rows = NULL;
     PyObject **rows = self->rows;
     double **yrow = self->yrow;
@@ -1126,6 +1149,9 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
     bad = bad || set_item(info, key_time, Py_NewRef(made[0])) < 0 ||
           set_item(info, key_cost, Py_NewRef(made[1])) < 0 ||
           set_item(info, key_force, PyArray_Transpose((PyArrayObject *)made[2], NULL)) < 0;
+    if (c->lag)
+        bad = bad ||
+              set_item(info, key_command, PyArray_Transpose((PyArrayObject *)made[8], NULL)) < 0;
     for (int i = 0; i < p; i++) {
         if (!bad) bad = set_item(info, PyTuple_GET_ITEM(self->output_keys, i), rows[i]) < 0;
         else Py_XDECREF(rows[i]);
@@ -1141,7 +1167,7 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
         goto done;
     }
     Rows R = {X, U, d, r, pv, r_next, yrow, cost, bump, liftoff, z, B, va.buf, single, force,
-              height, velocity};
+              height, velocity, command};
     Job job = {.c = c, .R = &R, .time = time, .reward = reward, .terminated = terminated,
                .truncated = truncated, .t = (double)k * self->dt, .neg_scale = -c->reward_scale,
                .stop_on_bump = self->stop_on_bump, .stop_on_liftoff = self->stop_on_liftoff,
@@ -1162,7 +1188,7 @@ BatchStep_episode_step(BatchStep *self, PyObject *args)
                            PyBool_FromLong(any_done));
 done:
     PyBuffer_Release(&va);
-    for (int i = 0; i < 8; i++) Py_XDECREF(made[i]);
+    for (int i = 0; i < 9; i++) Py_XDECREF(made[i]);
     Py_XDECREF(info);
     return result;
 }
@@ -1356,13 +1382,21 @@ ScalarStep_call(ScalarStep *self, PyObject *args, PyObject *kwds)
     double *yrow[c->p > 0 ? c->p : 1];
     for (int i = 0; i < c->p; i++) yrow[i] = self->y + i;
     Rows R = {self->x, self->u, d, r, pv, NULL, yrow, &cost, &bump, &liftoff, NULL, 1, a, 0};
+    /* The applied forces: the commands, or with actuator lag the force states at the start
+     * of the step (step_one moves the state on). */
+    double applied[64];
+    if (c->lag) memcpy(applied, self->x + (c->n - c->m), (size_t)c->m * sizeof(double));
     step_one(c, &R, 0, self->work);
+    const double *force = c->lag ? applied : self->u;
     PyObject *info = PyDict_New();
     if (info == NULL) return NULL;
     int bad = set_item(info, key_time, PyFloat_FromDouble((double)k * self->dt)) < 0 ||
               set_item(info, key_cost, PyFloat_FromDouble(cost)) < 0 ||
-              set_item(info, key_force, c->scalar_info ? PyFloat_FromDouble(self->u[0])
-                                                       : new_vector(self->u, c->m)) < 0;
+              set_item(info, key_force, c->scalar_info ? PyFloat_FromDouble(force[0])
+                                                       : new_vector(force, c->m)) < 0;
+    if (c->lag)
+        bad = bad || set_item(info, key_command, c->scalar_info ? PyFloat_FromDouble(self->u[0])
+                                                               : new_vector(self->u, c->m)) < 0;
     for (int i = 0; i < c->p && !bad; i++)
         bad = set_item(info, PyTuple_GET_ITEM(self->output_keys, i),
                        PyFloat_FromDouble(self->y[i])) < 0;
@@ -1495,12 +1529,13 @@ PyInit__vehicle_kernel(void)
     key_time = PyUnicode_InternFromString("time");
     key_cost = PyUnicode_InternFromString("cost");
     key_force = PyUnicode_InternFromString("force");
+    key_command = PyUnicode_InternFromString("force_command");
     key_height = PyUnicode_InternFromString("road_height");
     key_velocity = PyUnicode_InternFromString("road_velocity");
     key_bump = PyUnicode_InternFromString("bump_stop");
     key_liftoff = PyUnicode_InternFromString("tire_liftoff");
-    if (!key_time || !key_cost || !key_force || !key_height || !key_velocity || !key_bump ||
-        !key_liftoff)
+    if (!key_time || !key_cost || !key_force || !key_command || !key_height || !key_velocity ||
+        !key_bump || !key_liftoff)
         return NULL;
     aligned_policy = PyCapsule_New(&aligned_handler, "mem_handler", NULL);
     if (aligned_policy == NULL) return NULL;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -27,6 +28,57 @@ INFO_KEYS = (
     "tire_liftoff",
 )
 """The single env's info keys: the vector env's info holds one (num_envs,) array each."""
+
+X0_LIMIT = 1e7
+"""Largest magnitude of an entry of the reset option ``x0`` (SI: m, rad, m/s, rad/s, and N
+for the lag actuator's force states, which this also allows up to the largest
+``max_force``). Far beyond any physical state of a vehicle, yet the squares in the cost stay
+finite (in float32 too) on every vehicle, with bump stops or a lag."""
+
+NUM_ENVS_LIMIT = 2**20
+"""Largest ``num_envs`` of a vector env: a fixed cap, not an estimate of the memory. At the
+defaults (2000 steps) one car's road tables take 0.25-0.7 MB (quarter to tracked vehicle),
+so 2**20 cars already need 250-700 GB; a larger number can only fail in numpy's
+allocations, with a MemoryError that names no argument."""
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlist = _SHORT.maxtuple = 6
+_SHORT.maxstring = _SHORT.maxother = 60
+
+
+def short_repr(value: Any) -> str:
+    """A repr of ``value`` for an error message: an array as its shape, others cut short."""
+    if isinstance(value, np.ndarray) and value.size > 6:
+        return f"array of shape {value.shape}"
+    return _SHORT.repr(value)
+
+
+def check_x0(value: Any, n_states: int, num_envs: int | None = None) -> FloatArray:
+    """The reset option ``x0`` as a float array, or a clear error.
+
+    ``(n_states,)`` for the single env; for a vector env of ``num_envs`` cars also one
+    state per car, ``(num_envs, n_states)``. Every entry finite with ``|x| <=``
+    :data:`X0_LIMIT`: TypeError for what is not numbers, ValueError for the rest.
+    """
+    shapes = [(n_states,)] if num_envs is None else [(n_states,), (num_envs, n_states)]
+    allowed = (
+        f"{n_states} finite numbers (SI state), shape {' or '.join(map(str, shapes))}, each "
+        f"|x0| <= {X0_LIMIT:.0e}".replace("e+0", "e")
+    )
+    try:
+        # Strings and bools are not numbers here, although numpy would convert them.
+        if np.asarray(value).dtype.kind not in "iufO":
+            raise TypeError
+        x0 = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"reset option x0 must be {allowed}, got {short_repr(value)}") from e
+    if x0.shape not in shapes:
+        got = short_repr(value)
+        shape = "" if got.startswith("array of shape") else f" (shape {x0.shape})"
+        raise ValueError(f"reset option x0 must be {allowed}, got {got}{shape}")
+    if not np.max(np.abs(x0), initial=0.0) <= X0_LIMIT:  # False for NaN too
+        raise ValueError(f"reset option x0 must be {allowed}, got {short_repr(value)}")
+    return x0
 
 
 def check_option_keys(options: Any, allowed: Sequence[str]) -> dict[str, Any]:
@@ -60,12 +112,7 @@ def parse_reset_options(
         return x0, roads, None
     options = check_option_keys(options, RESET_OPTIONS)
     if options.get("x0") is not None:
-        x0 = np.asarray(options["x0"], dtype=float)
-        if x0.shape not in ((s,), (n, s)) or not np.all(np.isfinite(x0)):
-            raise ValueError(
-                f"reset option x0 must be finite with shape ({s},) or ({n}, {s}) (SI state), "
-                f"got shape {x0.shape}"
-            )
+        x0 = check_x0(options["x0"], s, n)
     road, seed = options.get("road"), options.get("road_seed")
     if road is not None and seed is not None:
         raise ValueError("give at most one of the reset options 'road' and 'road_seed'")
@@ -73,8 +120,7 @@ def parse_reset_options(
         items = _per_car("road", road, RoadProfile, n)
         roads = [None if r is None else check_road(r).phases for r in items]
     elif seed is not None:
-        items = _per_car("road_seed", seed, (int, np.integer), n)
-        roads = [None if s is None else road_from_seed(s).phases for s in items]
+        roads = [None if s is None else road_from_seed(s).phases for s in check_road_seeds(seed, n)]
     mask = options.get("reset_mask")
     if mask is not None:
         mask = np.asarray(mask)
@@ -150,6 +196,11 @@ def check_vector_args(
         raise TypeError(f"num_envs must be an int, got {num_envs!r}")
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    if num_envs > NUM_ENVS_LIMIT:
+        raise ValueError(
+            f"num_envs must be <= 2**20 = {NUM_ENVS_LIMIT} (a fixed cap, not a memory estimate: "
+            f"at the defaults 2**20 cars' road tables already need ~250 GB), got {num_envs}"
+        )
     if render_mode is not None:
         raise ValueError(
             f"the vector env does not render (got render_mode={render_mode!r}); "
@@ -166,13 +217,31 @@ def check_vector_args(
     return int(num_envs), mode
 
 
-def check_road_seed(road_seed: Any) -> int:
+def check_road_seed(road_seed: Any, name: str = "road_seed") -> int:
     """``road_seed`` as an int >= 0 (the seed of a reproducible road), or a clear error."""
     if isinstance(road_seed, bool) or not isinstance(road_seed, (int, np.integer)):
-        raise TypeError(f"road_seed must be an int, got {road_seed!r}")
+        raise TypeError(f"{name} must be an int, got {short_repr(road_seed)}")
     if road_seed < 0:
-        raise ValueError(f"road_seed must be >= 0, got {road_seed!r}")
+        raise ValueError(f"{name} must be >= 0, got {road_seed!r}")
     return int(road_seed)
+
+
+def check_road_seeds(road_seed: Any, num_envs: int) -> list[int | None]:
+    """The vector envs' reset option ``road_seed``: one seed per car (None: a random road).
+
+    One int for every car, or a sequence of ``num_envs`` ints or None; each seed checked
+    as the single env checks its own (:func:`check_road_seed`).
+    """
+    if isinstance(road_seed, (int, np.integer)):  # bools too: refused by check_road_seed
+        return [check_road_seed(road_seed)] * num_envs
+    per_car = isinstance(road_seed, Sequence) and not isinstance(road_seed, str)
+    if not per_car or len(road_seed) != num_envs:
+        raise ValueError(
+            f"reset option road_seed must be one int or a sequence of {num_envs} (one per "
+            f"car: an int >= 0, or None for a random road), got {short_repr(road_seed)}"
+        )
+    return [None if s is None else check_road_seed(s, f"road_seed[{i}]")
+            for i, s in enumerate(road_seed)]  # fmt: skip
 
 
 def chosen_road(

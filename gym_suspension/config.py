@@ -37,12 +37,62 @@ DEFAULT_MAX_FORCE = 2000.0
 peaks near 600 N and every analytic baseline below 1000 N, so none saturates there, while
 the action keeps a useful resolution for learning agents."""
 
+MAX_FORCE_LIMIT = 1e7
+"""Largest ``max_force`` taken (N), per actuator: 1000 tonnes-force, thousands of times any
+suspension actuator's force, so never a physical limit; with it the cost's squares stay
+finite (in float32 too) however long the force is applied."""
 
-def _integer(name: str, value: Any, *, low: int) -> int:
+OBS_MODE_OPTIONS = {
+    "sensor_noise": "sensors",
+    "preview_distance": "preview",
+    "preview_points": "preview",
+}
+"""The options that only one observation mode reads; elsewhere they must keep their
+defaults (a value given there would have no effect)."""
+
+
+def force_limit(label: str, value: Any) -> float:
+    """``value`` as a force limit in (0, MAX_FORCE_LIMIT] N, or an error naming ``label``.
+
+    A 0-d array is one number (what ``np.asarray`` or a numpy reduction gives).
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    limit = real_number(label, value, low=0.0)
+    if limit > MAX_FORCE_LIMIT:
+        raise ValueError(
+            f"{label} must be <= 1e7 N (far above any suspension actuator; the bound keeps "
+            f"the cost finite), got {value!r}"
+        )
+    return limit
+
+
+REWARD_SCALE_LIMIT = 1e6
+"""Largest ``reward_scale`` taken: 1e5 times the default. With every other option inside
+its range (x0, max_force <= 1e7, weights <= :data:`~gym_suspension.dynamics.WEIGHT_LIMIT`,
+bump stops <= 1e9 N/m) a stage cost stays below ~1e35, so the reward stays below ~1e41:
+finite in float64, the rewards' dtype."""
+
+SIZE_LIMITS = {"n_harmonics": 20_000, "preview_points": 1_000}
+"""Largest road harmonics and preview intervals taken: 100 and 50 times the defaults, far
+finer than any road spectrum or preview needs, small enough that the per-harmonic and
+per-point tables fit in memory."""
+
+MAX_EPISODE_STEPS = 10_000_000
+"""Longest episode taken (steps, ``road_length / (speed dt)``): every per-step road table of
+an episode is built at reset."""
+
+PREVIEW_DISTANCE_LIMIT = 1e4
+"""Largest ``preview_distance`` taken (m): 10 km, 500 times the default."""
+
+
+def _integer(name: str, value: Any, *, low: int, high: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
     if value < low:
         raise ValueError(f"{name} must be >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value!r}")
     return int(value)
 
 
@@ -95,20 +145,14 @@ class EnvConfig:
         if self.speed > 100.0:
             raise ValueError(f"speed must be <= 100 m/s, got {self.speed!r}")
         set_(self, "road_length", real_number("road_length", self.road_length, low=0.0))
-        set_(self, "n_harmonics", _integer("n_harmonics", self.n_harmonics, low=1))
+        n_harmonics = _integer(
+            "n_harmonics", self.n_harmonics, low=1, high=SIZE_LIMITS["n_harmonics"]
+        )
+        set_(self, "n_harmonics", n_harmonics)
         set_(self, "dt", real_number("dt", self.dt, low=0.0))
         if self.dt > 0.1:
             raise ValueError(f"dt must be <= 0.1 s, got {self.dt!r}")
-        if self.road_length / (self.speed * self.dt) < 1.0:
-            raise ValueError(
-                "road_length / (speed * dt) must be >= 1 step, got "
-                f"{self.road_length}/({self.speed}*{self.dt})"
-            )
-        if self.n_episode_steps > 10_000_000:
-            raise ValueError(
-                f"an episode of {self.n_episode_steps} steps is too long; "
-                "shorten road_length or increase dt (at most 1e7 steps)"
-            )
+        self._check_episode_length()
         self._check_max_force()
         if self.obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
@@ -123,12 +167,21 @@ class EnvConfig:
             raise TypeError(f"cost_weights must be a CostWeights or a dict, got {weights!r}")
         set_(self, "cost_weights", weights)
         set_(self, "reward_scale", real_number("reward_scale", self.reward_scale, low=0.0))
+        if self.reward_scale > REWARD_SCALE_LIMIT:
+            raise ValueError(
+                f"reward_scale must be <= 1e6 (the bound keeps the reward finite), got "
+                f"{self.reward_scale!r}"
+            )
         set_(
             self,
             "preview_distance",
             real_number("preview_distance", self.preview_distance, low=0.0),
         )
-        set_(self, "preview_points", _integer("preview_points", self.preview_points, low=1))
+        if self.preview_distance > PREVIEW_DISTANCE_LIMIT:
+            raise ValueError(f"preview_distance must be <= 1e4 m, got {self.preview_distance!r}")
+        points = _integer("preview_points", self.preview_points, low=1,
+                          high=SIZE_LIMITS["preview_points"])  # fmt: skip
+        set_(self, "preview_points", points)
         noise = self.sensor_noise
         if isinstance(noise, (int, float)) and not isinstance(noise, bool):
             noise = (noise, noise)
@@ -139,17 +192,47 @@ class EnvConfig:
             )
         noise = tuple(real_number("sensor_noise", v, low=0.0, strict=False) for v in noise)
         set_(self, "sensor_noise", noise)
+        self._check_obs_mode_options()
         set_(self, "param_ranges", self._checked_ranges(self.param_ranges))
         set_(self, "rattle_space", real_number("rattle_space", self.rattle_space, low=0.0))
         for name in ("terminate_on_bump_stop", "terminate_on_liftoff"):
             set_(self, name, _flag(name, getattr(self, name)))
+
+    def _check_episode_length(self) -> None:
+        """One pass over the road, ``road_length / (speed dt)``, is 1 to 1e7 steps."""
+        per_step = self.speed * self.dt  # m; 0.0 when a tiny speed and dt underflow
+        steps = self.road_length / per_step if per_step > 0.0 else math.inf
+        ratio = f"{self.road_length!r} / ({self.speed!r} * {self.dt!r})"
+        given = f"road_length / (speed * dt) = {ratio}"
+        if steps < 1.0:
+            raise ValueError(f"road_length / (speed * dt) must be >= 1 step, got {ratio}")
+        # The float test first: n_episode_steps cannot round an infinite count.
+        if steps > 2.0 * MAX_EPISODE_STEPS or self.n_episode_steps > MAX_EPISODE_STEPS:
+            raise ValueError(
+                f"an episode of {steps:.4g} steps ({given}) is too long (at most 1e7 steps); "
+                "shorten road_length or increase speed or dt"
+            )
 
     def _check_params(self) -> None:
         if not isinstance(self.params, QuarterCarParams):
             raise TypeError(f"params must be a QuarterCarParams, got {self.params!r}")
 
     def _check_max_force(self) -> None:
-        object.__setattr__(self, "max_force", real_number("max_force", self.max_force, low=0.0))
+        object.__setattr__(self, "max_force", force_limit("max_force", self.max_force))
+
+    def _check_obs_mode_options(self) -> None:
+        """Refuse an option of another observation mode unless it keeps its default: the
+        env would ignore it (e.g. sensor noise with the exact state observed)."""
+        for name, mode in OBS_MODE_OPTIONS.items():
+            value, default = getattr(self, name), getattr(EnvConfig, name)
+            if self.obs_mode != mode and value != default:
+                raise ValueError(
+                    f"{name} is an option of obs_mode={mode!r}; got {name}={value!r} with "
+                    f"obs_mode={self.obs_mode!r} (leave it at its default {default!r})"
+                )
+
+    def _check_drawn(self, params: QuarterCarParams) -> None:
+        """Raise a ValueError if an episode could not be built with ``params`` (a draw)."""
 
     def _checked_ranges(self, ranges: Any) -> dict[str, tuple[float, float]] | None:
         if ranges is None:
@@ -172,8 +255,11 @@ class EnvConfig:
             if low > high:
                 raise ValueError(f"param_ranges[{name!r}] needs low <= high, got {bounds!r}")
             # Validate both ends with the parameter's own rules (e.g. masses > 0).
-            self.params.replace(**{name: low})
-            self.params.replace(**{name: high})
+            try:
+                for end in (low, high):
+                    self._check_drawn(self.params.replace(**{name: end}))
+            except ValueError as e:
+                raise ValueError(f"param_ranges[{name!r}] = {bounds!r}: {e}") from e
             checked[name] = (low, high)
         return checked or None
 

@@ -150,6 +150,13 @@ def exosystem_transition(frequencies: FloatArray, dt: float) -> FloatArray:
     return Phi
 
 
+WEIGHT_LIMIT = 1e6
+"""Largest cost weight taken (in its SI unit): a deflection weighed in mm^-2 is 1e6 m^-2.
+With x0 and max_force <= 1e7 and bump stops <= 1e9 N/m, an output's square stays below
+~1e29 (the full car with every state at 1e7 pressing its stops), so a stage cost stays below
+~1e35: finite in float32 too, and times ``reward_scale`` <= 1e6 finite in float64."""
+
+
 @dataclass(frozen=True)
 class CostWeights:
     """Weights of the stage cost ``c = y_c' W y_c + r u^2`` with ``W = diag(body_acc, susp, tyre)``.
@@ -157,8 +164,8 @@ class CostWeights:
     Units: ``body_acc`` in (m/s^2)^-2, ``susp_defl`` and ``tire_defl`` in m^-2, ``force``
     in N^-2 (per actuator), ``pitch_acc`` and ``roll_acc`` (the half, full and tracked
     vehicles' body angular accelerations) in (rad/s^2)^-2. Every output of a vehicle takes
-    the weight of its kind. All must be finite and >= 0, and ``force`` > 0 (the LQ problem
-    needs R > 0).
+    the weight of its kind. All must be finite, >= 0 and <= :data:`WEIGHT_LIMIT` (1e6),
+    and ``force`` > 0 (the LQ problem needs R > 0).
     The defaults are ``W = I`` in SI units and ``r = 1e-6``: body acceleration dominates,
     and on the default road the optimal controller still improves all three outputs over
     the passive car (see README, "Cost and reward").
@@ -175,6 +182,11 @@ class CostWeights:
         for name in ("body_acc", "susp_defl", "tire_defl", "force", "pitch_acc", "roll_acc"):
             label = f"cost weight {name!r}"
             value = real_number(label, getattr(self, name), low=0.0, strict=name == "force")
+            if value > WEIGHT_LIMIT:
+                raise ValueError(
+                    f"{label} must be <= 1e6 (the bound keeps the cost finite), got "
+                    f"{getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, value)
 
     def of_kind(self, kind: str) -> float:

@@ -170,12 +170,17 @@ class QuarterCarEnv(VehicleEnv):
             )
         self.render_mode = render_mode
         self._discrete_model: DiscreteModel = self._config.model
-        self.road: RoadProfile | None = None  # type: ignore[assignment]
         self._renderer: Any = None
 
     @property
+    def road(self) -> RoadProfile | None:
+        """This episode's road, None before the first reset."""
+        return self._road  # type: ignore[no-any-return]
+
+    @property
     def last_force(self) -> float:  # type: ignore[override]
-        """Force applied over the last step (N); 0 after reset."""
+        """Force command of the last step (N, clipped; the force applied with the ideal
+        actuator); 0 after reset."""
         return float(super().last_force[0])
 
     @property
@@ -254,17 +259,6 @@ class QuarterCarEnv(VehicleEnv):
             self._renderer.close()
             self._renderer = None
 
-
-def _config_property(name: str) -> property:
-    def getter(self: QuarterCarEnv) -> Any:
-        return getattr(self._config, name)
-
-    getter.__doc__ = f"Resolved ``{name}`` (read-only)."
-    return property(getter)
-
-
-for _name in EnvConfig.__dataclass_fields__:
-    setattr(QuarterCarEnv, _name, _config_property(_name))
 
 __all__ = ["CostWeights", "QuarterCarEnv", "QuarterCarParams", "RoadProfile", "check_road",
            "random_road"]  # fmt: skip

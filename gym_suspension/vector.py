@@ -30,12 +30,12 @@ from gym_suspension.checks import (
     check_vector_args,
     parse_reset_options,
 )
-from gym_suspension.config import EnvConfig
 from gym_suspension.env import check_road, random_road
 from gym_suspension.params import QuarterCarParams
 from gym_suspension.road import RoadProfile
-from gym_suspension.vector_cars import Cars, RoadTables
+from gym_suspension.vector_cars import Cars, RoadTables, aligned_copy
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
+from gym_suspension.vehicle_env import expose_configuration
 from gym_suspension.vehicle_kernel import aligned_zeros, compiled, kernel_constants
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
 from gym_suspension.vehicles.discrete import VehicleModel
@@ -44,6 +44,7 @@ from gym_suspension.vehicles.step import vehicle_step
 FloatArray = npt.NDArray[np.float64]
 
 
+@expose_configuration  # the configuration fields read-only, as on the single env
 class QuarterCarVectorEnv(VectorEnv):
     """``num_envs`` independent quarter cars, the batched twin of :class:`QuarterCarEnv`.
 
@@ -75,7 +76,8 @@ class QuarterCarVectorEnv(VectorEnv):
     new start state with no force (cost 0). ``reset(options=...)`` takes ``x0`` ((n,) or
     (num_envs, n)), ``road`` (a RoadProfile, or one or None per car), ``road_seed`` (an
     int, or one int or None per car) and ``reset_mask`` (bool (num_envs,): reset only
-    those cars).
+    those cars). The env pickles and deep-copies (the copy resumes bit for bit); the
+    compiled step is rebuilt from the configuration.
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -137,9 +139,25 @@ class QuarterCarVectorEnv(VectorEnv):
         # Bound once: a property or a Python float costs a conversion at every step.
         self._dt, self._T = config.dt, config.n_episode_steps
         self._neg_scale = np.float64(-config.reward_scale)
-        self._batch = None
-        if compiled is not None and self._models is None:
-            self._batch = compiled.BatchStep(kernel_constants(self.vehicle_model, config))
+        self._batch = self._compiled_step()
+
+    def _compiled_step(self) -> Any:
+        """The compiled step, or None: not built, or per-car models (the numpy step)."""
+        if compiled is None or self._models is not None:
+            return None
+        return compiled.BatchStep(kernel_constants(self.vehicle_model, self._config))
+
+    # ----- pickling ------------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_batch"] = None  # an extension object: rebuilt from the configuration
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        # Unpickled arrays lose the cache-line alignment the compiled step is fastest on.
+        self._X, self._U = aligned_copy(self._X), aligned_copy(self._U)
+        self._batch = self._compiled_step()
 
     # ----- read-only views ---------------------------------------------------------------------
     @property
@@ -261,16 +279,27 @@ class QuarterCarVectorEnv(VectorEnv):
         self._U[:, sel] = 0.0
         self._done[sel] = False
         self._done_any = bool(self._done.any())
+        self._restart_steps(cars)
         if cars is None:
-            self._k, self._pending = 0, None
-            return
-        if self._k is not None:
-            self._steps = np.full(n, self._k, dtype=np.int64)
-        self._steps[cars] = 0
-        self._k = int(self._steps[0]) if np.all(self._steps == self._steps[0]) else None
-        if self._pending is not None:
+            self._pending = None
+        elif self._pending is not None:
             rest = np.setdiff1d(self._pending, cars)
             self._pending = rest if rest.size else None
+
+    def _restart_steps(self, cars: npt.NDArray[np.intp] | None) -> None:
+        """Put ``cars`` (None: all) at step 0 of their episodes.
+
+        The cars share one index ``_k`` while they are in sync and keep per-car indices
+        ``_steps`` otherwise: a restart of some cars leaves the common index for per-car
+        ones, and a restart that brings every car to the same step returns to it.
+        """
+        if cars is None:
+            self._k = 0
+            return
+        if self._k is not None:
+            self._steps = np.full(self.num_envs, self._k, dtype=np.int64)
+        self._steps[cars] = 0
+        self._k = int(self._steps[0]) if np.all(self._steps == self._steps[0]) else None
 
     # ----- step ---------------------------------------------------------------------------------
     def step(self, actions: npt.ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
@@ -298,6 +327,8 @@ class QuarterCarVectorEnv(VectorEnv):
             h, v = tables.height[steps, cars], tables.velocity[steps, cars]  # type: ignore[union-attr]
             time = steps * dt
         height, velocity = h.astype(np.float64), v.astype(np.float64)
+        # Actuator lag: info's force is the force state at the start of the step.
+        applied = self._X[-1].copy() if self._config.actuator == "lag" else None
         obs = None
         if self._batch is not None:
             y, cost = np.empty((3, n)), np.empty(n)
@@ -313,6 +344,8 @@ class QuarterCarVectorEnv(VectorEnv):
         info = {"time": time, "body_acc": y[0], "susp_defl": y[1], "tire_defl": y[2],
                 "force": self._U[0].copy(), "road_height": height, "road_velocity": velocity,
                 "cost": cost, "bump_stop": bump, "tire_liftoff": liftoff}  # fmt: skip
+        if applied is not None:
+            info["force_command"], info["force"] = info["force"], applied
         reward = cost * self._neg_scale
         if k is not None:
             self._k = k = k + 1
@@ -327,11 +360,11 @@ class QuarterCarVectorEnv(VectorEnv):
             if self._stops[1]:
                 terminated |= liftoff
         if pend is not None:
+            # The step only reported the reset cars' start state: back to step 0. Their
+            # restart above may have put every car in sync, so the step advanced the common
+            # index, which the reset cars must leave.
             self._X[:, pend] = 0.0
-            if every:
-                self._k = 0
-            else:
-                self._steps[pend] = 0
+            self._restart_steps(None if every else pend)
             reward[pend] = 0.0
             terminated[pend] = truncated[pend] = False
         # The kernel's (n, B) rows are the (B, n) observation, F-ordered (no copy).
@@ -421,17 +454,5 @@ class QuarterCarVectorEnv(VectorEnv):
             self._tables.close()
         self._tables = None
 
-
-def _config_property(name: str) -> property:
-    def getter(self: QuarterCarVectorEnv) -> Any:
-        return getattr(self._config, name)
-
-    getter.__doc__ = f"Resolved ``{name}`` (read-only)."
-    return property(getter)
-
-
-# The configuration fields as read-only properties, as on the single env.
-for _name in EnvConfig.__dataclass_fields__:
-    setattr(QuarterCarVectorEnv, _name, _config_property(_name))
 
 __all__ = ["INFO_KEYS", "QuarterCarVectorEnv"]

@@ -39,7 +39,8 @@ class RoadTables:
     ``height`` and ``velocity`` (T + 1, num_envs) of the one contact are only reported in
     the info and used for the lift-off flag, so they are stored as float32 (1e-7 of their
     amplitude); ``preview`` (T + 1, P, num_envs) float32 scaled heights in preview mode.
-    Row T serves the observation after the last step.
+    Row T serves the observation after the last step. The tables pickle without their
+    thread pool and per-thread FFT scratch, which are made again when needed.
     """
 
     def __init__(self, config: VehicleConfig, num_envs: int) -> None:
@@ -56,6 +57,17 @@ class RoadTables:
         self._pool: ThreadPoolExecutor | None = None
         if self.offsets is not None:
             self.preview = np.empty((T, len(self.offsets), n), dtype=np.float32)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_work"] = state["_pool"] = None  # threads and thread-locals do not pickle
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._work = threading.local()
+        # Unpickled, the disturbance loses the cache-line alignment of the compiled step.
+        self.disturbance = aligned_copy(self.disturbance)
 
     def fill(self, cars: Cars, phases: FloatArray, models: Sequence[VehicleModel] | None) -> None:
         """Synthesise the episodes of ``cars`` (phases (h, c)), block by block.
@@ -148,6 +160,13 @@ class RoadTables:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+
+
+def aligned_copy(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """A C-ordered copy of ``a`` starting at a cache line (see ``aligned_empty``)."""
+    out = aligned_empty(a.shape, a.dtype)
+    out[...] = a
+    return out
 
 
 def _as_slice(cars: Cars) -> slice | None:

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.config import EnvConfig, make_config
+from gym_suspension.checks import short_repr
+from gym_suspension.config import EnvConfig, force_limit, make_config
 from gym_suspension.params import real_number
 from gym_suspension.vehicles.actuators import (
     ACTUATORS,
@@ -36,6 +37,7 @@ from gym_suspension.vehicles.elements import (
 from gym_suspension.vehicles.piecewise import PiecewiseVehicle
 from gym_suspension.vehicles.registry import VEHICLES, vehicle_spec
 from gym_suspension.vehicles.semi_active import (
+    DAMPER_FIELDS,
     DEFAULT_DAMPING_RANGE,
     SemiActiveDamper,
     check_damping_range,
@@ -50,6 +52,13 @@ ACTUATOR_MODELS = (*ACTUATORS, "semi_active")
 TRACK_COHERENCES = (0.0, 1.0)
 """0: left and right tracks independent (default); 1: identical tracks."""
 
+QUIET_RMS_RATIO = 1e-6
+"""Relative floor of a state's passive RMS, the unit of its observation: below this share
+of what independent roads would excite of it, the state is unexcited by the road's geometry
+(its RMS is rounding, ~1e-13 of the reference or less) and takes that reference as its
+unit (:meth:`VehicleConfig.vehicle_rms`); only a cancellation exact up to rounding falls
+below the floor."""
+
 
 @dataclass(frozen=True)
 class VehicleConfig(EnvConfig):
@@ -57,8 +66,9 @@ class VehicleConfig(EnvConfig):
 
     ``vehicle`` is fixed by the env id (not a keyword argument). ``params`` defaults to the
     vehicle's published set; ``max_force`` is one limit (N) for every actuator or one per
-    actuator; ``track_coherence`` (two-track vehicles only) is 0 for independent left and
-    right tracks or 1 for identical ones.
+    actuator, each in (0, :data:`~gym_suspension.config.MAX_FORCE_LIMIT`] (1e7 N);
+    ``track_coherence`` (two-track vehicles only) is 0 for independent left and right
+    tracks or 1 for identical ones.
 
     ``actuator`` is "ideal" (default: the force is the action) or "lag": a first-order lag
     ``df/dt = (u_cmd - f) / tau`` per actuator, ``tau = actuator_time_constant`` (s, finite
@@ -81,8 +91,10 @@ class VehicleConfig(EnvConfig):
     over it, ``c`` in ``damping_range = (c_min, c_max)`` (N s/m, default
     :data:`~gym_suspension.vehicles.semi_active.DEFAULT_DAMPING_RANGE`, (300, 5000)); the
     action maps affinely to ``c`` (-1: c_min, 1: c_max), ``max_force`` also bounds the
-    force. ``damping_range`` with another actuator is an error. The state observation keeps
-    the units of the passive vehicle (its RMS with the nominal dampers).
+    force. ``damping_range`` with another actuator is an error, as is ``param_ranges``
+    drawing the passive damping the dampers replace. The state observation keeps the units
+    of the passive vehicle (its RMS with the nominal dampers), so zero tyre damping is
+    allowed: the model without the passive dampers is then undamped, the dampers close it.
 
     Nonlinear elements (off by default; see docs/nonlinear.md): ``bump_stops=True`` adds a
     stop spring at every station beyond ``rattle_space``, ``bump_stop_stiffness`` N/m (one
@@ -106,6 +118,7 @@ class VehicleConfig(EnvConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._check_nonlinear()
+        self._check_semi_active_ranges()
 
     def _check_nonlinear(self) -> None:
         """Bump stops and tyre contact (see :mod:`gym_suspension.vehicles.elements`)."""
@@ -134,6 +147,24 @@ class VehicleConfig(EnvConfig):
                 "bump_stops and tire_contact='unilateral' are not available with param_ranges "
                 f"(domain randomisation); got param_ranges={self.param_ranges!r}"
             )
+
+    def _check_semi_active_ranges(self) -> None:
+        """The semi-active dampers replace the passive damping: a draw of it (``bs``) would
+        leave the model unchanged, so param_ranges may not draw it."""
+        if self.actuator != "semi_active" or not self.param_ranges:
+            return
+        inert = [name for name in DAMPER_FIELDS[self.vehicle] if name in self.param_ranges]
+        if inert:
+            raise ValueError(
+                f"param_ranges draws {inert}, the passive damping that actuator='semi_active' "
+                "replaces by its dampers: the draw would have no effect (draw the other "
+                f"parameters); got param_ranges={self.param_ranges!r}"
+            )
+
+    def _check_drawn(self, params: Any) -> None:
+        # An end of a param_ranges range must give a vehicle the episode can be built of
+        # (stable: e.g. a mass of 1e200 kg leaves a pole at 0 up to rounding).
+        self.description_of(params)
 
     def _check_actuator(self) -> None:
         if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_MODELS:
@@ -201,16 +232,19 @@ class VehicleConfig(EnvConfig):
     def _check_max_force(self) -> None:
         m = self.description.n_inputs
         value = self.max_force
-        if isinstance(value, (tuple, list, np.ndarray)):
-            if len(value) != m:
+        per_actuator = isinstance(value, (tuple, list)) or (
+            isinstance(value, np.ndarray) and value.ndim > 0  # a 0-d array is one number
+        )
+        if per_actuator:
+            if (isinstance(value, np.ndarray) and value.ndim != 1) or len(value) != m:
                 raise ValueError(
                     f"max_force must be one number or {m} (one per actuator "
-                    f"{self.description.inputs}), got {value!r}"
+                    f"{self.description.inputs}), got {short_repr(value)}"
                 )
-            forces = tuple(real_number(f"max_force[{i}]", v, low=0.0) for i, v in enumerate(value))
+            forces = tuple(force_limit(f"max_force[{i}]", v) for i, v in enumerate(value))
             object.__setattr__(self, "max_force", forces)
         else:
-            object.__setattr__(self, "max_force", real_number("max_force", value, low=0.0))
+            object.__setattr__(self, "max_force", force_limit("max_force", value))
 
     # ----- derived ---------------------------------------------------------------------------
     @cached_property
@@ -327,14 +361,7 @@ class VehicleConfig(EnvConfig):
         """Passive vehicle's RMS of the states, outputs and sensor readings on this road."""
         model = self.passive_model  # semi-active: the units of the vehicle with its dampers
         rms = model.passive_rms(self.amplitudes, coherent_tracks=self.coherent_tracks)
-        if self.coherent_tracks:
-            # Identical tracks leave roll unexcited (RMS ~1e-17): such a state keeps the
-            # unit it has on independent tracks, so that its observation stays O(1).
-            independent = model.passive_rms(self.amplitudes, coherent_tracks=False)["states"]
-            states = rms["states"].copy()
-            quiet = states < 1e-6 * independent
-            states[quiet] = independent[quiet]
-            rms["states"] = states
+        rms["states"] = self._excited_units(model, rms["states"])
         Ca, _ = model.vehicle.body_acc_at_actuators
         Hx, _ = model.frequency_response()
         if self.coherent_tracks:
@@ -347,6 +374,26 @@ class VehicleConfig(EnvConfig):
             states[-self.description.n_inputs :] = self.max_forces
             rms["states"] = states
         return rms
+
+    def _excited_units(self, model: VehicleModel, states: FloatArray) -> FloatArray:
+        """The passive RMS ``states`` with every unexcited state given a physical unit.
+
+        The road's coherence can leave a state unexcited: identical tracks cancel roll, and a
+        road whose wavelengths divide the wheel spacing cancels pitch. Its RMS is then
+        rounding (~1e-17 of its other units) and its observation, rounding noise scaled up.
+        A state below :data:`QUIET_RMS_RATIO` of a reference takes the reference as its
+        unit (its observation stays O(1) when it is excited, ~0 while it is not): first its
+        RMS on independent tracks, then with every contact on an independent road.
+        """
+        states = states.copy()
+        references = []
+        if self.coherent_tracks:
+            references.append(model.passive_rms(self.amplitudes, coherent_tracks=False)["states"])
+        references.append(model.contact_rms(self.amplitudes))
+        for reference in references:
+            quiet = states < QUIET_RMS_RATIO * reference
+            states[quiet] = reference[quiet]
+        return states
 
     @cached_property
     def passive_rms(self) -> FloatArray:  # type: ignore[override]

@@ -52,17 +52,18 @@ car, ``track_coherence`` (0: independent tracks, 1: identical tracks).
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from gym_suspension.checks import check_option_keys, check_road_seed, chosen_road
+from gym_suspension.checks import check_option_keys, check_road_seed, check_x0, chosen_road
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
 from gym_suspension.vehicle_kernel import coerce_action, make_scalar_step
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
+from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.discrete import (
     VehicleInputs,
     VehicleModel,
@@ -76,8 +77,74 @@ FloatArray = npt.NDArray[np.float64]
 RESET_OPTIONS = ("x0", "road", "road_seed")
 
 
+def fixed_configuration_error(env: object, name: str) -> AttributeError:
+    """The error of assigning configuration field ``name`` on ``env``."""
+    make = (
+        "gym.make_vec(env_id, num_envs"
+        if isinstance(env, gym.vector.VectorEnv)
+        else "gym.make(env_id"
+    )
+    return AttributeError(
+        f"{type(env).__name__}.{name} is part of the configuration, fixed at construction "
+        f"(the model, the spaces and the road tables are built from it): pass it to "
+        f"{make}, {name}=...) instead"
+    )
+
+
+class ConfigField:
+    """``env.<name>``: the resolved configuration field ``name``, read-only.
+
+    A data descriptor, so that an assignment raises instead of landing in the instance's
+    ``__dict__``, where the step, which runs on what was built from the configuration,
+    would never see it (issue 18, item 7). Mutable values (``param_ranges``) come as copies.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.__doc__ = f"Resolved ``{name}`` (read-only: pass it to gym.make)."
+
+    def __get__(self, env: Any, owner: type | None = None) -> Any:
+        if env is None:
+            return self
+        value = getattr(env._config, self.name)
+        return dict(value) if isinstance(value, dict) else value
+
+    def __set__(self, env: Any, value: Any) -> None:
+        raise fixed_configuration_error(env, self.name)
+
+    def __delete__(self, env: Any) -> None:
+        raise fixed_configuration_error(env, self.name)
+
+
+CONFIG_FIELDS = tuple(name for name in VehicleConfig.__dataclass_fields__ if name != "vehicle")
+"""The configuration fields every env exposes as read-only attributes: all but
+``vehicle``, the vehicle's name, which the env id fixes (``env.vehicle`` is its
+description, ``env.config.vehicle`` the name)."""
+
+EnvClass = TypeVar("EnvClass", bound=type)
+
+
+def expose_configuration(cls: EnvClass) -> EnvClass:
+    """Class decorator: every field of :data:`CONFIG_FIELDS` as a read-only
+    :class:`ConfigField` of ``cls``, whose instances hold their configuration as ``_config``.
+
+    The one mechanism of every env, single and vector, so that they cannot drift apart.
+    """
+    for name in CONFIG_FIELDS:
+        setattr(cls, name, ConfigField(name))
+    return cls
+
+
+@expose_configuration
 class VehicleEnv(gym.Env):
-    """One vehicle of the family on seeded random roads (see the module docstring)."""
+    """One vehicle of the family on seeded random roads (see the module docstring).
+
+    Every env of the family (the quarter car's included) has the same read-only surface
+    (README, "What every env exposes"): each configuration field (``dt``, ``speed``,
+    ``max_force``, ...; assigning one raises), ``config``, ``params``, ``episode_params``,
+    ``vehicle``, ``road``, ``state``, ``n_episode_steps``, ``max_forces`` and
+    :meth:`cost_matrices`.
+    """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
     VEHICLE: ClassVar[str] = "half"
@@ -97,31 +164,52 @@ class VehicleEnv(gym.Env):
         # Drawn after reset and each step (the quarter car, passing None here, draws itself).
         self._human = render_mode == "human"
         self._renderer: Any = None  # gym_suspension.vehicle_render.VehicleRenderer, lazily
-        self.vehicle = config.description
+        self._vehicle = config.description
         self.vehicle_model = config.vehicle_model  # the exact discrete model the step runs on
-        m = self.vehicle.n_inputs
+        m = self._vehicle.n_inputs
         self.action_space = spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
         self.observation_space = observation_space(config)
         self._kernel: Any = None  # the episode's step function (see vehicle_kernel)
         self._inputs: VehicleInputs | None = None
-        self.road: TrackRoads | None = None
+        self._road: Any = None  # the episode's road (TrackRoads; the quarter car's RoadProfile)
         self._preview: npt.NDArray[np.float32] | None = None
         self._damper = config.damper  # semi-active dampers, or None
         self._coerce = coerce_action(m)
-        self.episode_params: Any = config.params  # this episode's (see param_ranges)
+        self._episode_params: Any = config.params  # this episode's (see param_ranges)
 
-    # ----- read-only views -----------------------------------------------------------------
+    # ----- read-only views (every configuration field too: see ConfigField below) ----------
     @property
     def config(self) -> VehicleConfig:
+        """The resolved configuration (a frozen :class:`VehicleConfig`)."""
         return self._config
 
     @property
-    def params(self) -> Any:
-        return self._config.params
+    def vehicle(self) -> LinearVehicle:
+        """The nominal vehicle's continuous description (``A``, ``B``, ``E``, ``C``, ``Du``,
+        ``states``, ``inputs``, ``outputs``, ``contacts``); this episode's is
+        ``vehicle_model.vehicle`` (they differ under ``param_ranges``)."""
+        return self._vehicle
+
+    @property
+    def road(self) -> Any:
+        """This episode's road (a :class:`TrackRoads`; the quarter car's a ``RoadProfile``),
+        None before the first reset."""
+        return self._road
+
+    @property
+    def episode_params(self) -> Any:
+        """This episode's parameters: ``params``, or its draw from ``param_ranges``."""
+        return self._episode_params
 
     @property
     def n_episode_steps(self) -> int:
+        """Steps of one episode, ``road_length / (speed dt)``."""
         return self._config.n_episode_steps
+
+    @property
+    def max_forces(self) -> FloatArray:
+        """(m,) force limit of each actuator (N), whatever ``max_force`` holds (a copy)."""
+        return self._config.max_forces.copy()
 
     @property
     def passive_rms(self) -> FloatArray:
@@ -177,7 +265,8 @@ class VehicleEnv(gym.Env):
 
     @property
     def last_force(self) -> FloatArray:
-        """(m,) forces applied over the last step (N); 0 after reset."""
+        """(m,) force commands of the last step (N, clipped); 0 after reset. With the ideal
+        actuator the forces applied; with the lag these are the last ``m`` states."""
         if self._kernel is None:
             return np.zeros(self.vehicle.n_inputs)
         return self._kernel.get_state()[2]
@@ -225,12 +314,7 @@ class VehicleEnv(gym.Env):
         n = self.vehicle.n_states
         x0 = None  # default: at rest on the episode's road (see LinearVehicle.at_rest_on)
         if options.get("x0") is not None:
-            x0 = np.asarray(options["x0"], dtype=float)
-            if x0.shape != (n,) or not np.all(np.isfinite(x0)):
-                raise ValueError(
-                    f"reset option x0 must be {n} finite numbers (SI state {self.vehicle.states}), "
-                    f"got {options['x0']!r}"
-                )
+            x0 = check_x0(options["x0"], n)
         road = chosen_road(options, self._check_road, self.road_from_seed)
         self.vehicle_model = self._episode_model()  # drawn before the road, same generator
         if road is None:
@@ -242,7 +326,7 @@ class VehicleEnv(gym.Env):
         if self._inputs.preview is not None:
             P = self._inputs.preview
             self._preview = (P.reshape(P.shape[0], -1) / c.road_rms).astype(np.float32)
-        self.road = road
+        self._road = road
         if x0 is None:
             x0 = self.vehicle.at_rest_on(self._inputs.height[0])
         self._build_kernel(x0, 0, np.zeros(self.vehicle.n_inputs))
@@ -257,7 +341,7 @@ class VehicleEnv(gym.Env):
         there are drawn uniformly from ``self.np_random``; otherwise the nominal model.
         """
         c = self._config
-        self.episode_params = c.draw_params(self.np_random)
+        self._episode_params = c.draw_params(self.np_random)
         return c.vehicle_model_of(self.episode_params)
 
     def _track_phases(self, road: Any) -> FloatArray:
@@ -376,4 +460,5 @@ class TrackedVehicleEnv(VehicleEnv):
     VEHICLE = "tracked"
 
 
-__all__ = ["FullCarEnv", "HalfCarEnv", "TrackedVehicleEnv", "VehicleEnv"]
+__all__ = ["CONFIG_FIELDS", "ConfigField", "FullCarEnv", "HalfCarEnv", "TrackedVehicleEnv",
+           "VehicleEnv", "expose_configuration"]  # fmt: skip

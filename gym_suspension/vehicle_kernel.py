@@ -141,6 +141,8 @@ def kernel_constants(model: VehicleModel, config: VehicleConfig) -> dict[str, An
         "limit": float(OBS_LIMIT),
         "inv_road_rms": 1.0 / config.road_rms,
         "road_obs": int(config.road_in_state_obs),
+        # Actuator lag: info's force is the force states, the command has its own key.
+        "lag": int(config.actuator == "lag"),
     }
 
 
@@ -223,7 +225,7 @@ class PythonScalarStep:
                                          np.array([k]), c.rattle_space)  # fmt: skip
         cost = float(res.cost[0])
         bump, liftoff = bool(res.bump_stop[0]), bool(res.tire_liftoff[0])
-        info: dict[str, Any] = {"time": k * c.dt, "cost": cost, "force": u}
+        info: dict[str, Any] = {"time": k * c.dt, "cost": cost, **force_info(c, self._x, u)}
         for name, value in zip(self._outputs, res.outputs[:, 0], strict=True):
             info[name] = float(value)
         info.update(road_height=r.copy(), road_velocity=p.copy(), bump_stop=bump,
@@ -240,8 +242,21 @@ class PythonScalarStep:
         return obs, -c.reward_scale * cost, terminated, self._k >= c.n_episode_steps, info
 
 
-SCALAR_INFO_KEYS = ("force", "road_height", "road_velocity")
-"""The info entries a one-actuator, one-contact step reports as floats with ``scalar_info``."""
+def force_info(config: VehicleConfig, x: FloatArray, u: FloatArray) -> dict[str, FloatArray]:
+    """The info's forces of a step from state ``x`` (n,) with the clipped command ``u`` (m,) N.
+
+    ``force`` is the force applied at the start of the step, as every other info entry
+    describes the start of the step: the command for the ideal actuator; with actuator lag
+    the force states (the last m of ``x``), and the command is ``force_command``.
+    """
+    if config.actuator != "lag":
+        return {"force": u}
+    return {"force": x[-u.size :].copy(), "force_command": u}
+
+
+SCALAR_INFO_KEYS = ("force", "force_command", "road_height", "road_velocity")
+"""The info entries a one-actuator, one-contact step reports as floats with ``scalar_info``
+(``force_command`` with actuator lag only)."""
 
 
 def with_scalar_info(step: Any) -> Any:
@@ -254,9 +269,9 @@ def with_scalar_info(step: Any) -> Any:
     def scalar_step(action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         out = step(action)
         info = out[4]
-        info["force"] = info["force"].item()
-        info["road_height"] = info["road_height"].item()
-        info["road_velocity"] = info["road_velocity"].item()
+        for key in SCALAR_INFO_KEYS:
+            if key in info:
+                info[key] = info[key].item()
         return out
 
     scalar_step.get_state = step.get_state  # type: ignore[attr-defined]

@@ -17,21 +17,29 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from gym_suspension.checks import check_option_keys, check_vector_args
+from gym_suspension.checks import (
+    check_option_keys,
+    check_road_seeds,
+    check_vector_args,
+    check_x0,
+)
+from gym_suspension.vector_cars import aligned_copy
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
+from gym_suspension.vehicle_env import expose_configuration
 from gym_suspension.vehicle_kernel import aligned_empty, aligned_zeros, compiled, kernel_constants
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
-from gym_suspension.vehicles.discrete import draw_track_phases, vehicle_inputs
+from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases, vehicle_inputs
 from gym_suspension.vehicles.piecewise import ContactRoad, piecewise_vehicle_step
 from gym_suspension.vehicles.roads import TrackRoads
 from gym_suspension.vehicles.semi_active import semi_active_forces
-from gym_suspension.vehicles.step import vehicle_step
+from gym_suspension.vehicles.step import StepResult, vehicle_step
 
 FloatArray = npt.NDArray[np.float64]
 ROAD_BLOCK = 64  # vehicles whose roads one FFT call synthesises
 RESET_OPTIONS = ("x0", "road_seed")
 
 
+@expose_configuration  # the configuration fields read-only, as on the single env
 class VehicleVectorEnv(VectorEnv):
     """``num_envs`` vehicles on independent roads (see :class:`VehicleEnv` for the rest).
 
@@ -41,6 +49,13 @@ class VehicleVectorEnv(VectorEnv):
     (num_envs, m), ``road_height`` and ``road_velocity`` (num_envs, q), the rest
     (num_envs,)). Autoreset ``NEXT_STEP`` (default) or ``SAME_STEP`` (``final_obs`` and
     ``final_info`` as Gymnasium's SyncVectorEnv).
+
+    With ``param_ranges`` (domain randomisation, the quarter car) each vehicle draws its
+    parameters at each reset from ``self.np_random``, before its road, as the single env
+    does; those vehicles are stepped by the numpy step, each on its own model.
+
+    The env pickles and deep-copies (the copy resumes bit for bit); the compiled step is
+    rebuilt from the configuration.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -86,26 +101,50 @@ class VehicleVectorEnv(VectorEnv):
         self._height = aligned_empty((T, v.n_contacts, n))
         self._velocity = aligned_empty((T, v.n_contacts, n))
         self._state_obs = config.obs_mode == "state"
-        # The compiled step (the same loops as the single env's), when it is built.
-        self._batch = None
         # Bump stops / unilateral tyres: each car's road for the exact event-driven step,
         # which loops over the cars in numpy (no compiled step).
         self._roads: list[ContactRoad | None] = [None] * n
-        if compiled is not None and not config.nonlinear:
-            self._batch = compiled.BatchStep(
-                kernel_constants(self.model, config),
-                n_steps=config.n_episode_steps,
-                dt=config.dt,
-                stop_on_bump=config.terminate_on_bump_stop,
-                stop_on_liftoff=config.terminate_on_liftoff,
-                output_keys=tuple(v.outputs),
-            )
+        self._params: list[Any] = [config.params] * n  # each vehicle's episode parameters
+        # One model per vehicle under domain randomisation, stepped by the numpy step.
+        self._models: list[VehicleModel] | None = None
+        if config.param_ranges:
+            self._models = [self.model] * n
+        self._batch = self._compiled_step()
         self._sync = True  # every vehicle at the same step of its episode
         self._action_shape = (n, v.n_inputs)
         self._preview: npt.NDArray[np.float32] | None = None
         if config.obs_mode == "preview":
             P = config.preview_offsets.size * v.n_tracks
             self._preview = np.empty((T, P, n), dtype=np.float32)
+
+    def _compiled_step(self) -> Any:
+        """The compiled step (the same loops as the single env's), or None: not built, or
+        the configuration needs the numpy steps (contacts, per-vehicle models)."""
+        config = self._config
+        if compiled is None or config.nonlinear or self._models is not None:
+            return None
+        return compiled.BatchStep(
+            kernel_constants(self.model, config),
+            n_steps=config.n_episode_steps,
+            dt=config.dt,
+            stop_on_bump=config.terminate_on_bump_stop,
+            stop_on_liftoff=config.terminate_on_liftoff,
+            output_keys=tuple(self.vehicle.outputs),
+        )
+
+    # ----- pickling ------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_batch"] = None  # an extension object: rebuilt from the configuration
+        state.pop("_road_work", None)  # FFT scratch, made again at the next reset
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        # Unpickled arrays lose the cache-line alignment the compiled step is fastest on.
+        for name in ("_X", "_U", "_disturbance", "_height", "_velocity"):
+            setattr(self, name, aligned_copy(getattr(self, name)))
+        self._batch = self._compiled_step()
 
     @property
     def config(self) -> VehicleConfig:
@@ -136,7 +175,8 @@ class VehicleVectorEnv(VectorEnv):
 
     @property
     def episode_params(self) -> list[Any]:
-        return [self._config.params] * self.num_envs
+        """Each vehicle's parameters of its current episode (see ``param_ranges``)."""
+        return list(self._params)
 
     def road(self, car: int) -> TrackRoads:
         """Vehicle ``car``'s current road."""
@@ -158,20 +198,11 @@ class VehicleVectorEnv(VectorEnv):
         x0 = None  # default: at rest on each episode's road (see LinearVehicle.at_rest_on)
         if options.get("x0") is not None:
             x0 = np.zeros((v.n_states, n))
-            given = np.asarray(options["x0"], dtype=float)
-            if given.shape not in ((v.n_states,), (n, v.n_states)) or not np.all(
-                np.isfinite(given)
-            ):
-                raise ValueError(
-                    f"reset option x0 must be finite with shape ({v.n_states},) or "
-                    f"({n}, {v.n_states}), got shape {given.shape}"
-                )
+            given = check_x0(options["x0"], v.n_states, n)
             x0[:] = given.T if given.ndim == 2 else given[:, None]
         seeds = options.get("road_seed")
-        if seeds is not None and isinstance(seeds, (int, np.integer)):
-            seeds = [seeds] * n
-        if seeds is not None and (not isinstance(seeds, (list, tuple)) or len(seeds) != n):
-            raise ValueError(f"reset option road_seed must be an int or {n} ints, got {seeds!r}")
+        if seeds is not None:
+            seeds = check_road_seeds(seeds, n)
         self._start(self._all, x0, seeds)
         self._pending = None
         self._started = True
@@ -184,6 +215,9 @@ class VehicleVectorEnv(VectorEnv):
         vehicles at ``x0`` (n, num_envs), or at rest on their roads when None."""
         c, v = self._config, self.vehicle
         for j, car in enumerate(cars.tolist()):
+            if self._models is not None:  # the single env's order: parameters, then road
+                self._params[car] = c.draw_params(self.np_random)
+                self._models[car] = c.vehicle_model_of(self._params[car])
             rng = self.np_random
             if seeds is not None and seeds[j] is not None:
                 rng = np.random.default_rng(seeds[j])
@@ -196,8 +230,11 @@ class VehicleVectorEnv(VectorEnv):
         from gym_suspension.vehicles.discrete import VehicleInputs  # noqa: PLC0415
 
         work = self.__dict__.setdefault("_road_work", {})  # zeroed FFT spectra, kept
-        for b0 in range(0, cars.size, ROAD_BLOCK):
-            block: Any = cars[b0 : b0 + ROAD_BLOCK]
+        # The road inputs depend on the model: one vehicle per block under param_ranges.
+        per_block = ROAD_BLOCK if self._models is None else 1
+        for b0 in range(0, cars.size, per_block):
+            block: Any = cars[b0 : b0 + per_block]
+            model = self.model if self._models is None else self._models[int(block[0])]
             # Consecutive cars (all, at resets): the inputs go straight into the tables'
             # columns; scattered ones into block arrays, then gathered in.
             size, direct = block.size, bool(np.all(np.diff(block) == 1))
@@ -211,7 +248,7 @@ class VehicleVectorEnv(VectorEnv):
             )  # fmt: skip
             if preview is not None:  # (T, P * tracks, B) as (T, P, tracks, B), a view
                 preview = np.reshape(preview, (T, -1, v.n_tracks, preview.shape[-1]), copy=False)
-            vehicle_inputs(self.model, c.amplitudes, self._phases[:, :, block], T, offsets,
+            vehicle_inputs(model, c.amplitudes, self._phases[:, :, block], T, offsets,
                            work=work, out=VehicleInputs(height, velocity, disturbance, preview),
                            preview_unit=c.road_rms)  # fmt: skip
             if not direct:
@@ -256,6 +293,8 @@ class VehicleVectorEnv(VectorEnv):
         if pending is not None:
             a = a.copy()
             a[pending] = 0.0  # a car that resets only reports its new start state
+        # Actuator lag: info's force is the force states at the start of the step.
+        applied = self._X[-v.n_inputs :].T.copy() if c.actuator == "lag" else None
         obs = None
         if self._batch is not None:
             y, cost = np.empty((v.n_outputs, n)), np.empty(n)
@@ -268,7 +307,9 @@ class VehicleVectorEnv(VectorEnv):
             bump, liftoff = flags[0], flags[1]
         else:
             u = np.clip(a.T, -1.0, 1.0) * self._max_forces
-            if c.piecewise is None:
+            if self._models is not None:
+                res = self._randomised_step(u, d, r, p)
+            elif c.piecewise is None:
                 res = vehicle_step(self.model, self._X, u, d, r, p, c.rattle_space)
             else:
                 res = piecewise_vehicle_step(c.piecewise, self.model, self._roads, self._X, u,  # type: ignore[arg-type]
@@ -276,6 +317,8 @@ class VehicleVectorEnv(VectorEnv):
             y, cost, bump, liftoff = res.outputs, res.cost, res.bump_stop, res.tire_liftoff
             self._X, self._U = res.x_next, u
         info: dict[str, Any] = {"time": steps * c.dt, "cost": cost, "force": self._U.T.copy()}
+        if applied is not None:
+            info["force"], info["force_command"] = applied, info["force"]
         if damping is not None:
             info["damping"] = damping.T
         for name, row in zip(v.outputs, y, strict=True):
@@ -305,6 +348,21 @@ class VehicleVectorEnv(VectorEnv):
             else:
                 self._same_step_reset(done, obs, info)
         return obs, reward, terminated, truncated, info
+
+    def _randomised_step(self, u: FloatArray, d: FloatArray, r: FloatArray,
+                         p: FloatArray) -> StepResult:  # fmt: skip
+        """The numpy step of every vehicle on its own model (``param_ranges``)."""
+        rattle = self._config.rattle_space
+        parts = [vehicle_step(model, self._X[:, i : i + 1], u[:, i : i + 1], d[:, i : i + 1],
+                              r[:, i : i + 1], p[:, i : i + 1], rattle)
+                 for i, model in enumerate(self._models)]  # type: ignore[arg-type]  # fmt: skip
+        return StepResult(
+            x_next=np.concatenate([res.x_next for res in parts], axis=1),
+            outputs=np.concatenate([res.outputs for res in parts], axis=1),
+            cost=np.concatenate([res.cost for res in parts]),
+            bump_stop=np.concatenate([res.bump_stop for res in parts]),
+            tire_liftoff=np.concatenate([res.tire_liftoff for res in parts]),
+        )
 
     def _common_step(self, actions: npt.ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         """The step when every vehicle is at the same step k and none resets: one call of

@@ -24,7 +24,7 @@ from gym_suspension.dynamics import CostWeights
 from gym_suspension.road import harmonic_amplitudes, harmonic_frequencies
 from gym_suspension.vehicle_config import make_vehicle_config
 from gym_suspension.vehicles import full_car, half_car, tracked_vehicle
-from gym_suspension.vehicles.actuators import with_actuator_lag
+from gym_suspension.vehicles.actuators import lag_state_name, with_actuator_lag
 from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases, vehicle_inputs
 
 ROAD = dict(speed=15.0, road_length=60.0, n_harmonics=12, dt=0.01)
@@ -141,7 +141,7 @@ def test_short_lag_recovers_the_ideal_actuator() -> None:
         state_ideal, state_lag = ideal.unwrapped.state.copy(), lag.unwrapped.state.copy()
         _, _, _, _, info_i = ideal.step(actions[k])
         _, _, _, _, info_l = lag.step(actions[k])
-        assert np.array_equal(info_i["force"], info_l["force"])  # the command applied
+        assert np.array_equal(info_i["force"], info_l["force_command"])  # the command applied
         # The lag's outputs at a step start see the force there, the previous command: the
         # ideal vehicle's outputs at its state with that force.
         r = np.asarray(info_i["road_height"])
@@ -164,7 +164,7 @@ def test_short_lag_recovers_the_ideal_actuator() -> None:
 def test_lag_envs_pass_both_checkers(env_id: str) -> None:
     env = gym.make(f"gym_suspension/{env_id}", actuator="lag", road_length=100.0)
     unwrapped = env.unwrapped
-    assert unwrapped.vehicle.states[-1] == f"force_{unwrapped.vehicle.inputs[-1]}"
+    assert unwrapped.vehicle.states[-1] == lag_state_name(unwrapped.vehicle.inputs[-1])
     assert np.all(np.isfinite(unwrapped.config.vehicle_rms["states"]))
     check_env(unwrapped, skip_render_check=True)
     sb3_check_env(unwrapped)

@@ -289,7 +289,8 @@ def test_cli_help_shows_every_default() -> None:
     assert proc.returncode == 0, proc.stderr
     text = " ".join(proc.stdout.split())  # argparse wraps long help lines
     for shown in (
-        "--out OUT output folder (default: results/evaluate)",
+        "--out OUT output folder (the family's evaluation: results/evaluate_<vehicle>) "
+        "(default: results/evaluate)",
         "paired roads per controller (default: 10)",
         "(default: paper)",
         "grade/class letter (default: D)",

@@ -163,6 +163,37 @@ def evaluate_with_agent(tmp: Path) -> None:
     assert "agent:agent" in (tmp / "eval" / "metrics.md").read_text()
 
 
+def readme_skyhook() -> str:
+    """The README's hand-written controller: the ``skyhook`` function of its snippet."""
+    (block,) = [b for b in fenced_blocks("python") if "def skyhook(" in b]
+    body = block.split("def skyhook(", 1)[1].split("\n\n", 1)[0]
+    return "import numpy as np\n\n\ndef skyhook(" + body + "\n"
+
+
+def evaluate_policy_half_car(tmp: Path) -> None:
+    (tmp / "my_policy.py").write_text(readme_skyhook())
+    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--policy",
+         "my_policy:skyhook", "--controllers", "passive", "lqr", "--episodes", "1",
+         "--road-length", "20", "--no-figures", "--no-progress", "--out", str(tmp / "eval")],
+        tmp)  # fmt: skip
+    assert "| policy:skyhook |" in (tmp / "eval" / "metrics.md").read_text()
+
+
+def evaluate_model_half_car(tmp: Path) -> None:
+    train_tiny = (
+        "import gymnasium as gym, gym_suspension\n"
+        "from stable_baselines3 import PPO\n"
+        "env = gym.make('gym_suspension/HalfCar-v0', road_length=20.0)\n"
+        "PPO('MlpPolicy', env, n_steps=128, batch_size=64, n_epochs=1, seed=0, device='cpu')"
+        ".learn(256).save('agent.zip')\n"
+    )
+    run([PY, "-c", train_tiny], tmp)
+    run([PY, "-m", "training.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--model",
+         "agent.zip", "--controllers", "lqr", "--episodes", "1", "--road-length", "20",
+         "--no-figures", "--no-progress", "--out", str(tmp / "eval")], tmp)  # fmt: skip
+    assert "| agent:agent |" in (tmp / "eval" / "metrics.md").read_text()
+
+
 def evaluate_nonlinear(tmp: Path) -> None:
     run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--env",
          "bump_stops=true", "tire_contact=unilateral", "--episodes", "1", "--road-length", "10",
@@ -323,6 +354,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "--env actuator=semi_active road_length=10"
     ),
     "python -m training.evaluate --model PATH": evaluate_with_agent,
+    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 "
+    "--policy my_policy:skyhook": evaluate_policy_half_car,
+    "python -m training.evaluate --env-id gym_suspension/HalfCar-v0 --model agent.zip": (
+        evaluate_model_half_car
+    ),
     "python -m baselines.evaluate --help": evaluate_help,
     "python -m baselines.evaluate --max-force 150": evaluate_max_force,
     "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 --max-force 300": (

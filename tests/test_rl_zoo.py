@@ -1,4 +1,5 @@
-"""The env id trains under RL Zoo's own trainer with the repository's hyperparameter files."""
+"""Every env id trains under RL Zoo's own trainer (the quarter car with the repository's
+hyperparameter files, the other vehicles with the quarter car's PPO settings)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,31 @@ from pathlib import Path
 
 import pytest
 
+import gym_suspension
+
 ROOT = Path(__file__).resolve().parents[1]
+IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
 
 pytest.importorskip("rl_zoo3")
 
 
+def hyperparameter_file(algo: str, env_id: str, tmp_path: Path) -> Path:
+    """The repository's file for ``algo`` if it names ``env_id``, else a copy of its
+    quarter-car entry under ``env_id`` (RL Zoo refuses an env its file does not name)."""
+    import yaml
+
+    path = ROOT / "hyperparams" / f"{algo}.yml"
+    entries = yaml.safe_load(path.read_text())
+    if env_id in entries:
+        return path
+    copy = tmp_path / f"{algo}.yml"
+    copy.write_text(yaml.safe_dump({env_id: entries[gym_suspension.ENV_ID]}))
+    return copy
+
+
+@pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("algo", ["ppo"])
-def test_rl_zoo_trains_the_registered_env(tmp_path: Path, algo: str) -> None:
+def test_rl_zoo_trains_the_registered_env(tmp_path: Path, algo: str, env_id: str) -> None:
     command = [
         sys.executable,
         "-m",
@@ -22,27 +41,26 @@ def test_rl_zoo_trains_the_registered_env(tmp_path: Path, algo: str) -> None:
         "--algo",
         algo,
         "--env",
-        "gym_suspension/QuarterCar-v0",
+        env_id,
         "--gym-packages",
         "gym_suspension",
         "-conf",
-        str(ROOT / "hyperparams" / f"{algo}.yml"),
+        str(hyperparameter_file(algo, env_id, tmp_path)),
         "-n",
-        "2048",
+        "1024",  # one rollout of 2 x 512 steps and one PPO update
         "--hyperparams",
         "n_envs:2",
         "n_steps:512",
         "--log-folder",
-        str(tmp_path),
+        str(tmp_path / "logs"),
         "--eval-freq",
         "-1",
     ]
     result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
-    saved = list(
-        (tmp_path / algo).glob("gym_suspension-QuarterCar-v0_*/gym_suspension-QuarterCar-v0.zip")
-    )
-    assert saved, f"no model saved under {tmp_path / algo}: {result.stdout[-2000:]}"
+    name = env_id.replace("/", "-")  # RL Zoo's folder and file name for the id
+    saved = list((tmp_path / "logs" / algo).glob(f"{name}_*/{name}.zip"))
+    assert saved, f"no model saved under {tmp_path / 'logs' / algo}: {result.stdout[-2000:]}"
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])

@@ -87,6 +87,18 @@ def _row(folder: Path, spec: Any, tune_row: Any) -> dict[str, Any]:
     return row
 
 
+def score_summary(scores: Mapping[str, Any]) -> dict[str, Any]:
+    """A trial's test scores as a search record keeps them (from :func:`run_scores`)."""
+    ref = scores["reference"]
+    return {
+        "optimality_ratio": scores["optimality_ratio"],
+        "reference": ref["name"],
+        "reference_ratio": ref["optimality_ratio"],
+        "ratio_to_reference": scores["mean_cost"] / ref["mean_cost"],
+        "normalised_score": scores["normalised_score"],
+    }
+
+
 def _learning_curve(folder: Path) -> list[dict[str, Any]]:
     """The run's validation points: its learning_curve.json, else its log's lines."""
     path = folder / RUN_NAME / "learning_curve.json"
@@ -109,15 +121,9 @@ def _test_scores(report: Mapping[str, Any], task: Any) -> dict[str, Any]:
     """The trial's scores on the task's test roads, against the task's reference."""
     from training.tasks import run_scores
 
-    scores = run_scores(report, task)
-    ref = scores["reference"]
     training = report.get("training", {})
     return {
-        "optimality_ratio": scores["optimality_ratio"],
-        "reference": ref["name"],
-        "reference_ratio": ref["optimality_ratio"],
-        "ratio_to_reference": scores["mean_cost"] / ref["mean_cost"],
-        "normalised_score": scores["normalised_score"],
+        **score_summary(run_scores(report, task)),
         "interrupted": bool(training.get("interrupted")),
         "model_timesteps": training.get("model_timesteps"),
         "train_time_s": training.get("train_time_s"),

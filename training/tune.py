@@ -34,7 +34,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from training.search_record import SEARCH_FILE, write_record
+from training.search_record import SEARCH_FILE, score_summary, write_record
 from training.search_space import SEARCH_SPACES, decode, describe_space, preset_point, tune_space
 from training.sweep import can_restore, ray_session
 from training.tasks import SUITE, Task, run_scores, select_tasks
@@ -220,13 +220,8 @@ def make_trainable(spec: SearchSpec, out: Path) -> Any:
 
 
 def _result(scores: Mapping[str, Any], training: Mapping[str, Any]) -> dict[str, Any]:
-    reference = scores["reference"]
     return {
-        "optimality_ratio": scores["optimality_ratio"],
-        "reference": reference["name"],
-        "reference_ratio": reference["optimality_ratio"],
-        "ratio_to_reference": scores["mean_cost"] / reference["mean_cost"],
-        "normalised_score": scores["normalised_score"],
+        **score_summary(scores),
         "timesteps_trained": training.get("total_timesteps_trained"),
         "train_time_s": training.get("train_time_s"),
         "interrupted": bool(training.get("interrupted")),

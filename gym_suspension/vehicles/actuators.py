@@ -34,8 +34,19 @@ the force bandwidth of the hydraulic and electromagnetic suspension actuators, a
 body modes (~1-2 Hz) and near the wheel hop (~10 Hz), where a lag matters."""
 
 
+TIME_CONSTANT_RANGE = (1e-5, 1e3)
+"""Allowed ``actuator_time_constant`` (s), ends included. 10 us is a bandwidth of ~16 kHz,
+a hundred times the fastest (electromagnetic, ~1 ms) suspension actuators: a faster lag is
+the ideal actuator (``actuator="ideal"``). 1000 s is a force that takes hours to follow its
+command: no actuator at all. Beyond these ends the augmented vehicle's poles (-1/tau) fall
+outside what its stability check can resolve: 1e200 s puts a pole at -1e-200, 1e-200 s one
+so fast that rounding hides the body's damping."""
+
+
 def check_time_constant(tau: object) -> float:
     """``tau`` as a float, or a ValueError naming the argument, its value and what is allowed.
+
+    A 0-d array is one number (what ``np.asarray`` or a numpy reduction gives).
 
     Parameters
     ----------
@@ -45,21 +56,44 @@ def check_time_constant(tau: object) -> float:
     Returns
     -------
     float
-        ``tau``, finite and > 0.
+        ``tau``, within :data:`TIME_CONSTANT_RANGE`.
     """
-    if isinstance(tau, bool) or not isinstance(tau, (int, float, np.integer, np.floating)):
-        raise ValueError(f"actuator_time_constant must be a finite number > 0 (s), got {tau!r}")
-    value = float(tau)
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"actuator_time_constant must be a finite number > 0 (s), got {tau!r}")
-    return value
+    low, high = TIME_CONSTANT_RANGE
+    allowed = f"in [{low:g}, {high:g}] s (faster: use actuator='ideal'; slower: no actuator)"
+    value = tau[()] if isinstance(tau, np.ndarray) and tau.ndim == 0 else tau
+    number = math.nan  # what is not a real number fails as NaN does
+    if not isinstance(value, (bool, np.bool_)) and isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        number = float(value)
+    if not math.isfinite(number) or number <= 0.0:
+        message = f"a finite number > 0 (s), got {tau!r}; allowed: {allowed}"
+        raise ValueError(f"actuator_time_constant must be {message}")
+    if not low <= number <= high:
+        raise ValueError(f"actuator_time_constant must be {allowed}, got {tau!r}")
+    return number
+
+
+def lag_state_name(actuator: str) -> str:
+    """The name of the lag's force state of actuator ``actuator``: ``"force_<actuator>"``.
+
+    The quarter car's one actuator is itself named ``"force"``; its state is
+    ``"actuator_force"``, not the stuttering ``"force_force"``.
+    """
+    return "actuator_force" if actuator == "force" else f"force_{actuator}"
+
+
+def lag_state_names(vehicle: LinearVehicle) -> tuple[str, ...]:
+    """The names of the lag's force states of ``vehicle``'s actuators, in input order."""
+    return tuple(lag_state_name(name) for name in vehicle.inputs)
 
 
 def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     """The vehicle with a first-order lag ``df/dt = (u - f) / tau`` on every actuator.
 
-    The state gains one force state per actuator, named ``"force_<actuator>"`` (N), the
-    physical force, acting where the command acted on ``vehicle``:
+    The state gains one force state per actuator, named by :func:`lag_state_name`
+    (``"force_<actuator>"``; the quarter car's ``"actuator_force"``) (N), the physical
+    force, acting where the command acted on ``vehicle``:
 
         A' = [[A, B], [0, -I/tau]],  B' = [[0], [I/tau]],  E' = [[E], [0]],  Eh' = [[Eh], [0]]
 
@@ -73,7 +107,7 @@ def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     vehicle : LinearVehicle
         The vehicle with ideal actuators.
     tau : float
-        Time constant (s), finite and > 0.
+        Time constant (s), in :data:`TIME_CONSTANT_RANGE`.
 
     Returns
     -------
@@ -84,17 +118,17 @@ def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     Raises
     ------
     ValueError
-        If ``tau`` is not finite and > 0, or a force state's name is already a state's.
+        If ``tau`` is not in :data:`TIME_CONSTANT_RANGE`, or a force state's name is already a state's.
     """
     tau = check_time_constant(tau)
     v = vehicle
     n, m = v.n_states, v.n_inputs
-    force_states = tuple(f"force_{name}" for name in v.inputs)
+    force_states = lag_state_names(v)
     taken = sorted(set(force_states) & set(v.states))
     if taken:
         raise ValueError(
             f"the {v.name} vehicle already has state(s) {taken}: the lag's force states "
-            f"'force_<actuator>' must be new names"
+            f"{force_states} must be new names"
         )
     identity = np.eye(m)
     A = np.block([[v.A, v.B], [np.zeros((m, n)), -identity / tau]])

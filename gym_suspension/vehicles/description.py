@@ -22,6 +22,9 @@ every controller) is computed from this description.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +35,24 @@ FloatArray = npt.NDArray[np.float64]
 
 OUTPUT_KINDS = ("body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl")
 """What an output measures; the cost weights are given per kind (see CostWeights)."""
+
+_UNDAMPED_ALLOWED: ContextVar[bool] = ContextVar("undamped_allowed", default=False)
+
+
+@contextmanager
+def undamped_allowed() -> Iterator[None]:
+    """Within it, :class:`LinearVehicle` also takes undamped modes (poles on the imaginary
+    axis, up to rounding); poles to the right of it are still refused.
+
+    For internal models whose loop a dissipative feedback closes: the semi-active vehicle
+    without the passive dampers its dampers replace, which has no damping left when the
+    tyres have none (:func:`gym_suspension.vehicles.semi_active.semi_active_vehicle`).
+    """
+    token = _UNDAMPED_ALLOWED.set(True)
+    try:
+        yield
+    finally:
+        _UNDAMPED_ALLOWED.reset(token)
 
 
 @dataclass(frozen=True)
@@ -186,7 +207,8 @@ class LinearVehicle:
         # An undamped mode's poles lie on the imaginary axis, but rounding puts their computed
         # real parts within ~eps ||A|| of 0 on either side: count those as not stable.
         margin = 1e3 * np.finfo(float).eps * np.linalg.norm(self.A, 1)
-        if np.max(poles.real) >= -margin:
+        undamped_ok = _UNDAMPED_ALLOWED.get() and np.max(poles.real) <= margin
+        if np.max(poles.real) >= -margin and not undamped_ok:
             raise ValueError(
                 f"the {self.name} vehicle is not stable open loop (pole "
                 f"{poles[np.argmax(poles.real)]:.4g} has a real part >= 0, up to rounding); "

@@ -137,12 +137,7 @@ class VehicleModel:
         """
         v, w = self.vehicle, self.frequencies
         n, q = v.n_states, v.n_contacts
-        resolvent = 1j * w[:, None, None] * np.eye(n) - v.A  # (h, n, n)
-        phase = self.contact_phase  # (h, q)
-        height = phase / (1j * w[:, None])  # height under each contact per unit V
-        inputs = v.E[None] * phase[:, None, :] + v.Eh[None] * height[:, None, :]  # (h, n, q)
-        Hc = np.linalg.solve(resolvent, inputs)  # (h, n, q): per contact
-        Hy_c = v.C @ Hc + v.Dr[None] * height[:, None, :]
+        Hc, Hy_c = self.contact_response()
         tracks = v.tracks
         Hx = np.zeros((w.size, n, v.n_tracks), dtype=complex)
         Hy = np.zeros((w.size, v.n_outputs, v.n_tracks), dtype=complex)
@@ -150,6 +145,33 @@ class VehicleModel:
             Hx[:, :, tracks[c]] += Hc[:, :, c]
             Hy[:, :, tracks[c]] += Hy_c[:, :, c]
         return Hx, Hy
+
+    def contact_response(self) -> tuple[ComplexArray, ComplexArray]:
+        """Per harmonic and contact, the state and output response to a unit road velocity.
+
+        Returns ``(Hc, Hy_c)`` of shapes (h, n, q), (h, p, q): contact c's part of
+        :meth:`frequency_response` (which sums them over each track's contacts), with the
+        contact's delay behind the front one.
+        """
+        v, w = self.vehicle, self.frequencies
+        resolvent = 1j * w[:, None, None] * np.eye(v.n_states) - v.A  # (h, n, n)
+        phase = self.contact_phase  # (h, q)
+        height = phase / (1j * w[:, None])  # height under each contact per unit V
+        inputs = v.E[None] * phase[:, None, :] + v.Eh[None] * height[:, None, :]  # (h, n, q)
+        Hc = np.linalg.solve(resolvent, inputs)  # (h, n, q): per contact
+        return Hc, v.C @ Hc + v.Dr[None] * height[:, None, :]
+
+    def contact_rms(self, amplitudes: FloatArray) -> FloatArray:
+        """(n,) stationary RMS of the passive vehicle's states with every contact on its own,
+        independent road of this spectrum (powers add over contacts).
+
+        Where the one road's delays between contacts cancel a state's excitation (roll on
+        identical tracks; pitch when the wavelengths divide the wheel spacing), this is what
+        the contacts excite of it each on its own: a physical unit for that state.
+        """
+        Hc, _ = self.contact_response()
+        V = (np.asarray(amplitudes, dtype=float) * self.frequencies)[:, None, None]
+        return np.sqrt(0.5 * np.sum(np.abs(Hc * V) ** 2, axis=(0, 2)))
 
     def passive_rms(
         self, amplitudes: FloatArray, coherent_tracks: bool = False

@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gym_suspension.checks import short_repr
+from gym_suspension.vehicles.actuators import lag_state_names
 from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.full import full_car_mechanics
 from gym_suspension.vehicles.half import half_car_mechanics
@@ -58,27 +60,48 @@ def station_stiffness(vehicle: LinearVehicle) -> FloatArray:
     return np.array([float(s.ks) for s in builders[vehicle.name](params).stations])
 
 
+BUMP_STOP_STIFFNESS_LIMIT = 1e9
+"""Largest ``bump_stop_stiffness`` taken (N/m, per station): 1 kN/mm, a thousand times the
+defaults (10 ks, 3e5-9e5 N/m) and the order of a steel-on-steel contact. Stiffer stops
+make the stop's mode so fast that the event-driven step's sampling of the guards (2 per
+radian of the fastest mode) cannot be allocated (1e200 N/m), and their forces overflow the
+cost."""
+
+
 def check_bump_stop_stiffness(value: Any, n_stations: int) -> FloatArray:
-    """``value`` (one number or one per station, N/m) as (m,) finite floats > 0, or an error."""
-    allowed = f"a finite number > 0 (N/m) or {n_stations} of them (one per station)"
-    values = value if isinstance(value, (tuple, list, np.ndarray)) else [value]
-    if len(values) not in (1, n_stations):
-        raise ValueError(f"bump_stop_stiffness must be {allowed}, got {value!r}")
-    out = []
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"bump_stop_stiffness must be {allowed}, got {value!r}")
-        if not math.isfinite(float(v)) or float(v) <= 0.0:
-            raise ValueError(f"bump_stop_stiffness must be {allowed}, got {value!r}")
-        out.append(float(v))
+    """``value`` (one number or one per station, N/m) as (m,) floats in
+    (0, :data:`BUMP_STOP_STIFFNESS_LIMIT`], or a ValueError naming the argument.
+
+    A 0-d array is one number (as ``max_force`` takes it).
+    """
+    allowed = (f"a finite number > 0 and <= {BUMP_STOP_STIFFNESS_LIMIT:.0e} N/m, or "
+               f"{n_stations} of them (one per station)").replace("e+0", "e")  # fmt: skip
+    per_station = isinstance(value, (tuple, list)) or (
+        isinstance(value, np.ndarray) and value.ndim > 0
+    )
+    values = value if per_station else [value]
+    if (isinstance(value, np.ndarray) and value.ndim > 1) or len(values) not in (1, n_stations):
+        raise ValueError(f"bump_stop_stiffness must be {allowed}, got {short_repr(value)}")
+    out = [_one_stiffness(v, value, allowed) for v in values]
     return np.broadcast_to(np.array(out), (n_stations,)).copy()
+
+
+def _one_stiffness(v: Any, value: Any, allowed: str) -> float:
+    """One station's stiffness ``v`` (of the option's ``value``) as a float, or an error."""
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v[()]
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"bump_stop_stiffness must be {allowed}, got {short_repr(value)}")
+    k = float(v)
+    if not 0.0 < k <= BUMP_STOP_STIFFNESS_LIMIT:  # False for NaN too
+        raise ValueError(f"bump_stop_stiffness must be {allowed}, got {short_repr(value)}")
+    return k
 
 
 def _lag_states(vehicle: LinearVehicle) -> int:
     """Number of trailing actuator-force states (``with_actuator_lag``), 0 for ideal."""
     m = vehicle.n_inputs
-    forces = tuple(f"force_{name}" for name in vehicle.inputs)
-    return m if vehicle.states[-m:] == forces else 0
+    return m if vehicle.states[-m:] == lag_state_names(vehicle) else 0
 
 
 def force_columns(vehicle: LinearVehicle) -> tuple[FloatArray, FloatArray]:

@@ -22,6 +22,15 @@ Events are located on the exact trajectory: the guards are sampled (spacing at m
 its return within one sample are a graze of depth ~1e-1 of that oscillation at most), the
 first sign change is bracketed and refined by Brent's method, the mode switches and the
 integration continues. Mode matrices are built on first use and cached.
+
+At an event every guard at zero switches at once (guards crossing within
+:data:`SAME_INSTANT` of each other: left and right stations on identical tracks, the equal
+stations of a symmetric vehicle), each to the side its trajectory leaves zero towards (its
+rate's sign, at a graze its curvature's), so the new mode does not send any of them back at
+the same instant; a guard that left zero and returns within the first sample is bracketed
+after it has left, not at its rounding-sized start value. :class:`EventLog` tells a
+chattering contact (many switches, time advancing) from a stall (switches at one instant,
+which this rules out; an internal error if it happens).
 """
 
 from __future__ import annotations
@@ -45,8 +54,18 @@ from gym_suspension.vehicles.step import StepResult, stage_cost, vehicle_step
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 AugmentedArray = npt.NDArray[np.floating | np.complexfloating]
+BoolArray = npt.NDArray[np.bool_]
 MAX_EVENTS = 200
-"""Events per step beyond which the integration gives up (a chattering contact)."""
+"""Guard switches per step beyond which the integration gives up (a chattering contact)."""
+ROOT_XTOL = 1e-12
+"""Brent's method's tolerance on an event time (s)."""
+SAME_INSTANT = 4.0 * ROOT_XTOL
+"""Guards whose crossings are this close (s) to an event's are at the event: they switch
+with it (the event time is known to ``ROOT_XTOL`` only, so their order is rounding)."""
+GUARD_ROUNDING = 1e-12
+"""Relative rounding of a guard value or rate (of the sum of its terms' sizes). Generous:
+the sampled trajectory is a product of up to ~100 step matrices; a guard this close to zero
+differs from zero by less than the physics resolves."""
 
 _blas: list[Any] = []  # the cached threadpoolctl controller, once looked up
 
@@ -95,6 +114,73 @@ class Mode:
     @property
     def linear(self) -> bool:
         return not any(self.active)
+
+
+@dataclass(frozen=True, eq=False)
+class GuardRates:
+    """Guard values, rates (1/s) and curvatures (1/s^2) at a point, each with the sum of
+    its terms' sizes (``*_scale``), which bounds its rounding."""
+
+    value: FloatArray
+    rate: FloatArray
+    curvature: FloatArray
+    value_scale: FloatArray
+    rate_scale: FloatArray
+    curvature_scale: FloatArray
+
+
+@dataclass
+class EventLog:
+    """The guard switches of one step, which tell a chattering contact from a stall.
+
+    A chatter switches many times with time advancing; a stall (an inconsistent mode
+    switch, which the consistent switching of :meth:`PiecewiseVehicle._settle` rules out)
+    switches back and forth at one instant. Both end the step with an error saying which.
+    """
+
+    k: int
+    t_start: float
+    names: tuple[str, ...]
+    max_at_instant: int
+    events: int = 0
+    idle: int = 0  # events that switched nothing (a guard found at zero stays)
+    instants: int = 0
+    instant: float = -math.inf  # the start (s into the step) of the current instant
+    at_instant: int = 0
+    shortest: float = math.inf  # the shortest time between two instants (s)
+    guards: set[int] = field(default_factory=set)
+
+    def switched(self, s: float, guards: npt.ArrayLike) -> None:
+        """Record the switch of ``guards`` at ``s`` into the step (none: an event that
+        changed no mode, which counts towards a stall)."""
+        flips = [int(j) for j in np.atleast_1d(guards)]
+        if s - self.instant > SAME_INSTANT:
+            if self.instants:
+                self.shortest = min(self.shortest, s - self.instant)
+            self.instant, self.at_instant = s, 0
+            self.instants += 1
+        self.at_instant += 1
+        self.events += len(flips)
+        self.idle += not flips
+        self.guards.update(flips)
+        t = self.t_start + s
+        if self.at_instant > self.max_at_instant:
+            raise RuntimeError(
+                f"the event search stalled in step {self.k} at t = {t:.12g} s: "
+                f"{self.at_instant} mode switches without time advancing (guards "
+                f"{self._names()}); an internal error of the event-driven step, please "
+                "report it with the configuration and seed"
+            )
+        if self.events + self.idle > MAX_EVENTS:
+            raise RuntimeError(
+                f"more than {MAX_EVENTS} events in step {self.k} (t = {self.t_start:.6g} s "
+                f"to {t:.6g} s): a chattering contact, guards {self._names()} switching "
+                f"at {self.instants} distinct instants, the closest {self.shortest:.3g} s "
+                "apart; a smaller dt spreads the switches over more steps"
+            )
+
+    def _names(self) -> str:
+        return ", ".join(self.names[j] for j in sorted(self.guards))
 
 
 @dataclass(eq=False)
@@ -167,6 +253,7 @@ class PiecewiseVehicle:
         self.Gx, self.Gr, self.Gp = (np.vstack(a) for a in (rows_x, rows_r, rows_p))
         self.g0 = np.concatenate(offsets)
         self.n_guards = self.g0.size
+        self._abs_guard_rows = (np.abs(self.Gx), np.abs(self.Gr), np.abs(self.Gp))
         self._modes: dict[tuple[bool, ...], Mode] = {}
         self._n = n
 
@@ -338,74 +425,165 @@ class PiecewiseVehicle:
         """The elements engaged at ``(t, x)``: guards > 0."""
         return tuple(bool(g > 0.0) for g in self.guards(road, np.array([t]), x[None])[0])
 
+    def guard_rates(self, mode: Mode, road: ContactRoad, t: float, x: FloatArray,
+                    u: FloatArray) -> GuardRates:  # fmt: skip
+        """The guards at ``(t, x)``, their first two time derivatives on ``mode``'s field and
+        the rounding bound of each (from the sizes of the terms summed). The road's
+        derivatives are its harmonics' (``r' = p``)."""
+        w, vel = self.frequencies, road.velocity
+        phase = np.exp(1j * w * t)[:, None] * vel  # (h, q): the harmonics' velocities at t
+        aw = np.abs(vel)
+        r, p = (phase / (1j * w[:, None])).sum(0).real, phase.sum(0).real
+        a, jerk = (1j * w[:, None] * phase).sum(0).real, (-(w**2)[:, None] * phase).sum(0).real
+        r_s, p_s = (aw / w[:, None]).sum(0), aw.sum(0)
+        a_s, j_s = (w[:, None] * aw).sum(0), ((w**2)[:, None] * aw).sum(0)
+        A, E, Eh, B = mode.A, mode.E, mode.Eh, self.vehicle.B
+        aA, aE, aEh = np.abs(A), np.abs(E), np.abs(Eh)
+        aGx, aGr, aGp = self._abs_guard_rows
+        dx = A @ x + B @ u + E @ p + Eh @ r + mode.c
+        dx_s = aA @ np.abs(x) + np.abs(B) @ np.abs(u) + aE @ p_s + aEh @ r_s + np.abs(mode.c)
+        ddx, ddx_s = A @ dx + E @ a + Eh @ p, aA @ dx_s + aE @ a_s + aEh @ p_s
+        return GuardRates(
+            self.Gx @ x + self.Gr @ r + self.Gp @ p - self.g0,
+            self.Gx @ dx + self.Gr @ p + self.Gp @ a,
+            self.Gx @ ddx + self.Gr @ a + self.Gp @ jerk,
+            aGx @ np.abs(x) + aGr @ r_s + aGp @ p_s + np.abs(self.g0),
+            aGx @ dx_s + aGr @ p_s + aGp @ a_s,
+            aGx @ ddx_s + aGr @ a_s + aGp @ j_s,
+        )
+
+    def _settle(self, mode: Mode, road: ContactRoad, t: float, x: FloatArray, u: FloatArray,
+                active: list[bool], crossed: int = -1,
+                forced: bool = False) -> tuple[list[bool], BoolArray]:  # fmt: skip
+        """The consistent mode at an event ``(t, x)`` reached in ``mode``, and which guards
+        sit at zero there (exempt from the next segment's start check).
+
+        Every guard at zero (its crossing within :data:`SAME_INSTANT` of ``t``, or its value
+        within rounding) takes the side its trajectory leaves zero towards, all at once: the
+        sign of its rate, else of its curvature, else (flat to rounding: both sides give
+        the same motion) its side as it is. The rates are any mode's, to rounding, since the
+        field is continuous across the switches; the curvatures are the mode's after the
+        rate-decided switches (the field's derivative jumps by an element's column times its
+        guard's rate). ``crossed`` (the guard whose root brought the segment here) switches
+        by its value if that is beyond rounding; ``forced``: it switches regardless (its
+        trajectory in ``mode`` leaves zero on its wrong side: its rates were rounding).
+        """
+        g = self.guard_rates(mode, road, t, x, u)
+        at_zero = np.abs(g.value) <= np.abs(g.rate) * SAME_INSTANT + GUARD_ROUNDING * g.value_scale
+        new = list(active)
+        flat = []
+        for j in np.flatnonzero(at_zero):
+            if abs(g.rate[j]) > GUARD_ROUNDING * g.rate_scale[j]:
+                new[j] = bool(g.rate[j] > 0.0)
+            else:
+                flat.append(j)
+        if flat:
+            if new != active:
+                g = self.guard_rates(self.mode(tuple(new)), road, t, x, u)
+            for j in flat:
+                if abs(g.curvature[j]) > GUARD_ROUNDING * g.curvature_scale[j]:
+                    new[j] = bool(g.curvature[j] > 0.0)
+        if crossed >= 0:
+            if forced:
+                new[crossed] = not active[crossed]
+            elif not at_zero[crossed]:
+                new[crossed] = bool(g.value[crossed] > 0.0)
+            at_zero[crossed] = True
+        return new, at_zero
+
     def step(self, road: ContactRoad, x: FloatArray, u: FloatArray, k: int,
              linear_next: FloatArray | None = None, r: FloatArray | None = None,
              p: FloatArray | None = None) -> tuple[FloatArray, int]:  # fmt: skip
         """The state after step ``k`` (from ``t = k dt``) with forces ``u`` held, and the
-        number of events in it. ``linear_next`` (the linear model's step) is returned as is
-        when no element engages during the step; ``r``, ``p`` (q,), the road under the
-        contacts at the step start, save computing it."""
+        number of events (guard switches) in it. ``linear_next`` (the linear model's step)
+        is returned as is when no element engages during the step; ``r``, ``p`` (q,), the
+        road under the contacts at the step start, save computing it."""
         t_start = k * self.dt
         if r is None or p is None:
-            active = list(self.active_at(road, t_start, x))
+            g = self.guards(road, np.array([t_start]), x[None])[0]
         else:
-            active = [bool(g > 0.0) for g in self.Gx @ x + self.Gr @ r + self.Gp @ p - self.g0]
+            g = self.Gx @ x + self.Gr @ r + self.Gp @ p - self.g0
+        active = [bool(gj > 0.0) for gj in g]
+        at_zero = np.zeros(self.n_guards, dtype=bool)
+        # A guard at zero at the step start (a step that ended on an event) takes its side by
+        # its rate, as at an event. The screen keeps this off the common path: |g| beyond
+        # 1e-7 of its terms is far beyond rounding and any crossing within SAME_INSTANT.
+        if np.any(np.abs(g) <= 1e-7 * (self._abs_guard_rows[0] @ np.abs(x) + np.abs(self.g0))):
+            active, at_zero = self._settle(self.mode(tuple(active)), road, t_start, x, u, active)
         with contextlib.ExitStack() as stack:
-            return self._integrate(road, x, u, k, linear_next, active, stack)
+            return self._integrate(road, x, u, k, linear_next, active, at_zero, stack)
 
     def _integrate(self, road: ContactRoad, x: FloatArray, u: FloatArray, k: int,
-                   linear_next: FloatArray | None, active: list[bool],
+                   linear_next: FloatArray | None, active: list[bool], at_zero: BoolArray,
                    stack: contextlib.ExitStack) -> tuple[FloatArray, int]:  # fmt: skip
         """The event loop of :meth:`step` (one BLAS thread from the first event on)."""
         t_start, dt = k * self.dt, self.dt
-        s0, events, flipped, limited = 0.0, 0, -1, False
+        s0, limited = 0.0, False
+        log = EventLog(k, t_start, self.guard_names, 4 * self.n_guards + 4)
         while True:
             mode = self.mode(tuple(active))
             t0 = t_start + s0
             s, X, guards = self._samples(mode, road, t0, x, u, dt - s0)
             sign = np.where(active, -1.0, 1.0)  # inactive guards must stay <= 0
             bad = sign * guards > 0.0
-            if flipped >= 0:
-                bad[0, flipped] = False  # the guard just switched sits at 0
-            if bad[0].any():  # started on the wrong side (rounding at a graze): switch it
-                for j in np.flatnonzero(bad[0]):
+            bad[0, at_zero] = False  # guards at zero: their side is set by their rates
+            if bad[0].any():  # started on the wrong side beyond rounding: switch it
+                flips = np.flatnonzero(bad[0])
+                for j in flips:
                     active[j] = not active[j]
-                events += 1
-                flipped = -1
+                at_zero = at_zero | bad[0]
+                log.switched(s0, flips)
                 continue
             rows = np.flatnonzero(bad.any(axis=1))
             if rows.size == 0:
-                if mode.linear and events == 0 and linear_next is not None:
+                if mode.linear and log.events == 0 and linear_next is not None:
                     return linear_next, 0
-                return X[-1], events
+                return X[-1], log.events
             if not limited:
                 stack.enter_context(one_blas_thread())
                 limited = True
             i = rows[0]
-            best, which = math.inf, -1
+            best, which, forced = math.inf, -1, False
             for j in np.flatnonzero(bad[i]):
                 args = (mode, road, t0, x, u, int(j))
-                a, b = s[i - 1], s[i]
-                if sign[j] * self._guard_along(a, *args) > 0.0:
-                    root = a
-                elif sign[j] * self._guard_along(b, *args) <= 0.0:
-                    root = b  # a violation of rounding size only: switch at the sample
-                else:  # the field is continuous: a time error dt gives a state error ~dt^2
-                    root = brentq(self._guard_along, a, b, args=args, xtol=1e-12)
-                if root < best:
-                    best, which = root, j
-            events += 1
-            if events > MAX_EVENTS:
-                raise RuntimeError(
-                    f"more than {MAX_EVENTS} events in step {k} (t = {t_start:.6g} s): a "
-                    "chattering contact; reduce dt or the bump-stop stiffness"
+                root, immediate = self._crossing(
+                    s[i - 1], s[i], sign[j], bool(at_zero[j] and i == 1), args
                 )
+                if root < best:
+                    best, which, forced = root, int(j), immediate
             x = self.trajectory(mode, road, t0, x, u, np.array([best]))[0]
             s0 += best
-            active[which] = not active[which]
-            flipped = which
+            new, at_zero = self._settle(mode, road, t_start + s0, x, u, active, which, forced)
+            log.switched(s0, [j for j in range(self.n_guards) if new[j] != active[j]])
+            active = new
             if s0 >= dt:
-                return x, events
+                return x, log.events
+
+    def _crossing(self, a: float, b: float, sign: float, from_zero: bool,
+                  args: tuple[Any, ...]) -> tuple[float, bool]:  # fmt: skip
+        """The first time in ``[a, b]`` where guard ``args[-1]`` goes to its wrong side
+        (``sign * g > 0``, wrong at ``b``), and whether that is immediate (a guard at zero
+        at ``a = 0`` whose trajectory leaves zero on its wrong side)."""
+
+        def wrong(s: float) -> bool:
+            return bool(sign * self._guard_along(s, *args) > 0.0)
+
+        if from_zero:
+            # The guard sits at zero at the segment start, on the side its rate points to:
+            # its value there is rounding, no bracket end. Find where it is on its right side
+            # (halving towards the start) and bracket its return after that.
+            m = b / 2
+            while wrong(m):
+                if m <= SAME_INSTANT:
+                    return a, True
+                b, m = m, m / 2
+            a = m
+        elif wrong(a):
+            return a, False
+        if not wrong(b):
+            return b, False  # a violation of rounding size only: switch at the sample
+        # the field is continuous: a time error dt gives a state error ~dt^2
+        return brentq(self._guard_along, a, b, args=args, xtol=ROOT_XTOL), False
 
 
 def piecewise_vehicle_step(piecewise: PiecewiseVehicle, model: VehicleModel,

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.vehicles.description import LinearVehicle
+from gym_suspension.vehicles.description import LinearVehicle, undamped_allowed
 from gym_suspension.vehicles.registry import vehicle_spec
 
 FloatArray = npt.NDArray[np.float64]
@@ -182,6 +182,10 @@ def semi_active_vehicle(vehicle: str, params: Any) -> tuple[LinearVehicle, Float
     ndarray, shape (m,)
         The passive damping ``b`` of each station (N s/m) that the dampers replace.
 
+    The vehicle given must be stable open loop; the stripped one may be undamped (zero
+    tyre damping leaves no damping once the dampers are removed): the semi-active dampers
+    close its loop.
+
     Raises
     ------
     ValueError
@@ -191,9 +195,13 @@ def semi_active_vehicle(vehicle: str, params: Any) -> tuple[LinearVehicle, Float
     spec = vehicle_spec(vehicle)
     if vehicle not in DAMPER_FIELDS:
         raise ValueError(f"the {vehicle} vehicle has no semi-active dampers defined")
-    nominal = spec.build(params)
+    nominal = spec.build(params)  # the vehicle given: stable open loop (checked)
     stripped_params = params.replace(**{name: 0.0 for name in DAMPER_FIELDS[vehicle]})
-    stripped = spec.build(stripped_params)
+    # Without tyre damping nothing damps the stripped model: its modes sit on the imaginary
+    # axis. It is only the plant the dampers' force enters; what needs a stable vehicle
+    # (the observation units, the passive references) uses the nominal one.
+    with undamped_allowed():
+        stripped = spec.build(stripped_params)
     m = nominal.n_inputs
     V, B = nominal.actuator_velocity, nominal.B
     for i, name in enumerate(nominal.inputs):

@@ -1,0 +1,235 @@
+"""The baselines each evaluation runs, by name: the quarter car's and the family's.
+
+The registry both command lines, their figures and :func:`baselines.scoring.score` read
+the controllers from; it imports the policies, never an evaluation module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from baselines.observer import SensorLQGPolicy
+from baselines.policies import (
+    ClairvoyantPolicy,
+    FullInformationPolicy,
+    LQRPolicy,
+    PassivePolicy,
+    PreviewPolicy,
+    SkyhookPolicy,
+)
+from baselines.rollout import ControllerSpec
+from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
+from baselines.vehicle_mpc import VehicleMPCPolicy
+from baselines.vehicle_observer import VehicleSensorLQGPolicy
+from baselines.vehicle_policies import (
+    VehicleClairvoyantPolicy,
+    VehicleConstrainedClairvoyantPolicy,
+    VehicleFullInformationPolicy,
+    VehicleLQRPolicy,
+    VehiclePassivePolicy,
+    VehiclePreviewPolicy,
+    VehicleSkyhookPolicy,
+)
+from gym_suspension import ENV_ID
+
+Registry = dict[str, ControllerSpec]
+
+
+# ----- the quarter car's own evaluation ---------------------------------------------------
+def baseline_controllers() -> Registry:
+    """Every analytic baseline of the quarter car, each in the observation mode it needs."""
+
+    def cfg(env: Any):
+        return env.unwrapped.config
+
+    return {
+        "passive": ControllerSpec("state", lambda e: PassivePolicy(cfg(e)), "open loop"),
+        "skyhook": ControllerSpec("state", lambda e: SkyhookPolicy(cfg(e)), "skyhook (tuned)"),
+        "lqr": ControllerSpec("state", lambda e: LQRPolicy(cfg(e)), "discrete LQR on x"),
+        "lqr_alpha1": ControllerSpec(
+            "state",
+            lambda e: LQRPolicy(cfg(e), discrete=False, alpha=1.0),
+            "continuous LQ on x, alpha = 1",
+        ),
+        "preview_lq": ControllerSpec(
+            "preview", lambda e: PreviewPolicy(cfg(e)), "discrete LQ preview"
+        ),
+        "optimal_alpha0": ControllerSpec(
+            "full",
+            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=0.0),
+            "Theorem 1, alpha = 0 (ordinary optimal)",
+        ),
+        "published_alpha1": ControllerSpec(
+            "full",
+            lambda e: FullInformationPolicy(cfg(e), form="published", alpha=1.0),
+            "Theorem 1 as published, alpha = 1",
+        ),
+        "exact_alpha1": ControllerSpec(
+            "full",
+            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=1.0),
+            "Theorem 1 corrected, alpha = 1",
+        ),
+        "full_information_discrete": ControllerSpec(
+            "full",
+            lambda e: FullInformationPolicy(cfg(e), form="discrete"),
+            "discrete full-information LQ",
+        ),
+        "sensor_lqg": ControllerSpec(
+            "sensors",
+            lambda e: SensorLQGPolicy(cfg(e)),
+            "LQG from body acc + susp defl (Kalman filter on car + road)",
+        ),
+        "clairvoyant": ControllerSpec("state", ClairvoyantPolicy, "clairvoyant optimum (oracle)"),
+    }
+
+
+CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alpha0", "sensor_lqg")
+"""The quarter car's baselines that see no future road (no oracle, no full information)."""
+
+
+def limited_controllers() -> Registry:
+    """MPC in each information mode (:mod:`baselines.mpc`): added when ``max_force`` binds."""
+    from baselines.mpc import MPCPolicy
+
+    return {
+        "mpc_state": ControllerSpec("state", MPCPolicy, "MPC (horizon 50) on x"),
+        "mpc_preview": ControllerSpec("preview", MPCPolicy, "MPC (horizon 50) with the preview"),
+        "mpc_full": ControllerSpec("full", MPCPolicy, "MPC (horizon 50), full information"),
+    }
+
+
+# ----- the family's evaluation -------------------------------------------------------------
+def vehicle_controllers() -> Registry:
+    """Every analytic baseline of the vehicles, each in the observation mode it needs."""
+    return {
+        "passive": ControllerSpec("state", VehiclePassivePolicy, "open loop"),
+        "skyhook": ControllerSpec(
+            "state", VehicleSkyhookPolicy, "skyhook at every station, one c (exact cost)"
+        ),
+        "lqr": ControllerSpec(
+            "state", VehicleLQRPolicy, "discrete LQR on x and the heights under the contacts"
+        ),
+        "lqr_x": ControllerSpec(
+            "state",
+            lambda e: VehicleLQRPolicy(e, road=False),
+            "discrete LQR on x alone (the road taken as 0)",
+        ),
+        "lqr_alpha1": ControllerSpec(
+            "state",
+            lambda e: VehicleLQRPolicy(e, discrete=False, alpha=1.0),
+            "continuous LQ with alpha = 1 on x and the heights under the contacts",
+        ),
+        "preview_lq": ControllerSpec(
+            "preview", VehiclePreviewPolicy, "discrete LQ preview (wheelbase preview)"
+        ),
+        "optimal_alpha0": ControllerSpec(
+            "full",
+            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=0.0),
+            "Theorem 1, alpha = 0 (ordinary optimal, continuous design)",
+        ),
+        "published_alpha1": ControllerSpec(
+            "full",
+            lambda e: VehicleFullInformationPolicy(e, form="published", alpha=1.0),
+            "Theorem 1 as published, alpha = 1",
+        ),
+        "exact_alpha1": ControllerSpec(
+            "full",
+            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=1.0),
+            "Theorem 1 corrected, alpha = 1",
+        ),
+        "full_information_discrete": ControllerSpec(
+            "full",
+            lambda e: VehicleFullInformationPolicy(e, form="discrete"),
+            "discrete full-information LQ (road-height terms included)",
+        ),
+        "sensor_lqg": ControllerSpec(
+            "sensors",
+            VehicleSensorLQGPolicy,
+            "LQG from body accelerations + suspension deflections (Kalman filter on vehicle "
+            "+ per-track road)",
+        ),
+        "clairvoyant": ControllerSpec(
+            "state", VehicleClairvoyantPolicy, "clairvoyant optimum J* (oracle, unconstrained)"
+        ),
+    }
+
+
+def vehicle_limited_controllers() -> Registry:
+    """The controllers added when ``max_force`` binds: MPC per information, the J*_c replay."""
+    return {
+        "mpc_state": ControllerSpec(
+            "state", VehicleMPCPolicy, "MPC (horizon 50), x and the heights under the contacts"
+        ),
+        "mpc_preview": ControllerSpec(
+            "preview", VehicleMPCPolicy, "MPC (horizon 50) with the preview road"
+        ),
+        "mpc_full": ControllerSpec(
+            "full", VehicleMPCPolicy, "MPC (horizon 50) with full road information"
+        ),
+        "clairvoyant_constrained": ControllerSpec(
+            "state", VehicleConstrainedClairvoyantPolicy, "replays J*_c (oracle within max_force)"
+        ),
+    }
+
+
+def is_semi_active(env_kwargs: Mapping[str, Any] | None) -> bool:
+    """Whether ``env_kwargs`` ask for semi-active dampers (``actuator="semi_active"``)."""
+    return (env_kwargs or {}).get("actuator") == "semi_active"
+
+
+def semi_active_evaluation_controllers() -> Registry:
+    """The controllers of a semi-active env: its laws, the clairvoyant semi-active best
+    and the active references (:mod:`baselines.semi_active`)."""
+    return {**semi_active_controllers(), **ACTIVE_REFERENCES}
+
+
+# ----- which evaluation, with which defaults -----------------------------------------------
+def family_only_options() -> frozenset[str]:
+    """Env options that only the family's code takes (actuator variants, nonlinear elements)."""
+    from gym_suspension.config import EnvConfig
+    from gym_suspension.vehicle_config import VehicleConfig
+
+    family = {f.name for f in dataclasses.fields(VehicleConfig)}
+    return frozenset(family - {f.name for f in dataclasses.fields(EnvConfig)})
+
+
+def uses_family_evaluation(env_id: str, env_kwargs: Mapping[str, Any] | None) -> bool:
+    """Whether :mod:`baselines.vehicle_evaluate` scores ``env_id``: every vehicle but the
+    quarter car, and the quarter car with a family-only option (e.g. semi-active dampers)."""
+    return env_id != ENV_ID or bool(family_only_options() & set(env_kwargs or {}))
+
+
+def default_controllers(
+    env_id: str, env_kwargs: Mapping[str, Any] | None
+) -> tuple[Registry, Registry]:
+    """``(baselines, limited)`` an evaluation of ``env_id`` runs by default: every baseline,
+    and those that join when ``max_force`` binds (none for semi-active dampers, whose laws
+    command dampings, not forces)."""
+    if not uses_family_evaluation(env_id, env_kwargs):
+        return baseline_controllers(), limited_controllers()
+    if is_semi_active(env_kwargs):
+        return semi_active_evaluation_controllers(), {}
+    return vehicle_controllers(), vehicle_limited_controllers()
+
+
+def available_controllers(env_id: str, env_kwargs: Mapping[str, Any] | None) -> Registry:
+    """Every controller name an evaluation of ``env_id`` with ``env_kwargs`` accepts."""
+    baselines, limited = default_controllers(env_id, env_kwargs)
+    return {**baselines, **limited}
+
+
+__all__ = [
+    "CAUSAL",
+    "available_controllers",
+    "baseline_controllers",
+    "default_controllers",
+    "family_only_options",
+    "is_semi_active",
+    "limited_controllers",
+    "semi_active_evaluation_controllers",
+    "uses_family_evaluation",
+    "vehicle_controllers",
+    "vehicle_limited_controllers",
+]
