@@ -90,13 +90,14 @@ CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alph
 
 
 def limited_controllers() -> Registry:
-    """MPC in each information mode (:mod:`baselines.mpc`): added when ``max_force`` binds."""
-    from baselines.mpc import MPCPolicy
-
+    """MPC in each information mode (the family's, :mod:`baselines.vehicle_mpc`): added
+    when ``max_force`` binds."""
     return {
-        "mpc_state": ControllerSpec("state", MPCPolicy, "MPC (horizon 50) on x"),
-        "mpc_preview": ControllerSpec("preview", MPCPolicy, "MPC (horizon 50) with the preview"),
-        "mpc_full": ControllerSpec("full", MPCPolicy, "MPC (horizon 50), full information"),
+        "mpc_state": ControllerSpec("state", VehicleMPCPolicy, "MPC (horizon 50) on x"),
+        "mpc_preview": ControllerSpec(
+            "preview", VehicleMPCPolicy, "MPC (horizon 50) with the preview"
+        ),
+        "mpc_full": ControllerSpec("full", VehicleMPCPolicy, "MPC (horizon 50), full information"),
     }
 
 

@@ -8,162 +8,23 @@ Plant ``dx/dt = A x + B u + D p``, road velocity ``p = F w``, exosystem ``dw/dt 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 import scipy.linalg as sla
 
-_SYM_RTOL = 1e-10  # asymmetry / indefiniteness tolerated as rounding, relative to the norm
+from baselines.riccati import (
+    ContinuousLQ,
+    as_matrix,
+    as_real,
+    as_vector,
+    checked_cost,
+    checked_plant,
+    continuous_lq,
+    frozen,
+    harmonic_solve,
+)
+
 _SEPARATION_RTOL = 1e-10  # eigenvalue gap below this (relative) counts as a resonance
-
-
-def as_matrix(
-    name: str,
-    value: object,
-    *,
-    rows: int | None = None,
-    cols: int | None = None,
-    square: bool = False,
-    column: bool = False,
-) -> np.ndarray:
-    """Finite 2-D float array of shape (rows, cols); 1-D input is a row (column if ``column``)."""
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real numeric array; got dtype {raw.dtype}")
-    if raw.ndim > 2:
-        raise ValueError(f"{name} must be at most 2-D; got shape {raw.shape}")
-    mat = np.array(raw[:, np.newaxis] if column and raw.ndim == 1 else raw, ndmin=2, dtype=float)
-    rows = mat.shape[1] if square else rows
-    if (rows is not None and mat.shape[0] != rows) or (cols is not None and mat.shape[1] != cols):
-        want = f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
-        raise ValueError(f"{name} must have shape {want}; got {mat.shape}")
-    if mat.size == 0 or not np.all(np.isfinite(mat)):
-        raise ValueError(f"{name} must be non-empty and finite; got shape {mat.shape}")
-    return mat
-
-
-def as_vector(name: str, value: object) -> np.ndarray:
-    """Coerce to a finite non-empty 1-D float array."""
-    if np.ndim(value) != 1 or np.size(value) == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D array; got shape {np.shape(value)}")
-    return as_matrix(name, value)[0]
-
-
-def as_real(
-    name: str, value: object, *, lower: float, upper: float = np.inf, open_lower: bool = False
-) -> float:
-    """Validate a finite real scalar in [lower, upper], or (lower, upper] if ``open_lower``."""
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise TypeError(f"{name} must be a real number; got {type(value).__name__}")
-    out = float(value)
-    if not (np.isfinite(out) and lower <= out <= upper) or (open_lower and out == lower):
-        interval = f"{'(' if open_lower else '['}{lower}, {upper}]"
-        raise ValueError(f"{name} must be finite and lie in {interval}; got {out}")
-    return out
-
-
-def symmetric(name: str, mat: np.ndarray) -> np.ndarray:
-    scale = max(np.linalg.norm(mat), np.finfo(float).tiny)
-    if np.linalg.norm(mat - mat.T) > _SYM_RTOL * scale:
-        raise ValueError(f"{name} must be symmetric")
-    return 0.5 * (mat + mat.T)
-
-
-def checked_plant(A: object, B: object) -> tuple[np.ndarray, np.ndarray]:
-    A = as_matrix("A", A, square=True)
-    return A, as_matrix("B", B, rows=A.shape[0], column=True)
-
-
-def checked_cost(Q: object, R: object, N: object, n: int, nu: int) -> tuple[np.ndarray, ...]:
-    """Validate the weights of x'Qx + 2x'Nu + u'Ru; a missing N becomes zeros."""
-    Q = symmetric("Q", as_matrix("Q", Q, rows=n, cols=n))
-    R = symmetric("R", as_matrix("R", R, rows=nu, cols=nu))
-    if np.linalg.eigvalsh(R).min() <= 0.0:
-        raise ValueError(f"R must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}")
-    N = np.zeros((n, nu)) if N is None else as_matrix("N", N, rows=n, cols=nu, column=True)
-    # The stage cost is bounded below only if the Schur complement is PSD.
-    Q_tilde = Q - N @ np.linalg.solve(R, N.T)
-    low = np.linalg.eigvalsh(0.5 * (Q_tilde + Q_tilde.T)).min()
-    if low < -_SYM_RTOL * (np.linalg.norm(Q) + np.linalg.norm(Q - Q_tilde)):
-        raise ValueError(f"Q - N R^-1 N' must be positive semidefinite; min eigenvalue {low:.3e}")
-    return Q, R, N
-
-
-def frozen(arr: np.ndarray) -> np.ndarray:
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True, eq=False)
-class ContinuousLQ:
-    """Stationary continuous LQ regulator ``u = -K x``.
-
-    Attributes
-    ----------
-    K : ndarray, shape (nu, n)
-        State-feedback gain, input units per state unit.
-    P : ndarray, shape (n, n)
-        Stabilizing solution of the shifted Riccati equation (``P1`` of Theorem 1).
-    poles : ndarray, shape (n,), complex
-        ``eig(A - B K)`` in rad/s; all have real part < -alpha.
-    alpha : float
-        Prescribed decay rate, 1/s.
-    """
-
-    K: np.ndarray
-    P: np.ndarray
-    poles: np.ndarray
-    alpha: float
-
-
-def continuous_lq(
-    A: object, B: object, Q: object, R: object, N: object = None, alpha: float = 0.0
-) -> ContinuousLQ:
-    """Infinite-horizon LQ regulator with prescribed decay rate.
-
-    Minimizes ``J = int_0^inf exp(2 alpha t) (x'Qx + 2x'Nu + u'Ru) dt`` subject to
-    ``dx/dt = A x + B u``.  ``P`` solves
-    ``(A~ + alpha I)'P + P(A~ + alpha I) - P B R^-1 B' P + Q~ = 0``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-        State matrix, 1/s.
-    B : array_like, shape (n, nu) or (n,)
-        Input matrix, state rate per input unit.
-    Q : array_like, shape (n, n)
-        Symmetric state weight, cost rate per squared state unit.
-    R : array_like, shape (nu, nu) or scalar
-        Symmetric positive definite input weight, cost rate per squared input unit.
-    N : array_like, shape (n, nu) or (n,), optional
-        Cross weight (default zero); ``Q - N R^-1 N'`` must be PSD.
-    alpha : float, optional
-        Decay rate >= 0, 1/s; closed-loop poles satisfy Re < -alpha.
-
-    Returns
-    -------
-    ContinuousLQ
-        Gain ``K = R^-1 (B'P + N')``, ``P``, ``poles`` and ``alpha``.
-
-    Raises
-    ------
-    ValueError
-        On bad shapes or weights, or if no stabilizing solution exists.
-    """
-    A, B = checked_plant(A, B)
-    n, nu = B.shape
-    Q, R, N = checked_cost(Q, R, N, n, nu)
-    alpha = as_real("alpha", alpha, lower=0.0)
-    try:
-        P = sla.solve_continuous_are(A + alpha * np.eye(n), B, Q, R, s=N)
-    except (np.linalg.LinAlgError, ValueError) as err:
-        raise ValueError(f"no stabilizing Riccati solution for alpha={alpha}: {err}") from err
-    P = 0.5 * (P + P.T)
-    K = np.linalg.solve(R, B.T @ P + N.T)
-    poles = np.linalg.eigvals(A - B @ K)
-    if np.any(poles.real >= -alpha):
-        raise ValueError(f"Riccati solution does not give Re(poles) < -alpha={alpha}: {poles}")
-    return ContinuousLQ(K=frozen(K), P=frozen(P), poles=frozen(poles), alpha=alpha)
 
 
 @dataclass(frozen=True, eq=False)
@@ -213,12 +74,6 @@ def _harmonic_frequencies(G: np.ndarray) -> np.ndarray | None:
         return None
     expected = np.block([[np.zeros((m, m)), np.eye(m)], [-np.diag(squares), np.zeros((m, m))]])
     return np.sqrt(squares) if np.array_equal(G, expected) else None
-
-
-def harmonic_solve(M: np.ndarray, omegas: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve ``(M^2 + omega_j^2 I) X_j = rhs_j`` for all harmonics j; rhs has shape (m, n, k)."""
-    lhs = (M @ M)[np.newaxis] + (omegas**2)[:, np.newaxis, np.newaxis] * np.eye(M.shape[0])
-    return np.linalg.solve(lhs, rhs)
 
 
 def exact_feedforward(
@@ -396,3 +251,17 @@ def published_gain(result: PublishedFeedforward, t: float) -> np.ndarray:
     on_xi = -(result.omegas**2)[:, np.newaxis] * result.P3
     gains = result.input_map @ np.concatenate([on_xi.T, result.P2.T], axis=1)
     return np.exp(-result.alpha * t) * gains
+
+
+__all__ = [  # continuous_lq and the checks stay importable from here (baselines.riccati)
+    "ContinuousLQ",
+    "FullInformationLQ",
+    "PublishedFeedforward",
+    "as_matrix",
+    "continuous_lq",
+    "exact_feedforward",
+    "frozen",
+    "harmonic_solve",
+    "published_feedforward",
+    "published_gain",
+]

@@ -13,92 +13,20 @@ from numbers import Integral
 import numpy as np
 import scipy.linalg as sla
 
-from baselines.lq import (
+from baselines.riccati import (
+    DiscreteLQ,
     as_matrix,
-    as_real,
     as_vector,
     checked_cost,
     checked_plant,
+    clear_gain_cache,
+    discrete_lqr,
     frozen,
+    gain_sequence,
+    lqr_solution,
+    solve_stein,
     symmetric,
 )
-
-_STEIN_RTOL = 1e-10  # |1 - gamma lambda mu| below this makes the Stein equation singular
-_CACHE_SIZE = 8  # gain sequences kept; each is ~T (2 n nu + 2 n^2) floats
-_gain_cache: dict[tuple, tuple[np.ndarray, ...]] = {}
-
-
-@dataclass(frozen=True, eq=False)
-class DiscreteLQ:
-    """Stationary discounted discrete LQR ``u_k = -K x_k``.
-
-    Attributes
-    ----------
-    K : ndarray, shape (nu, n)
-        State-feedback gain.
-    P : ndarray, shape (n, n)
-        Value matrix: the optimal cost from ``x_0`` is ``x_0' P x_0``.
-    poles : ndarray, shape (n,), complex
-        ``eig(Ad - Bd K)``; ``sqrt(gamma) |poles| < 1``.
-    gamma : float
-        Discount factor.
-    """
-
-    K: np.ndarray
-    P: np.ndarray
-    poles: np.ndarray
-    gamma: float
-
-
-def _dlqr(Ad, Bd, Q, R, N, gamma: object) -> tuple[DiscreteLQ, np.ndarray]:
-    """LQR for a validated plant; also returns ``Hu = R + gamma Bd'P Bd``."""
-    Q, R, N = checked_cost(Q, R, N, *Bd.shape)
-    gamma = as_real("gamma", gamma, lower=0.0, upper=1.0, open_lower=True)
-    root = np.sqrt(gamma)
-    try:  # discounting = the undiscounted problem for (sqrt(gamma) Ad, sqrt(gamma) Bd)
-        P = sla.solve_discrete_are(root * Ad, root * Bd, Q, R, s=N)
-    except (np.linalg.LinAlgError, ValueError) as err:
-        raise ValueError(f"no stabilizing discrete Riccati solution, gamma={gamma}: {err}") from err
-    P = 0.5 * (P + P.T)
-    Hu = R + gamma * Bd.T @ P @ Bd
-    K = np.linalg.solve(Hu, gamma * Bd.T @ P @ Ad + N.T)
-    poles = np.linalg.eigvals(Ad - Bd @ K)
-    if np.any(root * np.abs(poles) >= 1.0):
-        raise ValueError(f"Riccati solution is not stabilizing: poles {poles}")
-    return DiscreteLQ(frozen(K), frozen(P), frozen(poles), gamma), Hu
-
-
-def discrete_lqr(
-    Ad: object, Bd: object, Q: object, R: object, N: object = None, gamma: float = 1.0
-) -> DiscreteLQ:
-    """Infinite-horizon discounted discrete LQ regulator.
-
-    Minimizes ``J = sum_{k>=0} gamma^k (x_k'Q x_k + 2 x_k'N u_k + u_k'R u_k)`` subject to
-    ``x_{k+1} = Ad x_k + Bd u_k``.  ``P`` solves
-    ``P = Q + gamma Ad'P Ad - (gamma Ad'P Bd + N) Hu^-1 (gamma Bd'P Ad + N')`` with
-    ``Hu = R + gamma Bd'P Bd``, and ``K = Hu^-1 (gamma Bd'P Ad + N')``.
-
-    Parameters
-    ----------
-    Ad : array_like, shape (n, n)
-        Discrete state matrix.
-    Bd : array_like, shape (n, nu) or (n,)
-        Discrete input matrix, state units per input unit.
-    Q : array_like, shape (n, n)
-        Symmetric state weight, cost per squared state unit.
-    R : array_like, shape (nu, nu) or scalar
-        Symmetric positive definite input weight, cost per squared input unit.
-    N : array_like, shape (n, nu) or (n,), optional
-        Cross weight (None: zero); ``Q - N R^-1 N'`` must be PSD.
-    gamma : float, optional
-        Discount factor in (0, 1].
-
-    Returns
-    -------
-    DiscreteLQ
-        ``K``, ``P``, ``poles`` and ``gamma``.
-    """
-    return _dlqr(*checked_plant(Ad, Bd), Q, R, N, gamma)[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,32 +49,6 @@ class DiscreteFullInformation:
     Pxw: np.ndarray
     poles: np.ndarray
     gamma: float
-
-
-def _solve_stein(L: np.ndarray, Phi: np.ndarray, C: np.ndarray, gamma: float) -> np.ndarray:
-    """Solve ``X - gamma L X Phi = C`` for X of shape (n, 2m)."""
-    n, size, m = *C.shape, Phi.shape[0] // 2
-    quads = (Phi[:m, :m], Phi[:m, m:], Phi[m:, :m], Phi[m:, m:])
-    blocks = None  # 2 x 2 blocks (m, 2, 2) on (xi_j, dxi_j) when every quadrant is diagonal
-    if size % 2 == 0 and not any(np.any(q - np.diag(np.diag(q))) for q in quads):
-        blocks = np.stack([np.diag(q) for q in quads], axis=-1).reshape(m, 2, 2)
-    mu = np.linalg.eigvals(Phi) if blocks is None else np.linalg.eigvals(blocks).ravel()
-    gap = np.abs(1.0 - gamma * np.outer(np.linalg.eigvals(L), mu)).min()
-    if gap <= _STEIN_RTOL:
-        raise ValueError(f"Stein equation is singular: gamma*eig(Acl)*eig(Phi) = 1 (gap {gap:.1e})")
-    if blocks is not None:
-        # Harmonic j couples only columns j and m + j: vec(L X_j Phi_j) = (Phi_j' kron L) vec X_j.
-        kron = blocks.transpose(0, 2, 1)[:, :, None, :, None] * L[None, None, :, None, :]
-        lhs = np.eye(2 * n) - gamma * kron.reshape(m, 2 * n, 2 * n)
-        sol = np.linalg.solve(lhs, np.hstack([C[:, :m].T, C[:, m:].T])[..., None])[..., 0]
-        return np.hstack([sol[:, :n].T, sol[:, n:].T])
-    # Bartels-Stewart on Phi = U T U^H: column k of Y = X U needs only columns < k.
-    T, U = sla.schur(Phi.astype(complex), output="complex")
-    CU, Y = C @ U, np.zeros((n, size), dtype=complex)
-    for k in range(size):
-        rhs = CU[:, k] + gamma * L @ (Y[:, :k] @ T[:k, k])
-        Y[:, k] = np.linalg.solve(np.eye(n) - gamma * T[k, k] * L, rhs)
-    return (Y @ U.conj().T).real
 
 
 def discrete_full_information(
@@ -186,9 +88,9 @@ def discrete_full_information(
     Ad, Bd = checked_plant(Ad, Bd)
     Phi = as_matrix("Phi", Phi, square=True)
     Gamma = as_matrix("Gamma", Gamma, rows=Ad.shape[0], cols=Phi.shape[0], column=True)
-    lq, Hu = _dlqr(Ad, Bd, Q, R, N, gamma)
+    lq, Hu = lqr_solution(Ad, Bd, Q, R, N, gamma)
     L, gamma = (Ad - Bd @ lq.K).T, lq.gamma
-    Pxw = frozen(_solve_stein(L, Phi, gamma * L @ lq.P @ Gamma, gamma))
+    Pxw = frozen(solve_stein(L, Phi, gamma * L @ lq.P @ Gamma, gamma))
     Kw = frozen(np.linalg.solve(Hu, gamma * Bd.T @ (lq.P @ Gamma + Pxw @ Phi)))
     return DiscreteFullInformation(lq.K, Kw, lq.P, Pxw, lq.poles, gamma)
 
@@ -270,41 +172,6 @@ def checked_episode_problem(
     return Ad, Bd, Q, R, N, d, x0
 
 
-def clear_gain_cache() -> None:
-    """Forget the cached finite-horizon gain sequences (to time the Riccati recursion)."""
-    _gain_cache.clear()
-
-
-def _gain_sequence(Ad, Bd, Q, R, N, steps: int) -> tuple[np.ndarray, ...]:
-    """K_k, Hu_k^-1 Bd', P_{k+1}, Acl_k' of the zero-terminal recursion; cached (d-independent)."""
-    key = (steps, Bd.shape, *(a.tobytes() for a in (Ad, Bd, Q, R, N)))
-    if key in _gain_cache:
-        return _gain_cache[key]
-    n, nu = Bd.shape
-    AB, P_next, P = np.hstack([Ad, Bd]), np.empty((steps, n, n)), np.zeros((n, n))
-    ABT, eps = AB.T.copy(), 4 * np.finfo(float).eps
-    # Only P is sequential and the loop is overhead-bound for small n, so it does the
-    # minimum (a scalar input needs no factorization); the gains are batched afterwards.
-    for k in range(steps - 1, -1, -1):
-        P_next[k] = P
-        W = ABT @ P @ AB  # [[Ad'P Ad, Ad'P Bd], [Bd'P Ad, Bd'P Bd]] in one product
-        L, Hu = W[:n, n:] + N, R + W[n:, n:]
-        P_new = Q + W[:n, :n] - L @ (L.T / Hu[0, 0] if nu == 1 else np.linalg.solve(Hu, L.T))
-        if np.abs(P_new - P).max() <= eps * np.abs(P_new).max():
-            P_next[:k] = P  # fixed point reached: every earlier step repeats this one
-            break
-        P = P_new
-    W = ABT @ P_next @ AB
-    rhs = np.concatenate([W[:, n:, :n] + N.T, np.broadcast_to(Bd.T, (steps, nu, n))], axis=2)
-    gains = np.linalg.solve(R + W[:, n:, n:], rhs)
-    K, Gff = gains[..., :n], gains[..., n:]
-    AclT = (Ad[None] - Bd[None] @ K).transpose(0, 2, 1)
-    if len(_gain_cache) >= _CACHE_SIZE:
-        _gain_cache.pop(next(iter(_gain_cache)))
-    _gain_cache[key] = tuple(frozen(a) for a in (K, Gff, P_next, AclT))
-    return _gain_cache[key]
-
-
 def clairvoyant_optimum(
     Ad: object, Bd: object, Q: object, R: object, N: object, disturbances: object, x0: object
 ) -> ClairvoyantSolution:
@@ -333,7 +200,7 @@ def clairvoyant_optimum(
     Ad, Bd, Q, R, N, d, x0 = checked_episode_problem(Ad, Bd, Q, R, N, disturbances, x0)
     n, nu = Bd.shape
     steps = d.shape[0]
-    K, Gff, P_next, AclT = _gain_sequence(Ad, Bd, Q, R, N, steps)
+    K, Gff, P_next, AclT = gain_sequence(Ad, Bd, Q, R, N, steps)
     # Only the two recursions are sequential; everything else is batched over k.
     Pd, V, s = np.einsum("kij,kj->ki", P_next, d), np.empty((steps, n)), np.zeros(n)
     for k in range(steps - 1, -1, -1):
@@ -412,10 +279,25 @@ def preview_lq(
         raise TypeError(f"horizon must be an int; got {type(horizon).__name__}")
     if horizon < 0:
         raise ValueError(f"horizon must be >= 0 steps; got {horizon}")
-    lq, Hu = _dlqr(Ad, Bd, Q, R, N, gamma)
+    lq, Hu = lqr_solution(Ad, Bd, Q, R, N, gamma)
     gamma = lq.gamma
     step, z, col = gamma * (Ad - Bd @ lq.K).T, np.empty((int(horizon), Bp.size)), lq.P @ Bp[:, 0]
     for i in range(int(horizon)):
         z[i], col = col, step @ col
     Kp = frozen(z @ np.linalg.solve(Hu, gamma * Bd.T).T)
     return PreviewLQ(lq.K, Kp, lq.P, lq.poles, gamma)
+
+
+__all__ = [  # the shared numerics stay importable from here (baselines.riccati)
+    "ClairvoyantSolution",
+    "DiscreteFullInformation",
+    "DiscreteLQ",
+    "PreviewLQ",
+    "average_cost",
+    "checked_episode_problem",
+    "clairvoyant_optimum",
+    "clear_gain_cache",
+    "discrete_full_information",
+    "discrete_lqr",
+    "preview_lq",
+]

@@ -1,88 +1,87 @@
-"""Analytic controllers as policies with Stable-Baselines3's ``predict`` interface.
+"""The quarter car's analytic controllers by their v1 names, each the family's law.
 
-Every policy is built for one environment configuration (it reads the observation
-scaling and the cost matrices from it) and declares the observation modes it can serve:
+Every class here is a thin construction of the vehicle family's policy
+(:mod:`baselines.vehicle_policies`) on the quarter vehicle, from the quarter car's
+configuration (``env.unwrapped.config``, or a plain :class:`EnvConfig`), so the quarter
+car and every other vehicle run one implementation of each law:
 
-| policy                  | obs_mode              | law                                           |
-|-------------------------|-----------------------|-----------------------------------------------|
-| PassivePolicy           | any                   | u = 0                                         |
-| SkyhookPolicy           | state, preview, full  | u = -c dxs/dt, c tuned on the env's own cost  |
-| LQRPolicy               | state, preview, full  | u = -K x (discrete exact, or continuous alpha)|
-| FullInformationPolicy   | full                  | u = -K x - Kw(t) w (exact/published/discrete) |
-| PreviewPolicy           | preview               | u = -K x - sum_i Kp_i v_{k+i}                 |
-| ClairvoyantPolicy       | any (oracle)          | replays the episode's exact optimal forces    |
+| policy | obs_mode | family law |
+|---|---|---|
+| PassivePolicy | any | VehiclePassivePolicy, u = 0 |
+| SkyhookPolicy | state, preview, full | VehicleSkyhookPolicy, c searched to 1e-5 (v1) |
+| LQRPolicy | state, preview, full | VehicleLQRPolicy (no heights: u = -K x) |
+| FullInformationPolicy | full | VehicleFullInformationPolicy, form="exact" |
+| PreviewPolicy | preview | VehiclePreviewPolicy |
+| ClairvoyantPolicy | any (oracle) | VehicleClairvoyantPolicy(within_limits=True) |
+
+The quarter car is in deflection coordinates (no road-height cost terms), so the family's
+laws are the quarter car's v1 laws exactly (tests/test_vehicle_baselines.py). What stays
+the quarter car's own: its exact stationary cost (:func:`harmonic_average_cost`), the
+preview road model written as a velocity map (:func:`preview_velocity_map`) and ``J*``
+of an episode (:func:`optimal_plan`).
 
 ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``
-accepts one observation or a batch, like SB3. Time-varying laws (the published form of
-Theorem 1 and the oracle) count steps since ``episode_start``; pass it (as SB3's
-``evaluate_policy`` does) or call ``reset()`` at each episode start.
+accepts one observation or a batch, like SB3.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.optimize
 
-from baselines.constrained import ConstrainedSolution, constrained_plan
-from baselines.lq import continuous_lq, exact_feedforward, published_feedforward, published_gain
-from baselines.lq_discrete import (
-    ClairvoyantSolution,
-    clairvoyant_optimum,
-    discrete_full_information,
-    discrete_lqr,
-    preview_lq,
+from baselines.lq_discrete import clairvoyant_optimum
+from baselines.vehicle_policies import (
+    VehicleClairvoyantPolicy,
+    VehicleFullInformationPolicy,
+    VehicleLQRPolicy,
+    VehiclePassivePolicy,
+    VehiclePolicy,
+    VehiclePreviewPolicy,
+    VehicleSkyhookPolicy,
 )
-from baselines.policy_base import ForcePolicy
-from gym_suspension.config import OBS_MODES, EnvConfig
-from gym_suspension.dynamics import discretize
+from gym_suspension.config import EnvConfig
 from gym_suspension.model import DiscreteModel
-from gym_suspension.observations import observation_size, state_scale, unscale_full
-from gym_suspension.road import exosystem_matrices
+from gym_suspension.vehicle_config import VehicleConfig
 
 FloatArray = npt.NDArray[np.float64]
 
+SKYHOOK_TOLERANCE = 1e-5
+"""The quarter car's v1 skyhook searched ``log c`` to scipy's default ``xatol``, 1e-5 (the
+family's default is 1e-4); kept so its damping, and its table, do not move."""
 
-class BaselinePolicy(ForcePolicy):
-    """Base class: decodes observations, clips forces, tracks the step within episodes."""
 
-    name = "baseline"
-    obs_modes: tuple[str, ...] = OBS_MODES
+def quarter_config(config: Any, owner: str) -> VehicleConfig:
+    """The quarter vehicle's :class:`VehicleConfig` of a quarter-car configuration.
 
-    def __init__(self, config: EnvConfig) -> None:
-        if not isinstance(config, EnvConfig):
-            raise TypeError(
-                f"{type(self).__name__} needs the env's EnvConfig (env.unwrapped.config), "
-                f"got {config!r}"
-            )
-        if config.obs_mode not in self.obs_modes:
-            raise ValueError(
-                f"{type(self).__name__} needs obs_mode in {self.obs_modes}, "
-                f"got obs_mode={config.obs_mode!r}"
-            )
-        self.config = config
-        self.model: DiscreteModel = config.model
-        self._obs_dim = observation_size(config)
-        self._max_forces = np.array([config.max_force])
-        self._steps = np.zeros(1, dtype=np.int64)
+    v1's policies take the env's config, never the env: a ``QuarterCar-v0`` env's config
+    is already the family's (returned as is); a plain :class:`EnvConfig` gets the quarter
+    vehicle with the same options.
+    """
+    if not isinstance(config, EnvConfig):
+        raise TypeError(f"{owner} needs the env's EnvConfig (env.unwrapped.config), got {config!r}")
+    if isinstance(config, VehicleConfig):
+        if config.vehicle != "quarter":
+            raise TypeError(f"{owner} serves the quarter car, got the {config.vehicle} vehicle")
+        return config
+    options = {f.name: getattr(config, f.name) for f in dataclasses.fields(EnvConfig)}
+    return VehicleConfig(**options, vehicle="quarter")
 
-    def decode_state(self, obs: FloatArray) -> FloatArray:
-        """SI state (n, 4) from the first four observation entries."""
-        return obs[:, :4] * state_scale(self.config)
+
+class BaselinePolicy(VehiclePolicy):
+    """A family policy built from the quarter car's configuration (v1's argument)."""
+
+    def __init__(self, config: Any, *args: Any, **kwargs: Any) -> None:
+        super().__init__(quarter_config(config, type(self).__name__), *args, **kwargs)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(obs_mode={self.config.obs_mode!r})"
 
 
-class PassivePolicy(BaselinePolicy):
+class PassivePolicy(BaselinePolicy, VehiclePassivePolicy):
     """The open-loop (passive) car: no actuator force."""
-
-    name = "passive"
-
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        return np.zeros(obs.shape[0])
 
 
 def harmonic_average_cost(model: DiscreteModel, K: FloatArray, amplitudes: FloatArray) -> float:
@@ -106,113 +105,41 @@ def harmonic_average_cost(model: DiscreteModel, K: FloatArray, amplitudes: Float
     return float(0.5 * np.real(np.einsum("ji,ik,jk->", X.conj(), M, X)))
 
 
-class SkyhookPolicy(BaselinePolicy):
-    """Active skyhook damper ``u = -c dxs/dt`` (a damper to an inertial 'sky').
+class SkyhookPolicy(BaselinePolicy, VehicleSkyhookPolicy):
+    """Active skyhook ``u = -c dxs/dt``, ``c`` minimising the exact stationary cost.
 
-    ``c`` defaults to the gain that minimises the env's own stationary mean cost
-    (:func:`harmonic_average_cost`, exact for the harmonic road) on the nominal car.
+    The family's skyhook on the quarter vehicle, searched to v1's tolerance
+    (:data:`SKYHOOK_TOLERANCE`) unless ``damping`` (N s/m) is given.
     """
 
-    name = "skyhook"
-    obs_modes = ("state", "preview", "full")
-
-    def __init__(self, config: EnvConfig, damping: float | None = None) -> None:
-        super().__init__(config)
-        if damping is None:
-
-            def cost(log_c: float) -> float:
-                K = np.array([[0.0, 0.0, np.exp(log_c), 0.0]])
-                return harmonic_average_cost(self.model, K, config.amplitudes)
-
-            best = scipy.optimize.minimize_scalar(cost, bounds=(np.log(10.0), np.log(1e6)))
-            damping = float(np.exp(best.x))
-        if not np.isfinite(damping) or damping < 0:
-            raise ValueError(f"damping must be finite and >= 0 N s/m, got {damping!r}")
-        self.damping = float(damping)
-
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        return -self.damping * self.decode_state(obs)[:, 2]
+    def __init__(self, config: Any, damping: float | None = None) -> None:
+        super().__init__(config, damping, tolerance=SKYHOOK_TOLERANCE)
 
 
-class LQRPolicy(BaselinePolicy):
-    """State feedback ``u = -K x``.
-
-    ``discrete=True`` (default): the discrete LQR of the env's exact discretisation and
-    stage cost, optionally discounted by ``gamma`` (the RL objective). ``discrete=False``:
-    the continuous LQ regulator with decay rate ``alpha`` (the state-feedback part of the
-    paper's Theorem 1), applied with the force held over each step.
+class LQRPolicy(BaselinePolicy, VehicleLQRPolicy):
+    """State feedback ``u = -K x``: the discrete LQR (``discrete=True``, discount
+    ``gamma``) or the continuous LQ with decay rate ``alpha`` (Theorem 1's state feedback).
     """
-
-    name = "lqr"
-    obs_modes = ("state", "preview", "full")
 
     def __init__(
-        self, config: EnvConfig, *, discrete: bool = True, gamma: float = 1.0, alpha: float = 0.0
+        self, config: Any, *, discrete: bool = True, gamma: float = 1.0, alpha: float = 0.0
     ) -> None:
-        super().__init__(config)
-        m = self.model
-        if discrete:
-            if alpha != 0.0:
-                raise ValueError("alpha applies to the continuous design; use discrete=False")
-            self.design = discrete_lqr(m.Ad, m.Bd, m.Q, m.R, m.N, gamma=gamma)
-        else:
-            if gamma != 1.0:
-                raise ValueError("gamma applies to the discrete design; use discrete=True")
-            self.design = continuous_lq(m.A, m.B, m.Q, m.R, m.N, alpha=alpha)
-        self.K = np.asarray(self.design.K, dtype=float).reshape(1, 4)
-
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        return -(self.decode_state(obs) @ self.K[0])
+        super().__init__(config, discrete=discrete, gamma=gamma, alpha=alpha, road=False)
 
 
-class FullInformationPolicy(BaselinePolicy):
-    """The paper's full-information controller on the ``full`` observation (x and w).
+class FullInformationPolicy(BaselinePolicy, VehicleFullInformationPolicy):
+    """The paper's full-information law on the ``full`` observation (x and w).
 
-    ``form="exact"``: the corrected Theorem 1, ``u = -K x - Kw w`` with the Sylvester
-    solution for ``G + alpha I`` (continuous design, held over each step).
-    ``form="published"``: Theorem 1 as printed, feedforward faded by ``e^{-alpha t}``
-    (t = time since the episode start). ``form="discrete"``: the stationary discrete
-    full-information LQ of the env's exact discretisation (``alpha`` must be 0).
+    ``form="exact"`` (v1's default): the corrected Theorem 1; ``"published"``: as printed,
+    the feedforward faded by ``e^{-alpha t}``; ``"discrete"``: the stationary discrete law.
     """
 
-    name = "full_information"
-    obs_modes = ("full",)
+    def __init__(self, config: Any, *, form: str = "exact", alpha: float = 0.0) -> None:
+        super().__init__(config, form=form, alpha=alpha)
 
-    def __init__(self, config: EnvConfig, *, form: str = "exact", alpha: float = 0.0) -> None:
-        super().__init__(config)
-        if form not in ("exact", "published", "discrete"):
-            raise ValueError(f"form must be 'exact', 'published' or 'discrete', got {form!r}")
-        m = self.model
-        self.form = form
-        self.alpha = float(alpha)
-        if form == "discrete":
-            if alpha != 0.0:
-                raise ValueError("form='discrete' has no decay rate; use alpha=0")
-            design = discrete_full_information(
-                m.Ad, m.Bd, m.exosystem_input_matrix(), m.exosystem_transition(), m.Q, m.R, m.N
-            )
-            self.K, self.Kw = design.K.reshape(1, 4), design.Kw.reshape(1, -1)
-        else:
-            lq = continuous_lq(m.A, m.B, m.Q, m.R, m.N, alpha=alpha)
-            if form == "exact":
-                G, F = exosystem_matrices(config.frequencies)
-                design = exact_feedforward(m.A, m.B, m.D, G, F, m.Q, m.R, m.N, alpha=alpha, lq=lq)
-                self.K, self.Kw = design.K.reshape(1, 4), design.Kw.reshape(1, -1)
-                self.design = design
-            else:
-                self.published = published_feedforward(
-                    m.A, m.B, m.D, config.frequencies, m.Q, m.R, m.N, alpha=alpha, lq=lq
-                )
-                self.K = np.asarray(self.published.K).reshape(1, 4)
-                self.Kw = published_gain(self.published, 0.0).reshape(1, -1)
 
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        x, w = unscale_full(obs, self.config)
-        feedforward = w @ self.Kw[0]
-        if self.form == "published" and self.alpha > 0.0:
-            # As printed, only the feedforward fades, with the time since the start.
-            feedforward = feedforward * np.exp(-self.alpha * steps * self.config.dt)
-        return -(x @ self.K[0]) - feedforward
+class PreviewPolicy(BaselinePolicy, VehiclePreviewPolicy):
+    """Discrete LQ preview control from the ``preview`` observation alone."""
 
 
 def preview_velocity_map(config: EnvConfig) -> FloatArray:
@@ -235,96 +162,25 @@ def preview_velocity_map(config: EnvConfig) -> FloatArray:
     return (interp[1:] - interp[:-1]) / config.dt
 
 
-class PreviewPolicy(BaselinePolicy):
-    """Discrete LQ preview control from the ``preview`` observation alone.
+class ClairvoyantPolicy(VehicleClairvoyantPolicy):
+    """Oracle: replays the episode's ``J*``, or ``J*_c`` where ``J*`` leaves the limits.
 
-    The heights ahead give the road velocity of each of the next ``H`` steps under the
-    assumption that the road is linear between preview points
-    (:func:`preview_velocity_map`); the per-step disturbance is modelled as
-    ``d_k = Bp v_k`` with ``Bp = int_0^dt e^{A s} ds D`` (velocity constant over a step)
-    and the road beyond the preview as unknown with mean zero.
-    """
-
-    name = "preview_lq"
-    obs_modes = ("preview",)
-
-    def __init__(self, config: EnvConfig, *, gamma: float = 1.0) -> None:
-        super().__init__(config)
-        m = self.model
-        _, Bp = discretize(m.A, m.D, m.dt)
-        self.velocity_map = preview_velocity_map(config)
-        horizon = self.velocity_map.shape[0]
-        self.design = preview_lq(m.Ad, m.Bd, Bp, m.Q, m.R, m.N, horizon, gamma=gamma)
-        self.K = np.asarray(self.design.K).reshape(1, 4)
-        Kp = np.asarray(self.design.Kp).reshape(1, horizon)
-        # One gain on the scaled heights: u = -K x - Kp M h.
-        self.height_gain = (Kp @ self.velocity_map)[0] * config.road_rms
-
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        return -(self.decode_state(obs) @ self.K[0]) - obs[:, 4:] @ self.height_gain
-
-
-class ClairvoyantPolicy(BaselinePolicy):
-    """Oracle: replays the exact finite-horizon optimum of the current episode.
-
-    Not a causal controller: at each episode start it reads the env's road, parameters
-    and initial state (``env.unwrapped``) and plans the whole episode with the known
-    disturbance sequence (:func:`baselines.lq_discrete.clairvoyant_optimum`). Its cost is
-    the lower bound ``J*`` every policy is measured against. Single env only.
-
-    The plan respects the env's force limit: when the unconstrained optimum exceeds
-    ``max_force`` somewhere (or, with ``rattle_space``, leaves that suspension travel),
-    the plan is the constrained optimum ``J*_c`` instead
-    (:func:`baselines.constrained.constrained_plan`, which needs PIQP); otherwise it is
-    the unconstrained optimum itself, so an env whose limit does not bind keeps ``J*``
-    exactly. ``solution`` holds the episode's plan (forces, states, costs).
-
-    Parameters
-    ----------
-    env : gymnasium.Env
-        The env the policy drives (its ``unwrapped`` is read at each episode start).
-    rattle_space : float, optional
-        Bound on the suspension deflection ``|x1|`` the plan must respect, m (e.g.
-        ``env.unwrapped.config.rattle_space``); None (default): no bound.
+    The family's oracle with ``within_limits=True``: a plan beyond ``max_force`` (or, with
+    ``rattle_space`` in m, beyond that suspension travel) is replaced by the constrained
+    optimum (PIQP). ``solution`` holds the plan, ``plan`` its forces (T,) in N.
     """
 
     name = "clairvoyant"
 
     def __init__(self, env: Any, *, rattle_space: float | None = None) -> None:
-        self.env = env.unwrapped
-        super().__init__(self.env.config)
-        if rattle_space is not None and (
-            isinstance(rattle_space, bool)
-            or not isinstance(rattle_space, (int, float, np.integer, np.floating))
-            or not np.isfinite(rattle_space)
-            or rattle_space <= 0
-        ):
-            raise ValueError(
-                f"rattle_space must be None or a finite number > 0 m, got {rattle_space!r}"
-            )
-        self.rattle_space = None if rattle_space is None else float(rattle_space)
-        self.plan: FloatArray | None = None
-        self.solution: ClairvoyantSolution | ConstrainedSolution | None = None
+        super().__init__(env, within_limits=True, rattle_space=rattle_space)
 
-    def _on_episode_start(self, index: npt.NDArray[np.int64]) -> None:
-        solution: ClairvoyantSolution | ConstrainedSolution = optimal_plan(self.env)
-        forces = np.reshape(solution.forces, (solution.stage_costs.size, -1))
-        binds = bool(np.max(np.abs(forces)) > self.config.max_force)
-        if self.rattle_space is not None:
-            deflection = solution.states[:-1] @ self.env.model.C[1]
-            binds = binds or bool(np.max(np.abs(deflection)) > self.rattle_space)
-        if binds:
-            solution = constrained_plan(self.env, rattle_space=self.rattle_space)
-        self.solution = solution
-        self.plan = np.reshape(solution.forces, (solution.stage_costs.size, -1))[:, 0]
-
-    def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        if obs.shape[0] != 1:
-            raise ValueError("ClairvoyantPolicy serves a single env (one observation)")
-        if self.plan is None:
-            raise RuntimeError("call predict(..., episode_start=True) or reset() first")
-        k = int(steps[0])
-        return np.array([self.plan[min(k, self.plan.size - 1)]])
+    @property
+    def plan(self) -> FloatArray | None:
+        """The episode's planned forces (T,), N; None before the first episode."""
+        if self.solution is None:
+            return None
+        return np.reshape(self.solution.forces, (self.solution.stage_costs.size, -1))[:, 0]
 
 
 def optimal_plan(env: Any):

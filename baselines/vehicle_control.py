@@ -65,13 +65,14 @@ import numpy.typing as npt
 import scipy.linalg as sla
 import scipy.optimize
 
-from baselines.lq import continuous_lq, harmonic_solve
-from baselines.lq_discrete import (
+from baselines.riccati import (
     DiscreteLQ,
-    _dlqr,
-    _gain_sequence,
-    _solve_stein,
+    continuous_lq,
     discrete_lqr,
+    gain_sequence,
+    harmonic_solve,
+    lqr_solution,
+    solve_stein,
 )
 from gym_suspension.dynamics import exosystem_transition, harmonic_input_gains
 from gym_suspension.vehicles.description import LinearVehicle, TireForce
@@ -280,7 +281,7 @@ def road_lqr(
     if discrete:
         if alpha != 0.0:
             raise ValueError(f"alpha applies to discrete=False only, got alpha={alpha!r}")
-        lq, Hu = _dlqr(m.Ad, m.Bd, m.Q, m.R, m.N, gamma)
+        lq, Hu = lqr_solution(m.Ad, m.Bd, m.Q, m.R, m.N, gamma)
         g = lq.gamma
         Mh, _ = linear_height_step(m)
         L = (m.Ad - m.Bd @ lq.K).T
@@ -390,7 +391,7 @@ def clairvoyant_optimum(
         raise ValueError("disturbances, heights and x0 must be finite")
     T = d.shape[0]
     Sxr, Sur, Srr = _road_terms(m)
-    K, Gff, P_next, AclT = _gain_sequence(m.Ad, m.Bd, m.Q, m.R, m.N, T)
+    K, Gff, P_next, AclT = gain_sequence(m.Ad, m.Bd, m.Q, m.R, m.N, T)
     a = r @ Sxr.T  # (T, n)
     b = r @ Sur.T  # (T, m)
     has_b = bool(np.any(Sur))
@@ -486,11 +487,11 @@ def discrete_full_information(
     """
     m = _check_model(model)
     exo = vehicle_exosystem(m) if exo is None else exo
-    lq, Hu = _dlqr(m.Ad, m.Bd, m.Q, m.R, m.N, gamma)
+    lq, Hu = lqr_solution(m.Ad, m.Bd, m.Q, m.R, m.N, gamma)
     g = lq.gamma
     L = (m.Ad - m.Bd @ lq.K).T
     rhs = g * L @ lq.P @ exo.Gamma + (m.Sxr - lq.K.T @ m.Sur) @ exo.heights
-    Pxw = _solve_stein(L, exo.Phi, rhs, g)
+    Pxw = solve_stein(L, exo.Phi, rhs, g)
     Kw = np.linalg.solve(Hu, g * m.Bd.T @ (lq.P @ exo.Gamma + Pxw @ exo.Phi) + m.Sur @ exo.heights)
     _frozen(Pxw, Kw)
     return VehicleFullInformation(lq.K, Kw, lq.P, Pxw, lq.poles, g)
@@ -702,7 +703,7 @@ def preview_design(model: VehicleModel, offsets: npt.ArrayLike) -> VehiclePrevie
         raise ValueError(f"offsets must be >= 2 finite increasing times (s), got {offsets!r}")
     v = m.vehicle
     n, P, T = v.n_states, tau.size, v.n_tracks
-    lq, Hu = _dlqr(m.Ad, m.Bd, m.Q, m.R, m.N, 1.0)
+    lq, Hu = lqr_solution(m.Ad, m.Bd, m.Q, m.R, m.N, 1.0)
     AclT = (m.Ad - m.Bd @ lq.K).T
     blocks = preview_blocks(m, tau)
     road = m.Sxr - lq.K.T @ m.Sur
@@ -1046,12 +1047,14 @@ def skyhook_gain(
     amplitudes: npt.ArrayLike,
     coherent_tracks: bool = False,
     bounds: tuple[float, float] = (10.0, 1e6),
+    xatol: float = 1e-4,
 ) -> tuple[float, FloatArray]:
     """One skyhook damping ``c`` (N s/m) for every station and its gain ``K = c Bv``.
 
     ``u_i = -c (body_velocity @ x)_i``: a damper from the body point above actuator i to
     the inertial "sky". ``c`` minimises the exact stationary mean cost
-    (:func:`stationary_cost`) of the env's road, a bounded 1-D search on ``log c``.
+    (:func:`stationary_cost`) of the env's road, a bounded 1-D search on ``log c`` to
+    ``xatol`` (the quarter car's v1 design searched to scipy's default, 1e-5).
 
     Returns ``(c, K (m, n))``.
     """
@@ -1065,7 +1068,7 @@ def skyhook_gain(
         return stationary_cost(m, np.exp(log_c) * Bv, None, amplitudes, coherent_tracks)
 
     best = scipy.optimize.minimize_scalar(
-        cost, bounds=(np.log(low), np.log(high)), method="bounded", options={"xatol": 1e-4}
+        cost, bounds=(np.log(low), np.log(high)), method="bounded", options={"xatol": xatol}
     )
     c = float(np.exp(best.x))
     return c, c * Bv

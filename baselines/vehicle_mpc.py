@@ -25,7 +25,8 @@ stationary law of that information (tested):
 * ``"full"``: ``e = w`` the road exosystem of every track, ``d_i = Gamma Phi^i w``,
   ``r_i = H Phi^i w`` (exact), ``s_H = Pxw Phi^H w``: the discrete full-information law.
 
-The QP is :func:`baselines.mpc.condensed_horizon` solved by :class:`baselines.mpc.BoxQP`
+The QP is :func:`baselines.horizon_qp.condensed_horizon` solved by
+:class:`baselines.horizon_qp.BoxQP`
 (warm-started primal-dual active set, PIQP fallback); the matrices are built once per
 policy and shared by the envs of a batch, each with its own warm start.
 """
@@ -37,7 +38,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.mpc import (
+from baselines.horizon_qp import (
     INFORMATION,
     SOLVERS,
     BoxQP,
@@ -47,7 +48,7 @@ from baselines.mpc import (
     policy_information,
     warm_solve,
 )
-from baselines.observer import single_blas_thread
+from baselines.kalman import single_blas_thread
 from baselines.vehicle_control import (
     decode_exosystem_features,
     discrete_full_information,
@@ -93,7 +94,7 @@ class VehicleMPC:
     road_heights : bool
         ``"state"`` only: use the heights under the contacts (True) or not (``e`` empty).
     solver : {"active_set", "piqp"}
-        QP solver (:class:`baselines.mpc.BoxQP`).
+        QP solver (:class:`baselines.horizon_qp.BoxQP`).
     """
 
     def __init__(
@@ -184,7 +185,8 @@ class VehicleMPC:
         ``warm`` is the previous step's ``v`` (forces over their limits), shifted here.
         """
         m = self.limits.size
-        v = warm_solve(self.qp, self.Gx, self.Ge, x, info, warm, m)[1]
+        # The gradient is kept for inspection (tests compare the QP with scipy's).
+        self.last_gradient, v = warm_solve(self.qp, self.Gx, self.Ge, x, info, warm, m)
         return (v.reshape(self.horizon, m) * self.limits), v
 
 

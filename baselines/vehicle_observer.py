@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.observer import (
+from baselines.kalman import (
     DEFAULT_NOISE_FLOOR,
     STATE_NOISE,
     SensorFilterState,

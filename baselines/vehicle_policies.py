@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from baselines.constrained import ConstrainedSolution
 from baselines.policy_base import ForcePolicy
 from baselines.vehicle_control import (
     Feedforward,
@@ -141,17 +142,18 @@ class VehicleSkyhookPolicy(_StateFeedback):
     """Skyhook at every station, ``u_i = -c (body_velocity @ x)_i``, one ``c`` for all.
 
     ``c`` (N s/m) defaults to the minimiser of the env's exact stationary mean cost on
-    its road spectrum (:func:`baselines.vehicle_control.skyhook_gain`).
+    its road spectrum (:func:`baselines.vehicle_control.skyhook_gain`), searched on
+    ``log c`` to ``tolerance``.
     """
 
     name = "skyhook"
     obs_modes = ("state", "preview", "full")
 
-    def __init__(self, env: Any, damping: float | None = None) -> None:
+    def __init__(self, env: Any, damping: float | None = None, *, tolerance: float = 1e-4) -> None:
         super().__init__(env)
         c = self.config
         if damping is None:
-            damping, _ = skyhook_gain(self.model, c.amplitudes, c.coherent_tracks)
+            damping, _ = skyhook_gain(self.model, c.amplitudes, c.coherent_tracks, xatol=tolerance)
         if isinstance(damping, bool) or not np.isfinite(damping) or damping < 0:
             raise ValueError(f"damping must be a finite number >= 0 N s/m, got {damping!r}")
         self.damping = float(damping)
@@ -293,20 +295,46 @@ class VehicleClairvoyantPolicy(VehiclePolicy):
 
     At each episode start it reads the env's road inputs and state (``env.unwrapped``)
     and plans the whole episode (:func:`baselines.vehicle_control.clairvoyant_optimum`).
-    The plan is unconstrained: where it exceeds ``max_force`` the env clips it and the
-    replay costs more than ``J*`` (``J*`` stays a lower bound). Single env only.
+    By default the plan is unconstrained: where it exceeds ``max_force`` the env clips it
+    and the replay costs more than ``J*`` (``J*`` stays a lower bound). With
+    ``within_limits=True`` (the quarter car's ``clairvoyant``) a plan that leaves the
+    force limits, or the suspension travel ``rattle_space`` (m) when given, is replaced
+    by the constrained optimum ``J*_c`` (:func:`baselines.constrained.
+    vehicle_constrained_plan`, PIQP); one within them is ``J*`` itself. Single env only.
     """
 
     name = "clairvoyant"
 
-    def __init__(self, env: Any) -> None:
+    def __init__(
+        self, env: Any, *, within_limits: bool = False, rattle_space: float | None = None
+    ) -> None:
         super().__init__(env)
         if self.env is None:
-            raise TypeError("VehicleClairvoyantPolicy needs the env itself, not its config")
-        self.solution: VehicleClairvoyant | None = None
+            raise TypeError(f"{type(self).__name__} needs the env itself, not its config")
+        self.within_limits = bool(within_limits)
+        self.rattle_space = check_rattle_space(rattle_space)
+        if self.rattle_space is not None and not self.within_limits:
+            raise ValueError("rattle_space is a limit of the plan: it needs within_limits=True")
+        self.solution: VehicleClairvoyant | ConstrainedSolution | None = None
 
     def _on_episode_start(self, index: npt.NDArray[np.int64]) -> None:
-        self.solution = episode_optimum(self.env)
+        solution = episode_optimum(self.env)
+        if self.within_limits and self._binds(solution):
+            # J* leaves the limits: replay J*_c, the best within them (PIQP).
+            from baselines.constrained import vehicle_constrained_plan
+
+            solution = vehicle_constrained_plan(self.env, rattle_space=self.rattle_space)
+        self.solution = solution
+
+    def _binds(self, solution: VehicleClairvoyant) -> bool:
+        """Whether the plan's forces exceed ``max_forces`` (or its deflections the rattle
+        space) somewhere."""
+        if np.any(np.abs(solution.forces) > self._max_forces):
+            return True
+        if self.rattle_space is None:
+            return False
+        susp = self.vehicle.C[list(self.vehicle.outputs_of_kind("susp_defl"))]
+        return bool(np.max(np.abs(solution.states[:-1] @ susp.T)) > self.rattle_space)
 
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
         if obs.shape[0] != 1:
@@ -315,6 +343,22 @@ class VehicleClairvoyantPolicy(VehiclePolicy):
             raise RuntimeError("call predict(..., episode_start=True) or reset() first")
         plan = self.solution.forces
         return plan[min(int(steps[0]), plan.shape[0] - 1)][None]
+
+
+def check_rattle_space(rattle_space: object) -> float | None:
+    """``rattle_space`` as a float (m), or None; a ValueError unless finite and > 0."""
+    if rattle_space is None:
+        return None
+    if (
+        isinstance(rattle_space, bool)
+        or not isinstance(rattle_space, (int, float, np.integer, np.floating))
+        or not np.isfinite(rattle_space)
+        or rattle_space <= 0
+    ):
+        raise ValueError(
+            f"rattle_space must be None or a finite number > 0 m, got {rattle_space!r}"
+        )
+    return float(rattle_space)
 
 
 class VehicleConstrainedClairvoyantPolicy(VehicleClairvoyantPolicy):

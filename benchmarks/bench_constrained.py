@@ -37,7 +37,7 @@ from baselines import constrained, lq_discrete  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 MAX_FORCE = 150.0  # N; binds on about 60 % of the steps of the default road
-TARGET_MS = 300.0  # per 2000-step episode (issue 10)
+TARGET_MS = 300.0  # per 2000-step episode (the design's J*_c target)
 SEEDS = (0, 1)  # alternated, so a re-solve never repeats the previous episode
 COMPARE = ("piqp", "osqp", "clarabel")
 SETTINGS = {  # tolerances near 1e-9 for every solver, as in the module docstring's table

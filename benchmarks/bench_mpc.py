@@ -44,7 +44,7 @@ from baselines.policies import (  # noqa: E402
 from baselines.rollout import make_env, rollout  # noqa: E402
 
 MAX_FORCE = 150.0  # N
-TARGET_MS = 1.0  # per step at horizon 50 (issue 10)
+TARGET_MS = 1.0  # per step at horizon 50 (the design's MPC target)
 MODES = ("state", "preview", "full")
 
 

@@ -18,7 +18,7 @@ import scipy.optimize
 
 from baselines import constrained
 from baselines.constrained import ConstrainedSolution, constrained_clairvoyant_optimum
-from baselines.lq_discrete import ClairvoyantSolution, clairvoyant_optimum
+from baselines.lq_discrete import clairvoyant_optimum
 from baselines.policies import (
     ClairvoyantPolicy,
     LQRPolicy,
@@ -27,6 +27,7 @@ from baselines.policies import (
     optimal_plan,
 )
 from baselines.rollout import make_env, rollout
+from baselines.vehicle_control import VehicleClairvoyant
 
 LIMIT = 150.0
 """A force limit (N) that binds on most steps of the default road (the optimum peaks ~600 N)."""
@@ -240,7 +241,8 @@ def test_clairvoyant_policy_keeps_the_unconstrained_optimum_when_nothing_binds()
     env.reset(seed=101, options={"road_seed": 101})
     today = optimal_plan(env).forces
     traj = rollout(env, policy, 101)
-    assert isinstance(policy.solution, ClairvoyantSolution)
+    # The quarter car's oracle is the family's: its J* plan, the same forces bit for bit.
+    assert isinstance(policy.solution, VehicleClairvoyant)
     assert np.array_equal(policy.plan, today)
     assert abs(np.mean(traj.cost) / traj.optimal_mean_cost - 1) < 1e-9
     env.close()

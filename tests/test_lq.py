@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from baselines import lq_discrete
+from baselines import lq_discrete, riccati
 from baselines.lq import (
     continuous_lq,
     exact_feedforward,
@@ -466,9 +466,9 @@ def test_clairvoyant_gain_sequence_is_cached(car: Car) -> None:
     lq_discrete.clear_gain_cache()
     d = np.random.default_rng(0).normal(size=(50, 4)) * 1e-3
     first = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, np.zeros(4))
-    assert len(lq_discrete._gain_cache) == 1
+    assert len(riccati._gain_cache) == 1
     second = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, 2 * d, np.zeros(4))
-    assert len(lq_discrete._gain_cache) == 1
+    assert len(riccati._gain_cache) == 1
     assert np.allclose(second.forces, 2 * first.forces, rtol=1e-12, atol=0)
 
 

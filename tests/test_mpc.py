@@ -10,9 +10,10 @@ import pytest
 import scipy.optimize
 
 from baselines.constrained import constrained_plan
-from baselines.mpc import MPC, BoxQP, MPCPolicy
+from baselines.mpc import BoxQP, MPCPolicy
 from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
 from baselines.rollout import make_env, rollout
+from baselines.vehicle_mpc import VehicleMPC
 
 LIMIT = 150.0
 """A force limit (N) that binds on most steps of the default road."""
@@ -60,7 +61,7 @@ def test_forces_respect_the_limit_and_it_binds(mode: str) -> None:
     peaks, at_limit = [], 0
     for k in range(300):
         action, _ = policy.predict(obs, episode_start=np.array([k == 0]))
-        planned = law._warm * law.max_force  # the whole plan of this step, N
+        planned = policy._warm[0] * law.limits[0]  # the whole plan of this step, N
         peaks.append(float(np.abs(planned).max()))
         at_limit += bool(abs(planned[0]) >= LIMIT * (1 - 1e-9))
         assert abs(float(action[0])) <= 1.0
@@ -96,7 +97,7 @@ def test_full_mpc_cost_between_constrained_optimum_and_clipped_full_information(
     assert optimum <= mpc <= fi
 
 
-def _qp(horizon: int, mode: str = "full") -> tuple[MPC, np.ndarray]:
+def _qp(horizon: int, mode: str = "full") -> tuple[VehicleMPC, np.ndarray]:
     """An MPC law at a binding limit and the QP gradient of a mid-episode step."""
     env = make_env({"max_force": LIMIT}, mode)
     obs, _ = env.reset(seed=5, options={"road_seed": 5})
@@ -183,7 +184,7 @@ def test_batched_predict_keeps_one_warm_start_per_env() -> None:
 def test_active_set_falls_back_to_piqp(monkeypatch: pytest.MonkeyPatch) -> None:
     law, g = _qp(horizon=20)
     expected = law.qp.solve(g)
-    monkeypatch.setattr("baselines.mpc._MAX_ITER", 0)  # no active-set iteration allowed
+    monkeypatch.setattr("baselines.horizon_qp._MAX_ITER", 0)  # no active-set iteration allowed
     qp = BoxQP(law.qp.H)
     v = qp.solve(g)
     assert qp.fallbacks == 1 and qp.iterations == -1
@@ -191,11 +192,12 @@ def test_active_set_falls_back_to_piqp(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_bad_max_force_and_hessian_raise() -> None:
-    model = make_env({}, "state").unwrapped.config.model
-    with pytest.raises(ValueError, match=r"max_force must be finite and > 0 N.*max_force=0"):
-        MPC(model, 0.0)
-    with pytest.raises(ValueError, match=r"needs velocity_map"):
-        MPC(model, LIMIT, information="preview")
+    # The quarter car's MPC is the family's: its checks, on the quarter vehicle.
+    model = make_env({}, "state").unwrapped.vehicle_model
+    with pytest.raises(ValueError, match=r"max_forces must be finite and > 0 N.*max_forces=0"):
+        VehicleMPC(model, 0.0)
+    with pytest.raises(ValueError, match=r"needs preview_offsets"):
+        VehicleMPC(model, LIMIT, information="preview")
     with pytest.raises(np.linalg.LinAlgError):
         BoxQP(-np.eye(3))
 

@@ -309,12 +309,12 @@ def test_published_and_exact_agree_at_alpha0_and_differ_at_alpha1() -> None:
     batch = np.asarray(observations, dtype=np.float64)
     steps = np.arange(batch.shape[0])
 
-    def forces(form: str, alpha: float) -> np.ndarray:
-        return FullInformationPolicy(config, form=form, alpha=alpha).force(batch, steps)
+    def forces(form: str, alpha: float) -> np.ndarray:  # (T,): the one actuator's force
+        return FullInformationPolicy(config, form=form, alpha=alpha).force(batch, steps)[:, 0]
 
     f_exact0, f_published0 = forces("exact", 0.0), forces("published", 0.0)
     assert _rel(f_published0, f_exact0) <= 1e-9
-    np.testing.assert_allclose(exact0.force(batch, steps), f_exact0, rtol=0, atol=0)
+    np.testing.assert_allclose(exact0.force(batch, steps)[:, 0], f_exact0, rtol=0, atol=0)
     f_exact1, f_published1 = forces("exact", 1.0), forces("published", 1.0)
     assert _rel(f_published1, f_exact1) > 1e-2
     # As published the feedforward fades: late in the episode the law is state feedback.

@@ -553,3 +553,38 @@ def test_evaluate_env_id_without_binding_has_no_constrained_column(tmp_path: Pat
     )
     assert "constrained_optimum" not in doc
     assert "constrained_ratio" not in doc["controllers"]["passive"]
+
+
+def _rel(a: Any, b: Any) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float).reshape(np.shape(a))
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+# ----- one implementation: the quarter car's v1 laws are the family's ------------------------
+def test_quarter_policies_are_the_family_laws_on_the_quarter_vehicle() -> None:
+    """The v1 policy names build the family's law; each gain equals the quarter car's own
+    synthesis on v1's DiscreteModel (riccati / lq_discrete / lq) to 1e-12."""
+    from baselines.lq import exact_feedforward
+    from baselines.lq_discrete import discrete_full_information as quarter_full_information
+    from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
+    from baselines.riccati import continuous_lq, discrete_lqr
+    from gym_suspension.road import exosystem_matrices
+
+    def config(mode: str) -> Any:
+        return gym.make("gym_suspension/QuarterCar-v0", obs_mode=mode).unwrapped.config
+
+    state, full = config("state"), config("full")
+    m = state.model  # v1's DiscreteModel
+    lqr = LQRPolicy(state)
+    assert isinstance(lqr, VehicleLQRPolicy) and not lqr.road
+    assert _rel(lqr.K, discrete_lqr(m.Ad, m.Bd, m.Q, m.R, m.N).K) <= 1e-12
+    alpha1 = LQRPolicy(state, discrete=False, alpha=1.0).K
+    assert _rel(alpha1, continuous_lq(m.A, m.B, m.Q, m.R, m.N, alpha=1.0).K) <= 1e-12
+    fi = FullInformationPolicy(full, form="discrete")
+    Gamma, Phi = m.exosystem_input_matrix(), m.exosystem_transition()
+    ref = quarter_full_information(m.Ad, m.Bd, Gamma, Phi, m.Q, m.R, m.N)
+    assert _rel(fi.Kw, ref.Kw) <= 1e-12
+    G, F = exosystem_matrices(full.frequencies)
+    exact = exact_feedforward(m.A, m.B, m.D, G, F, m.Q, m.R, m.N, alpha=1.0)
+    assert _rel(FullInformationPolicy(full, form="exact", alpha=1.0).Kw, exact.Kw) <= 1e-12
+    assert isinstance(PreviewPolicy(config("preview")), VehiclePreviewPolicy)
