@@ -1,10 +1,10 @@
-"""The quarter-car vector env's road tables: every car's episode of road inputs, time first.
+"""The vector env's road tables: every vehicle's episode of road inputs, time first.
 
-:class:`RoadTables` holds the per-step road inputs of every car's episode, laid out time
-first so that step k reads one contiguous slice, synthesised by the vehicle family's
-:func:`~gym_suspension.vehicles.discrete.vehicle_inputs` (the single env's, so a car's
-inputs are the single env's on its road). The tables are filled for any subset of cars,
-so an autoreset regenerates only the cars that reset.
+:class:`RoadTables` holds the per-step road inputs of every vehicle's episode, laid out
+time first so that step k reads one contiguous slice, synthesised by the family's
+:func:`~gym_suspension.vehicles.discrete.vehicle_inputs` (the single env's, so a vehicle's
+inputs are the single env's on its road). The tables are filled for any subset of
+vehicles, so a partial reset or an autoreset regenerates only the vehicles that reset.
 """
 
 from __future__ import annotations
@@ -26,37 +26,57 @@ FloatArray = npt.NDArray[np.float64]
 Cars = slice | npt.NDArray[np.intp]
 
 ROAD_BLOCK = 64
-"""Cars whose road inputs are synthesised together: large enough to amortise the FFT
-calls, small enough that the temporaries of the blocks in flight (about 200 kB per car)
-stay far below the tables themselves."""
+"""Vehicles whose road inputs are synthesised together: large enough to amortise the FFT
+calls, small enough that the temporaries of the blocks in flight (about 200 kB per quarter
+car) stay far below the tables themselves."""
 MAX_THREADS = 4  # threads that synthesise road blocks concurrently (at most one per core)
+ROAD_DTYPES = ("float64", "float32")
+"""The ``road_dtype`` choices of the road height and velocity tables."""
+
+
+def check_road_dtype(value: Any) -> np.dtype[Any]:
+    """``road_dtype`` as a numpy dtype (float64 or float32), or a clear error."""
+    try:
+        dtype = np.dtype(value)
+    except TypeError:
+        dtype = None
+    if isinstance(value, bool) or dtype is None or dtype.name not in ROAD_DTYPES:
+        raise ValueError(
+            f"road_dtype must be one of {ROAD_DTYPES} (the dtype of the road height and "
+            f"velocity tables), got {value!r}"
+        )
+    return dtype
 
 
 class RoadTables:
-    """Per-step road inputs of every car's episode, time first.
+    """Per-step road inputs of every vehicle's episode, time first.
 
     ``disturbance`` (T + 1, n, num_envs) float64 is the exact per-step input ``d_k``;
-    ``height`` and ``velocity`` (T + 1, num_envs) of the one contact are only reported in
-    the info and used for the lift-off flag, so they are stored as float32 (1e-7 of their
-    amplitude); ``preview`` (T + 1, P, num_envs) float32 scaled heights in preview mode.
-    Row T serves the observation after the last step. The tables pickle without their
-    thread pool and per-thread FFT scratch, which are made again when needed.
+    ``height`` and ``velocity`` (T + 1, q, num_envs) of the q contacts are float64, or
+    float32 with ``road_dtype=float32`` (synthesised in single precision, 1e-7 of their
+    amplitude: they only enter the info, the lift-off flag and the height-sensing
+    observations, and the float32 tables keep 4096 quarter cars under 400 MB);
+    ``preview`` (T + 1, P * tracks, num_envs) float32 scaled heights in preview mode. Row T
+    serves the observation after the last step. The tables pickle without their thread
+    pool and per-thread FFT scratch, which are made again when needed.
     """
 
-    def __init__(self, config: VehicleConfig, num_envs: int) -> None:
+    def __init__(self, config: VehicleConfig, num_envs: int,
+                 road_dtype: npt.DTypeLike = np.float64) -> None:  # fmt: skip
         self.config = config
-        T = config.n_episode_steps + 1
-        n = num_envs
-        states = config.description.n_states
-        self.disturbance = aligned_empty((T, states, n))  # read by the compiled step
-        self.height = np.empty((T, n), dtype=np.float32)
-        self.velocity = np.empty((T, n), dtype=np.float32)
+        T, n, v = config.n_episode_steps + 1, num_envs, config.description
+        self.single = np.dtype(road_dtype) == np.float32
+        # Aligned to cache lines: the compiled step reads them row by row.
+        self.disturbance = aligned_empty((T, v.n_states, n))
+        self.height = aligned_empty((T, v.n_contacts, n), road_dtype)
+        self.velocity = aligned_empty((T, v.n_contacts, n), road_dtype)
         self.preview: npt.NDArray[np.float32] | None = None
         self.offsets = config.preview_offsets if config.obs_mode == "preview" else None
+        if self.offsets is not None:
+            P = self.offsets.size * v.n_tracks
+            self.preview = np.empty((T, P, n), dtype=np.float32)
         self._work = threading.local()  # each thread's zeroed FFT spectra, kept
         self._pool: ThreadPoolExecutor | None = None
-        if self.offsets is not None:
-            self.preview = np.empty((T, len(self.offsets), n), dtype=np.float32)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -66,11 +86,29 @@ class RoadTables:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._work = threading.local()
-        # Unpickled, the disturbance loses the cache-line alignment of the compiled step.
-        self.disturbance = aligned_copy(self.disturbance)
+        # Unpickled arrays lose the cache-line alignment the compiled step is fastest on.
+        for name in ("disturbance", "height", "velocity"):
+            setattr(self, name, aligned_copy(getattr(self, name)))
 
-    def fill(self, cars: Cars, phases: FloatArray, models: Sequence[VehicleModel] | None) -> None:
-        """Synthesise the episodes of ``cars`` (phases (h, c)), block by block.
+    def rows(self, k: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(d, r, p)`` of step k of every vehicle, float64 (a float32 table converted)."""
+        r, p = self.height[k], self.velocity[k]
+        if self.single:
+            r, p = r.astype(np.float64), p.astype(np.float64)
+        return self.disturbance[k], r, p
+
+    def gather(
+        self, steps: npt.NDArray[np.int64], cars: npt.NDArray[np.intp]
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(d, r, p)`` at each vehicle's own step (vehicles out of sync), C-ordered float64."""
+        d = np.ascontiguousarray(self.disturbance[steps, :, cars].T)
+        r = np.ascontiguousarray(self.height[steps, :, cars].T, dtype=np.float64)
+        p = np.ascontiguousarray(self.velocity[steps, :, cars].T, dtype=np.float64)
+        return d, r, p
+
+    def fill(self, cars: npt.NDArray[np.intp], phases: FloatArray,
+             models: Sequence[VehicleModel] | None) -> None:  # fmt: skip
+        """Synthesise the episodes of ``cars`` (phases (tracks, h, c)), block by block.
 
         ``models`` is one model per car (``param_ranges``: each car's own, one synthesis
         per car) or None (the nominal model, blocks of :data:`ROAD_BLOCK` cars). Blocks run
@@ -78,80 +116,70 @@ class RoadTables:
         the FFT, the transposing copies) release the GIL, and each block writes its own
         cars only, so the result does not depend on it.
         """
-        count = phases.shape[1]
         size = ROAD_BLOCK if models is None else 1
-        blocks = []
-        for b0 in range(0, count, size):
-            b1 = min(count, b0 + size)
-            if isinstance(cars, slice):
-                blocks.append((slice(cars.start + b0, cars.start + b1), b0, b1))
-            else:
-                blocks.append((cars[b0:b1], b0, b1))
+        blocks = [(cars[b0 : b0 + size], b0) for b0 in range(0, cars.size, size)]
         threads = min(len(blocks), os.cpu_count() or 1, MAX_THREADS)
         if threads <= 1:
-            for block in blocks:
-                self._fill_block(*block, phases, models, workers=-1)
+            for block, b0 in blocks:
+                self._fill_block(block, phases[:, :, b0 : b0 + block.size], models, b0, -1)
             return
         if self._pool is None:
             self._pool = ThreadPoolExecutor(MAX_THREADS, thread_name_prefix="road-tables")
         jobs = [
-            self._pool.submit(self._fill_block, *block, phases, models, workers=1)
-            for block in blocks
+            self._pool.submit(
+                self._fill_block, block, phases[:, :, b0 : b0 + block.size], models, b0, 1
+            )  # fmt: skip
+            for block, b0 in blocks
         ]
         for job in jobs:
             job.result()
 
     def _fill_block(
         self,
-        block: Cars,
-        b0: int,
-        b1: int,
+        block: npt.NDArray[np.intp],
         phases: FloatArray,
         models: Sequence[VehicleModel] | None,
+        b0: int,
         workers: int,
     ) -> None:
         config = self.config
         work: dict[Any, Any] = self._work.__dict__.setdefault("buffers", {})  # per thread
         model = config.vehicle_model if models is None else models[b0]
         cars = _as_slice(block)
-        if cars is None:  # scattered cars: into block-sized arrays, then gathered in
-            dest = self._block_arrays(b1 - b0)
-        else:  # straight into the tables (time-first views of these cars' columns)
-            preview = None if self.preview is None else self.preview[:, :, None, cars]
-            dest = VehicleInputs(
-                height=self.height[:, None, cars],
-                velocity=self.velocity[:, None, cars],
-                disturbance=self.disturbance[:, :, cars],
-                preview=preview,
-            )
-        vehicle_inputs(
-            model,
-            config.amplitudes,
-            phases[None, :, b0:b1],
-            config.n_episode_steps + 1,
-            self.offsets,
-            workers=workers,
-            work=work,
-            single_precision_road=True,  # stored as float32 anyway
-            out=dest,
-            preview_unit=config.road_rms,  # the tables hold preview heights / road RMS
-        )
+        # Consecutive cars (every block of a full reset): straight into the tables' columns;
+        # scattered ones into block arrays, then gathered in.
+        dest = self._block_arrays(block.size) if cars is None else self._columns(cars)
+        vehicle_inputs(model, config.amplitudes, phases, config.n_episode_steps + 1,
+                       self.offsets, workers=workers, work=work,
+                       single_precision_road=self.single, out=dest,
+                       preview_unit=config.road_rms)  # fmt: skip
         if cars is None:
             self.disturbance[:, :, block] = dest.disturbance
-            self.height[:, block] = dest.height[:, 0]
-            self.velocity[:, block] = dest.velocity[:, 0]
+            self.height[:, :, block] = dest.height
+            self.velocity[:, :, block] = dest.velocity
             if self.preview is not None and dest.preview is not None:
-                self.preview[:, :, block] = dest.preview[:, :, 0]
+                self.preview[:, :, block] = dest.preview.reshape(self.preview.shape[:2] + (-1,))
+
+    def _columns(self, cars: slice) -> VehicleInputs:
+        """The tables' (time-first) views of the columns ``cars``."""
+        preview = None
+        if self.preview is not None:  # (T, P * tracks, B) as (T, P, tracks, B), a view
+            T, tracks = self.preview.shape[0], self.config.description.n_tracks
+            preview = np.reshape(self.preview[:, :, cars], (T, -1, tracks, cars.stop - cars.start),
+                                 copy=False)  # fmt: skip
+        return VehicleInputs(height=self.height[:, :, cars], velocity=self.velocity[:, :, cars],
+                             disturbance=self.disturbance[:, :, cars], preview=preview)  # fmt: skip
 
     def _block_arrays(self, count: int) -> VehicleInputs:
         """Destinations of ``count`` cars' inputs, of the tables' dtypes."""
-        T = self.config.n_episode_steps + 1
+        T, q = self.height.shape[:2]
         preview = None
         if self.preview is not None:
-            preview = np.empty((T, self.preview.shape[1], 1, count), dtype=np.float32)
+            tracks = self.config.description.n_tracks
+            preview = np.empty((T, self.preview.shape[1] // tracks, tracks, count), np.float32)
         return VehicleInputs(
-            height=np.empty((T, 1, count), dtype=np.float32),
-            velocity=np.empty((T, 1, count), dtype=np.float32),
+            height=np.empty((T, q, count), dtype=self.height.dtype),
+            velocity=np.empty((T, q, count), dtype=self.velocity.dtype),
             disturbance=np.empty((T, self.disturbance.shape[1], count)),
             preview=preview,
         )
@@ -169,11 +197,9 @@ def aligned_copy(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return out
 
 
-def _as_slice(cars: Cars) -> slice | None:
+def _as_slice(cars: npt.NDArray[np.intp]) -> slice | None:
     """``cars`` as a slice when they are consecutive columns (every block of a full reset),
     else None."""
-    if isinstance(cars, slice):
-        return cars
     if cars.size and cars[-1] - cars[0] == cars.size - 1 and np.all(np.diff(cars) == 1):
         return slice(int(cars[0]), int(cars[-1]) + 1)
     return None

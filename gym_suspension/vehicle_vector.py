@@ -1,13 +1,15 @@
 """The batched twin of :class:`~gym_suspension.vehicle_env.VehicleEnv`: many vehicles, one step.
 
 The state of all vehicles is kept as (n, num_envs) float64 and stepped by the same array
-functions as the single env (:func:`gym_suspension.vehicles.step.vehicle_step`); each
-vehicle's whole episode of road inputs is synthesised at its reset, by inverse FFTs over
-blocks of vehicles (:func:`gym_suspension.vehicles.discrete.vehicle_inputs`).
+functions as the single env (:mod:`gym_suspension.vector_step`); each vehicle's whole
+episode of road inputs is synthesised at its reset into the road tables
+(:class:`gym_suspension.vector_cars.RoadTables`). This module holds the episodes: the
+reset options, each vehicle's road, parameters and step index, and the observations.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -17,42 +19,49 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from gym_suspension.checks import (
-    check_option_keys,
-    check_road_seeds,
-    check_vector_args,
-    check_x0,
-)
-from gym_suspension.vector_cars import aligned_copy
+from gym_suspension.checks import check_road_seed, check_vector_args
+from gym_suspension.vector_cars import RoadTables, aligned_copy, check_road_dtype
+from gym_suspension.vector_options import ResetRequest, Road, parse_vector_options
+from gym_suspension.vector_step import VectorStep
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
 from gym_suspension.vehicle_env import expose_configuration
-from gym_suspension.vehicle_kernel import aligned_empty, aligned_zeros, compiled, kernel_constants
+from gym_suspension.vehicle_kernel import aligned_zeros, compiled, kernel_constants
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
-from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases, vehicle_inputs
-from gym_suspension.vehicles.piecewise import ContactRoad, piecewise_vehicle_step
+from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases
+from gym_suspension.vehicles.piecewise import ContactRoad
 from gym_suspension.vehicles.roads import TrackRoads
-from gym_suspension.vehicles.semi_active import semi_active_forces
-from gym_suspension.vehicles.step import StepResult, vehicle_step
 
 FloatArray = npt.NDArray[np.float64]
-ROAD_BLOCK = 64  # vehicles whose roads one FFT call synthesises
-RESET_OPTIONS = ("x0", "road_seed")
 
 
 @expose_configuration  # the configuration fields read-only, as on the single env
-class VehicleVectorEnv(VectorEnv):
+class VehicleVectorEnv(VectorStep, VectorEnv):
     """``num_envs`` vehicles on independent roads (see :class:`VehicleEnv` for the rest).
 
     Vehicle i draws its road at reset from ``self.np_random`` after vehicle i - 1, so a
     one-vehicle vector env reproduces the single env of the same seed. ``info`` holds, per
     key of the single env's info, an array with the vehicles on the first axis (``force``
     (num_envs, m), ``road_height`` and ``road_velocity`` (num_envs, q), the rest
-    (num_envs,)). Autoreset ``NEXT_STEP`` (default) or ``SAME_STEP`` (``final_obs`` and
-    ``final_info`` as Gymnasium's SyncVectorEnv).
+    (num_envs,)). ``autoreset_mode``: ``NEXT_STEP`` (default: the step after a done
+    returns the reset observation, reward 0), ``SAME_STEP`` (``final_obs`` and
+    ``final_info`` as Gymnasium's SyncVectorEnv) or ``DISABLED`` (a done vehicle must be
+    reset with ``reset_mask`` before the next step).
 
-    With ``param_ranges`` (domain randomisation, the quarter car) each vehicle draws its
-    parameters at each reset from ``self.np_random``, before its road, as the single env
-    does; those vehicles are stepped by the numpy step, each on its own model.
+    ``reset(options=...)`` takes ``x0`` ((n,) or (num_envs, n); default: each vehicle at
+    rest on its road), ``road`` (a :class:`TrackRoads`, or one or None per vehicle),
+    ``road_seed`` (an int, or one int or None per vehicle) and ``reset_mask`` (bool
+    (num_envs,): reset only those vehicles; the others keep their episodes and their last
+    observation).
+
+    ``road_dtype`` ("float64", default, or "float32"): the dtype of the road height and
+    velocity tables. float32 synthesises them in single precision (1e-7 of their
+    amplitude) and halves their memory: 4096 quarter cars' tables take 313 MB instead of
+    375 MB (the peak of a reset and an episode: 399 MB instead of 461 MB). The per-step
+    disturbance, which the dynamics integrate, stays float64.
+
+    With ``param_ranges`` (domain randomisation) each vehicle draws its parameters at each
+    reset from ``self.np_random``, before its road, as the single env does; those vehicles
+    are stepped by the numpy step, each on its own model.
 
     The env pickles and deep-copies (the copy resumes bit for bit); the compiled step is
     rebuilt from the configuration.
@@ -63,44 +72,53 @@ class VehicleVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
     VEHICLE: ClassVar[str] = "half"
+    ROAD_TYPE: ClassVar[type] = TrackRoads  # the type of the reset option ``road``
 
     def __init__(
         self,
         num_envs: int = 1,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        road_dtype: npt.DTypeLike = "float64",
         **kwargs: Any,
     ) -> None:
-        allowed = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-        n, mode = check_vector_args(num_envs, render_mode, autoreset_mode, allowed)
+        n, mode = check_vector_args(num_envs, render_mode, autoreset_mode)
+        self._road_dtype = check_road_dtype(road_dtype)
         config = make_vehicle_config(kwargs, f"{type(self).__name__}.__init__", self.VEHICLE)
+        self._check_config(config)
         self._config = config
         self.vehicle = config.description
-        self.model = config.vehicle_model
+        self.model = self.vehicle_model = config.vehicle_model
         self.num_envs = n
         self.render_mode = None
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        v, n = self.vehicle, self.num_envs
+        v = self.vehicle
         self.single_observation_space = observation_space(config)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(v.n_inputs,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._max_forces = config.max_forces[:, None]
-        self._damper = config.damper  # semi-active dampers, or None
+        self._init_episodes(config, n)
+        self._init_step(config, n)
+        self._batch = self._compiled_step()
+
+    def _check_config(self, config: VehicleConfig) -> None:
+        """Refuse what this env cannot run (every configuration, here)."""
+
+    def _init_episodes(self, config: VehicleConfig, n: int) -> None:
+        v = self.vehicle
         # The compiled step's arrays start at cache lines (see vehicle_kernel.aligned_empty).
         self._X = aligned_zeros((v.n_states, n))
         self._U = aligned_zeros((v.n_inputs, n))  # the last forces (N)
         self._steps = np.zeros(n, dtype=np.int64)
         self._phases = np.zeros((v.n_tracks, config.n_harmonics, n))
-        self._pending: npt.NDArray[np.intp] | None = None
-        self._started = False
+        self._tables: RoadTables | None = None  # made at the first reset
+        self._pending: npt.NDArray[np.intp] | None = None  # NEXT_STEP: reset at the next step
+        self._done = np.zeros(n, dtype=bool)  # DISABLED: ended, waiting for reset_mask
+        self._done_any = False
+        self._obs: npt.NDArray[np.float32] | None = None  # the last observation (None: no reset)
         self._all = np.arange(n)
-        T = config.n_episode_steps + 1  # the observation after the last step needs row T
-        self._disturbance = aligned_empty((T, v.n_states, n))
-        self._height = aligned_empty((T, v.n_contacts, n))
-        self._velocity = aligned_empty((T, v.n_contacts, n))
-        self._state_obs = config.obs_mode == "state"
+        self._sync = True  # every vehicle at the same step of its episode
         # Bump stops / unilateral tyres: each car's road for the exact event-driven step,
         # which loops over the cars in numpy (no compiled step).
         self._roads: list[ContactRoad | None] = [None] * n
@@ -108,14 +126,7 @@ class VehicleVectorEnv(VectorEnv):
         # One model per vehicle under domain randomisation, stepped by the numpy step.
         self._models: list[VehicleModel] | None = None
         if config.param_ranges:
-            self._models = [self.model] * n
-        self._batch = self._compiled_step()
-        self._sync = True  # every vehicle at the same step of its episode
-        self._action_shape = (n, v.n_inputs)
-        self._preview: npt.NDArray[np.float32] | None = None
-        if config.obs_mode == "preview":
-            P = config.preview_offsets.size * v.n_tracks
-            self._preview = np.empty((T, P, n), dtype=np.float32)
+            self._models = [self.vehicle_model] * n
 
     def _compiled_step(self) -> Any:
         """The compiled step (the same loops as the single env's), or None: not built, or
@@ -124,7 +135,7 @@ class VehicleVectorEnv(VectorEnv):
         if compiled is None or config.nonlinear or self._models is not None:
             return None
         return compiled.BatchStep(
-            kernel_constants(self.model, config),
+            kernel_constants(self.vehicle_model, config),
             n_steps=config.n_episode_steps,
             dt=config.dt,
             stop_on_bump=config.terminate_on_bump_stop,
@@ -136,16 +147,16 @@ class VehicleVectorEnv(VectorEnv):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_batch"] = None  # an extension object: rebuilt from the configuration
-        state.pop("_road_work", None)  # FFT scratch, made again at the next reset
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        # Unpickled arrays lose the cache-line alignment the compiled step is fastest on.
-        for name in ("_X", "_U", "_disturbance", "_height", "_velocity"):
-            setattr(self, name, aligned_copy(getattr(self, name)))
+        # Unpickled arrays lose the cache-line alignment the compiled step is fastest on
+        # (the road tables realign their own).
+        self._X, self._U = aligned_copy(self._X), aligned_copy(self._U)
         self._batch = self._compiled_step()
 
+    # ----- read-only views -----------------------------------------------------------------
     @property
     def config(self) -> VehicleConfig:
         return self._config
@@ -153,6 +164,11 @@ class VehicleVectorEnv(VectorEnv):
     @property
     def n_episode_steps(self) -> int:
         return self._config.n_episode_steps
+
+    @property
+    def road_dtype(self) -> np.dtype[Any]:
+        """The dtype of the road height and velocity tables (the ``road_dtype`` argument)."""
+        return self._road_dtype
 
     @property
     def state(self) -> FloatArray:
@@ -184,250 +200,123 @@ class VehicleVectorEnv(VectorEnv):
         return TrackRoads(c.frequencies, c.amplitudes, self._phases[:, :, car], c.road_standard,
                           c.road_class, c.speed, c.road_length)  # fmt: skip
 
+    def road_from_seed(self, road_seed: int) -> TrackRoads:
+        """The road that ``reset(options={"road_seed": road_seed})`` gives a vehicle."""
+        c, v = self._config, self.vehicle
+        rng = np.random.default_rng(check_road_seed(road_seed))
+        phases = draw_track_phases(rng, v.n_tracks, c.n_harmonics, c.coherent_tracks)
+        return TrackRoads(c.frequencies, c.amplitudes, phases, c.road_standard, c.road_class,
+                          c.speed, c.road_length)  # fmt: skip
+
     def cost_matrices(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        m = self.model
+        m = self.vehicle_model
         return m.Q.copy(), m.N.copy(), m.R.copy()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._tables is not None:
+            self._tables.close()
 
     # ----- reset ---------------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        options = check_option_keys(options, RESET_OPTIONS)
-        v, n = self.vehicle, self.num_envs
-        x0 = None  # default: at rest on each episode's road (see LinearVehicle.at_rest_on)
-        if options.get("x0") is not None:
-            x0 = np.zeros((v.n_states, n))
-            given = check_x0(options["x0"], v.n_states, n)
-            x0[:] = given.T if given.ndim == 2 else given[:, None]
-        seeds = options.get("road_seed")
-        if seeds is not None:
-            seeds = check_road_seeds(seeds, n)
-        self._start(self._all, x0, seeds)
-        self._pending = None
-        self._started = True
-        return self._observe(self._all), {}
+        return self._reset_cars(self._reset_request(options)), {}
 
-    def _start(
-        self, cars: npt.NDArray[np.intp], x0: FloatArray | None, seeds: list[Any] | None
-    ) -> None:
-        """New episodes for ``cars``: roads drawn car after car, inputs synthesised, the
-        vehicles at ``x0`` (n, num_envs), or at rest on their roads when None."""
+    def _reset_request(self, options: Any) -> ResetRequest:
+        return parse_vector_options(options, self.num_envs, self.vehicle.n_states,
+                                    self.ROAD_TYPE, self._check_road)  # fmt: skip
+
+    def _check_road(self, road: Any) -> FloatArray:
+        """The phases (n_tracks, h) of a road given as the reset option ``road``."""
+        c = self._config
+        if not isinstance(road, TrackRoads):
+            raise TypeError(f"reset option road must be a TrackRoads, got {road!r}")
+        if road.n_tracks != self.vehicle.n_tracks or not (
+            np.allclose(road.frequencies, c.frequencies, rtol=1e-12, atol=0.0)
+            and np.allclose(road.amplitudes, c.amplitudes, rtol=1e-12, atol=0.0)
+        ):
+            raise ValueError(
+                f"reset option road must have {self.vehicle.n_tracks} track(s) and this env's "
+                "frequencies and amplitudes; use env.road_from_seed(seed)"
+            )
+        return road.phases
+
+    def _reset_cars(self, request: ResetRequest) -> npt.NDArray[np.float32]:
+        """Start the episodes ``request`` asks for; the observation of every vehicle."""
+        if request.mask is None:
+            self._start(self._all, request.x0, request.roads)
+            obs = self._observe(self._all)
+        else:
+            if self._obs is None:
+                raise gym.error.ResetNeeded("call reset() before step() or reading the state")
+            cars = np.flatnonzero(request.mask)
+            self._start(cars, request.x0, [request.roads[i] for i in cars.tolist()])
+            obs = self._obs.copy()  # the others keep their observation (no new noise draw)
+            obs[cars] = self._observe(cars)
+        self._obs = obs
+        return obs
+
+    def _start(self, cars: npt.NDArray[np.intp], x0: FloatArray | None,
+               roads: list[Road] | None) -> None:  # fmt: skip
+        """New episodes for ``cars``: parameters and roads drawn car after car, inputs
+        synthesised, the vehicles at ``x0`` (n, num_envs), or at rest on their roads."""
         c, v = self._config, self.vehicle
-        for j, car in enumerate(cars.tolist()):
-            if self._models is not None:  # the single env's order: parameters, then road
-                self._params[car] = c.draw_params(self.np_random)
-                self._models[car] = c.vehicle_model_of(self._params[car])
-            rng = self.np_random
-            if seeds is not None and seeds[j] is not None:
-                rng = np.random.default_rng(seeds[j])
-            self._phases[:, :, car] = draw_track_phases(rng, v.n_tracks, c.n_harmonics,
-                                                        c.coherent_tracks)  # fmt: skip
-            if c.piecewise is not None:
-                self._roads[car] = c.piecewise.road(c.amplitudes, self._phases[:, :, car])
-        offsets = c.preview_offsets if self._preview is not None else None
-        T = c.n_episode_steps + 1
-        from gym_suspension.vehicles.discrete import VehicleInputs  # noqa: PLC0415
-
-        work = self.__dict__.setdefault("_road_work", {})  # zeroed FFT spectra, kept
-        # The road inputs depend on the model: one vehicle per block under param_ranges.
-        per_block = ROAD_BLOCK if self._models is None else 1
-        for b0 in range(0, cars.size, per_block):
-            block: Any = cars[b0 : b0 + per_block]
-            model = self.model if self._models is None else self._models[int(block[0])]
-            # Consecutive cars (all, at resets): the inputs go straight into the tables'
-            # columns; scattered ones into block arrays, then gathered in.
-            size, direct = block.size, bool(np.all(np.diff(block) == 1))
-            if direct:
-                block = slice(int(block[0]), int(block[-1]) + 1)
-            into = (self._height, self._velocity, self._disturbance, self._preview)
-            height, velocity, disturbance, preview = (
-                None if a is None
-                else a[:, :, block] if direct else np.empty((T, a.shape[1], size), a.dtype)
-                for a in into
-            )  # fmt: skip
-            if preview is not None:  # (T, P * tracks, B) as (T, P, tracks, B), a view
-                preview = np.reshape(preview, (T, -1, v.n_tracks, preview.shape[-1]), copy=False)
-            vehicle_inputs(model, c.amplitudes, self._phases[:, :, block], T, offsets,
-                           work=work, out=VehicleInputs(height, velocity, disturbance, preview),
-                           preview_unit=c.road_rms)  # fmt: skip
-            if not direct:
-                self._disturbance[:, :, block] = disturbance
-                self._height[:, :, block] = height
-                self._velocity[:, :, block] = velocity
-                if self._preview is not None and preview is not None:
-                    self._preview[:, :, block] = preview.reshape(T, -1, preview.shape[-1])
+        phases, models = self._draw_episodes(cars, roads)
+        self._phases[:, :, cars] = phases
+        if c.piecewise is not None:
+            for j, car in enumerate(cars.tolist()):
+                self._roads[car] = c.piecewise.road(c.amplitudes, phases[:, :, j])
+        if self._tables is None:
+            self._tables = RoadTables(c, self.num_envs, self._road_dtype)
+        self._tables.fill(cars, phases, models)
         if x0 is None:
-            self._X[:, cars] = v.at_rest_on(self._height[0][:, cars])
+            self._X[:, cars] = v.at_rest_on(self._tables.height[0][:, cars])
         else:
             self._X[:, cars] = x0[:, cars]
         self._U[:, cars] = 0.0
         self._steps[cars] = 0
+        self._done[cars] = False
+        self._done_any = bool(self._done.any())
+        if self._pending is not None:
+            rest = np.setdiff1d(self._pending, cars)
+            self._pending = rest if rest.size else None
         self._sync = cars.size == self.num_envs or bool(np.all(self._steps == self._steps[0]))
 
-    # ----- step ----------------------------------------------------------------------------
-    def step(self, actions: npt.ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step()")
-        fast = self._batch is not None and self._damper is None
-        if fast and self._sync and self._pending is None:
-            return self._common_step(actions)
-        c, v, n = self._config, self.vehicle, self.num_envs
-        a = self._check_actions(actions)
-        pending = self._pending
-        if pending is not None:
-            self._start(pending, None, None)
-            self._pending = None
-        steps = self._steps
-        sync = bool(np.all(steps == steps[0]))
-        if sync:
-            k = int(steps[0])
-            d, r, p = self._disturbance[k], self._height[k], self._velocity[k]
-        else:
-            d = self._disturbance[steps, :, self._all].T
-            r, p = self._height[steps, :, self._all].T, self._velocity[steps, :, self._all].T
-        damping = None
-        if self._damper is not None:  # the action sets c; the force, from the state, is held
-            damping, force = semi_active_forces(self._damper, a.T, self._X)
-            a = (force / self._max_forces).T
-        if pending is not None:
-            a = a.copy()
-            a[pending] = 0.0  # a car that resets only reports its new start state
-        # Actuator lag: info's force is the force states at the start of the step.
-        applied = self._X[-v.n_inputs :].T.copy() if c.actuator == "lag" else None
-        obs = None
-        if self._batch is not None:
-            y, cost = np.empty((v.n_outputs, n)), np.empty(n)
-            flags = np.empty((2, n), dtype=bool)
-            if self._state_obs and not c.road_in_state_obs:
-                obs = np.empty((v.n_states, n), dtype=np.float32)
-            contiguous = np.ascontiguousarray
-            self._batch(contiguous(a), self._X, self._U, contiguous(d), contiguous(r),
-                        contiguous(p), y, cost, flags, obs)  # fmt: skip
-            bump, liftoff = flags[0], flags[1]
-        else:
-            u = np.clip(a.T, -1.0, 1.0) * self._max_forces
-            if self._models is not None:
-                res = self._randomised_step(u, d, r, p)
-            elif c.piecewise is None:
-                res = vehicle_step(self.model, self._X, u, d, r, p, c.rattle_space)
+    def _draw_episodes(
+        self, cars: npt.NDArray[np.intp], roads: list[Road] | None
+    ) -> tuple[FloatArray, list[VehicleModel] | None]:
+        """Phases (n_tracks, h, c) of ``cars``' roads and their models (None: nominal),
+        drawn car after car from ``self.np_random`` in the single env's order (the
+        parameters under ``param_ranges``, then the road unless given)."""
+        c, v, rng = self._config, self.vehicle, self.np_random
+        tracks, h, count = v.n_tracks, c.n_harmonics, cars.size
+        shared = c.coherent_tracks or tracks == 1
+        if self._models is None and (roads is None or all(r is None for r in roads)):
+            # Row i of one draw is what car i would draw alone: the same stream, in order.
+            size = (count, h) if shared else (count, tracks, h)
+            drawn = rng.uniform(0.0, 2.0 * math.pi, size=size)
+            full = np.broadcast_to(drawn[:, None], (count, tracks, h)) if shared else drawn
+            return np.ascontiguousarray(full.transpose(1, 2, 0)), None
+        phases = np.empty((tracks, h, count))
+        models: list[VehicleModel] | None = None if self._models is None else []
+        for j, car in enumerate(cars.tolist()):
+            if self._models is not None and models is not None:
+                self._params[car] = c.draw_params(rng)
+                self._models[car] = c.vehicle_model_of(self._params[car])
+                models.append(self._models[car])
+            road = None if roads is None else roads[j]
+            if road is None or isinstance(road, (int, np.integer)):
+                source = rng if road is None else np.random.default_rng(road)
+                phases[:, :, j] = draw_track_phases(source, tracks, h, c.coherent_tracks)
             else:
-                res = piecewise_vehicle_step(c.piecewise, self.model, self._roads, self._X, u,  # type: ignore[arg-type]
-                                             d, r, p, steps, c.rattle_space)  # fmt: skip
-            y, cost, bump, liftoff = res.outputs, res.cost, res.bump_stop, res.tire_liftoff
-            self._X, self._U = res.x_next, u
-        info: dict[str, Any] = {"time": steps * c.dt, "cost": cost, "force": self._U.T.copy()}
-        if applied is not None:
-            info["force"], info["force_command"] = applied, info["force"]
-        if damping is not None:
-            info["damping"] = damping.T
-        for name, row in zip(v.outputs, y, strict=True):
-            info[name] = row
-        info.update(road_height=r.T.copy(), road_velocity=p.T.copy(), bump_stop=bump,
-                    tire_liftoff=liftoff)  # fmt: skip
-        self._steps = steps + 1
-        reward = -c.reward_scale * cost
-        terminated = np.zeros(n, dtype=bool)
-        if c.terminate_on_bump_stop:
-            terminated |= bump
-        if c.terminate_on_liftoff:
-            terminated |= liftoff
-        truncated = self._steps >= c.n_episode_steps
-        if pending is not None:
-            self._X[:, pending] = v.at_rest_on(self._height[0][:, pending])
-            self._steps[pending] = 0
-            self._sync = bool(np.all(self._steps == self._steps[0]))
-            reward[pending] = 0.0
-            terminated[pending] = truncated[pending] = False
-        # The kernel's (n, B) rows are the (B, n) observation, F-ordered (no copy).
-        obs = self._observe(self._all) if obs is None or pending is not None else obs.T
-        done = np.flatnonzero(terminated | truncated)
-        if done.size:
-            if self.autoreset_mode is AutoresetMode.NEXT_STEP:
-                self._pending = done
-            else:
-                self._same_step_reset(done, obs, info)
-        return obs, reward, terminated, truncated, info
-
-    def _randomised_step(self, u: FloatArray, d: FloatArray, r: FloatArray,
-                         p: FloatArray) -> StepResult:  # fmt: skip
-        """The numpy step of every vehicle on its own model (``param_ranges``)."""
-        rattle = self._config.rattle_space
-        parts = [vehicle_step(model, self._X[:, i : i + 1], u[:, i : i + 1], d[:, i : i + 1],
-                              r[:, i : i + 1], p[:, i : i + 1], rattle)
-                 for i, model in enumerate(self._models)]  # type: ignore[arg-type]  # fmt: skip
-        return StepResult(
-            x_next=np.concatenate([res.x_next for res in parts], axis=1),
-            outputs=np.concatenate([res.outputs for res in parts], axis=1),
-            cost=np.concatenate([res.cost for res in parts]),
-            bump_stop=np.concatenate([res.bump_stop for res in parts]),
-            tire_liftoff=np.concatenate([res.tire_liftoff for res in parts]),
-        )
-
-    def _common_step(self, actions: npt.ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        """The step when every vehicle is at the same step k and none resets: one call of
-        the compiled ``episode_step`` builds the info, rewards, flags and (state mode) the
-        observations; the other modes observe here."""
-        a = actions
-        if not (
-            isinstance(a, np.ndarray)
-            and a.shape == self._action_shape
-            and a.dtype in (np.float32, np.float64)
-            and a.flags.c_contiguous
-        ):
-            # Lists, (n,) for one actuator, other dtypes, strided views; the compiled step
-            # refuses non-finite actions itself.
-            a = np.ascontiguousarray(self._check_actions(actions))
-        k = int(self._steps[0])
-        obs, reward, terminated, truncated, info, done = self._batch.episode_step(  # type: ignore[union-attr]
-            a, k, self._X, self._U, self._disturbance[k], self._height[k], self._velocity[k],
-            self._height[k + 1], self._state_obs,
-        )  # fmt: skip
-        self._steps += 1
-        if obs is None:
-            obs = self._observe(self._all)
-        if done:
-            ended = np.flatnonzero(terminated | truncated)
-            if self.autoreset_mode is AutoresetMode.NEXT_STEP:
-                self._pending = ended
-            else:
-                self._same_step_reset(ended, obs, info)
-        return obs, reward, terminated, truncated, info
-
-    def _same_step_reset(self, done: npt.NDArray[np.intp], obs: npt.NDArray[np.float32],
-                         info: dict[str, Any]) -> None:  # fmt: skip
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[done] = True
-        final_obs = np.full(self.num_envs, None, dtype=object)
-        for i in done.tolist():
-            final_obs[i] = obs[i].copy()
-        final_info = {}
-        for key in list(info):
-            final_info[key], final_info[f"_{key}"] = np.array(info[key], copy=True), mask
-        info.update(final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask)
-        self._start(done, None, None)
-        obs[done] = self._observe(done)
-
-    def _check_actions(self, actions: npt.ArrayLike) -> FloatArray:
-        n, m = self.num_envs, self.vehicle.n_inputs
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise TypeError(
-                f"actions must be a number array of shape ({n}, {m}), got {actions!r}"
-            ) from e
-        if a.shape == (n,) and m == 1:
-            a = a[:, None]
-        if a.shape != (n, m):
-            raise ValueError(f"actions must have shape ({n}, {m}), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions must be finite; vehicle(s) {bad[:8].tolist()} got NaN/inf")
-        return a
+                phases[:, :, j] = road
+        return phases, models
 
     # ----- observations --------------------------------------------------------------------
     def _observe(self, cars: npt.NDArray[np.intp]) -> npt.NDArray[np.float32]:
-        c = self._config
+        c, tables = self._config, self._tables
+        assert tables is not None  # made at the first reset
         every = cars.size == self.num_envs  # all vehicles (cars is arange): no gathers
         sel: Any = slice(None) if every else cars
         steps = self._steps[sel]
@@ -438,24 +327,28 @@ class VehicleVectorEnv(VectorEnv):
         if mode == "state" and c.road_in_state_obs:
             k = int(steps[0])
             sync = bool(np.all(steps == k))
-            heights = self._height[k][:, sel] if sync else self._height[steps, :, cars].T
+            heights = tables.height[k][:, sel] if sync else tables.height[steps, :, cars].T
         inputs = ObservationInputs(
             last_force=self._U[:, sel],
             heights=heights,
-            preview=self._preview[steps, :, cars] if mode == "preview" else None,  # type: ignore[index]
+            preview=tables.preview[steps, :, cars] if mode == "preview" else None,  # type: ignore[index]
             phases=self._phases[:, :, sel] if mode == "full" else self._phases[:, :0],
             time=steps * c.dt,
         )
-        return observe(c, self._X[:, sel], inputs, self.np_random)
+        obs = observe(c, self._X[:, sel], inputs, self.np_random)
+        # State observations stay F-ordered (the transpose of the state, no copy); the
+        # longer rows of the other modes are C-ordered, one vehicle's row contiguous.
+        return obs if mode == "state" else np.ascontiguousarray(obs)
 
 
 class QuarterCarFamilyVectorEnv(VehicleVectorEnv):
-    """The quarter car on the family's vector env, with every option of the family.
+    """The quarter car's :class:`VehicleVectorEnv` (every option of the family).
 
-    :class:`~gym_suspension.vector.QuarterCarVectorEnv` is the quarter car's own vector
-    env (per-car parameters and episodes, three autoreset modes); this one takes the
-    family's options it does not (``actuator="semi_active"`` or ``"lag"``, bump stops,
-    unilateral tyre contact), as the other vehicles' vector envs do.
+    The family's vector env of the quarter car, as :class:`HalfCarVectorEnv` is the half
+    car's; the name is kept for the code that uses it.
+    :class:`~gym_suspension.vector.QuarterCarVectorEnv` (``QuarterCar-v0``'s vector entry
+    point) is this env behind v0's interface: float info per car, ``RoadProfile`` roads,
+    float32 road tables, the ideal or lag actuator without nonlinear elements.
     """
 
     VEHICLE = "quarter"
@@ -473,4 +366,10 @@ class TrackedVehicleVectorEnv(VehicleVectorEnv):
     VEHICLE = "tracked"
 
 
-__all__ = ["FullCarVectorEnv", "HalfCarVectorEnv", "TrackedVehicleVectorEnv", "VehicleVectorEnv"]
+__all__ = [
+    "FullCarVectorEnv",
+    "HalfCarVectorEnv",
+    "QuarterCarFamilyVectorEnv",
+    "TrackedVehicleVectorEnv",
+    "VehicleVectorEnv",
+]

@@ -41,7 +41,7 @@ def _quarter_tables(env: QuarterCarVectorEnv, car: int) -> dict[str, np.ndarray]
 
 def _family_tables(env: Any, car: int) -> dict[str, np.ndarray]:
     names = ("disturbance", "height", "velocity", "preview")
-    arrays = {k: getattr(env, f"_{k}") for k in names}
+    arrays = {k: getattr(env._tables, k) for k in names}
     return {k: a[..., car].copy() for k, a in arrays.items() if a is not None}
 
 

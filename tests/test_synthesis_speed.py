@@ -166,7 +166,7 @@ def _old_quarter_tables(env: QuarterCarVectorEnv) -> dict[str, np.ndarray]:
         inputs = _old_vehicle_inputs(
             model,
             config.amplitudes,
-            env._phases[None, :, b0:b1],
+            env._phases[:, :, b0:b1],
             T,
             offsets,
             workers=1,
@@ -185,7 +185,7 @@ def _old_family_tables(env, cars: np.ndarray, tables: dict[str, np.ndarray] | No
     """VehicleVectorEnv._start's old synthesis of ``cars``, block by block, into ``tables``."""
     c, n = env.config, env.num_envs
     T = c.n_episode_steps + 1
-    offsets = c.preview_offsets if env._preview is not None else None
+    offsets = c.preview_offsets if c.obs_mode == "preview" else None
     if tables is None:
         v = env.vehicle
         tables = {"disturbance": np.empty((T, v.n_states, n)),
@@ -352,7 +352,10 @@ def test_quarter_vector_tables_bits(obs_mode: str, extra: dict[str, Any]) -> Non
 def _compare_quarter(env: QuarterCarVectorEnv, what: str) -> None:
     tables = env._tables
     for name, old in _old_quarter_tables(env).items():
-        _assert_same(getattr(tables, name), old, f"{what} {name}")
+        new = getattr(tables, name)
+        if name in ("height", "velocity"):  # the family's tables: (T, q, n), q = 1 contact
+            new = new[:, 0]
+        _assert_same(new, old, f"{what} {name}")
 
 
 @pytest.mark.parametrize(
@@ -373,4 +376,4 @@ def test_family_vector_tables_bits(cls, obs_mode: str) -> None:
 
 def _compare_family(env, tables: dict[str, np.ndarray], what: str) -> None:
     for name, old in tables.items():
-        _assert_same(getattr(env, f"_{name}"), old, f"{what} {name}")
+        _assert_same(getattr(env._tables, name), old, f"{what} {name}")

@@ -151,8 +151,9 @@ def test_many_vehicles_step_bit_for_bit_as_the_single_step(env_id: str, bits: in
         cars = [0, 7, 8, 15, 16, 63, 64, 69]
         singles = []
         for car in cars:
-            inputs = VehicleInputs(u._height[:, :, car].copy(), u._velocity[:, :, car].copy(),
-                                   u._disturbance[:, :, car].copy(), None)  # fmt: skip
+            t = u._tables
+            inputs = VehicleInputs(t.height[:, :, car].copy(), t.velocity[:, :, car].copy(),
+                                   t.disturbance[:, :, car].copy(), None)  # fmt: skip
             single = vehicle_kernel.make_scalar_step(u.model, u.config, inputs, None)
             single.set_state(x0, 0, np.zeros(u.vehicle.n_inputs))
             singles.append(single)
@@ -181,7 +182,8 @@ def test_episode_step_refuses_bad_buffers() -> None:
     venv.reset(seed=0)
     batch, a = venv.unwrapped._batch, np.zeros((3, 2), np.float32)
     X, U = venv.unwrapped._X, venv.unwrapped._U
-    rows = venv.unwrapped._disturbance[0], venv.unwrapped._height[0], venv.unwrapped._velocity[0]
+    t = venv.unwrapped._tables
+    rows = t.disturbance[0], t.height[0], t.velocity[0]
     with pytest.raises(ValueError, match="X must be a C-contiguous writable numpy array"):
         batch.episode_step(a, 0, X.T, U, *rows, rows[1], True)
     with pytest.raises(ValueError, match="float32 or float64"):
@@ -283,7 +285,7 @@ def test_info_arrays_keep_their_values_and_vehicle_axis() -> None:
     kept = {key: np.array(info[key]) for key in ("force", "road_height", "road_velocity")}
     assert info["force"].shape == (1100, 4) and info["road_height"].shape == (1100, 4)
     np.testing.assert_array_equal(info["force"], np.tile(0.5 * u.config.max_forces, (1100, 1)))
-    np.testing.assert_array_equal(info["road_height"], u._height[0].T)
+    np.testing.assert_array_equal(info["road_height"], u._tables.height[0].T)
     for _ in range(25):
         venv.step(-action)
     venv.reset(seed=1)
@@ -360,8 +362,10 @@ def test_vector_step_arrays_start_at_cache_lines() -> None:
     line = vehicle_kernel.CACHE_LINE
     venv = FullCarVectorEnv(num_envs=64, **SHORT)
     venv.reset(seed=0)
-    for name in ("_X", "_U", "_disturbance", "_height", "_velocity"):
+    for name in ("_X", "_U"):
         assert getattr(venv, name).ctypes.data % line == 0, name
+    for name in ("disturbance", "height", "velocity"):  # the road tables
+        assert getattr(venv._tables, name).ctypes.data % line == 0, name
     before = get_handler_name()
     obs, reward, terminated, truncated, info = venv.step(np.zeros((64, 4)))
     assert get_handler_name() == before
