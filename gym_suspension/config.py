@@ -67,11 +67,11 @@ def force_limit(label: str, value: Any) -> float:
     return limit
 
 
-REWARD_SCALE_LIMIT = 1e6
-"""Largest ``reward_scale`` taken: 1e5 times the default. With every other option inside
-its range (x0, max_force <= 1e7, weights <= :data:`~gym_suspension.dynamics.WEIGHT_LIMIT`,
-bump stops <= 1e9 N/m) a stage cost stays below ~1e35, so the reward stays below ~1e41:
-finite in float64, the rewards' dtype."""
+REWARD_SCALE_LIMIT = 1e4
+"""Largest ``reward_scale`` taken: 1000 times the default. With every other option inside
+its range (x0 and max_force <= 1e7, weights <= :data:`~gym_suspension.dynamics.
+WEIGHT_LIMIT`, bump stops <= 1e8 N/m) a stage cost stays below ~1e33, so a reward stays
+below ~1e37: finite in float32 too (an RL library's reward buffer)."""
 
 SIZE_LIMITS = {"n_harmonics": 20_000, "preview_points": 1_000}
 """Largest road harmonics and preview intervals taken: 100 and 50 times the defaults, far
@@ -169,7 +169,7 @@ class EnvConfig:
         set_(self, "reward_scale", real_number("reward_scale", self.reward_scale, low=0.0))
         if self.reward_scale > REWARD_SCALE_LIMIT:
             raise ValueError(
-                f"reward_scale must be <= 1e6 (the bound keeps the reward finite), got "
+                f"reward_scale must be <= 1e4 (the bound keeps the reward finite), got "
                 f"{self.reward_scale!r}"
             )
         set_(

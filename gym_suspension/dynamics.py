@@ -152,9 +152,9 @@ def exosystem_transition(frequencies: FloatArray, dt: float) -> FloatArray:
 
 WEIGHT_LIMIT = 1e6
 """Largest cost weight taken (in its SI unit): a deflection weighed in mm^-2 is 1e6 m^-2.
-With x0 and max_force <= 1e7 and bump stops <= 1e9 N/m, an output's square stays below
-~1e29 (the full car with every state at 1e7 pressing its stops), so a stage cost stays below
-~1e35: finite in float32 too, and times ``reward_scale`` <= 1e6 finite in float64."""
+With x0 and max_force <= 1e7 and bump stops <= 1e8 N/m, the outputs' squares sum to less
+than ~1e27 (the full car with every state at 1e7 pressing its stops), so a stage cost stays
+below ~1e33, and a reward (``reward_scale`` <= 1e4) below ~1e37: finite in float32 too."""
 
 
 @dataclass(frozen=True)

@@ -71,18 +71,20 @@ class VehicleConfig(EnvConfig):
     tracks or 1 for identical ones.
 
     ``actuator`` is "ideal" (default: the force is the action) or "lag": a first-order lag
-    ``df/dt = (u_cmd - f) / tau`` per actuator, ``tau = actuator_time_constant`` (s, finite
-    and > 0; default :data:`~gym_suspension.vehicles.actuators.DEFAULT_TIME_CONSTANT`,
-    0.02 s, a force bandwidth of ~8 Hz; giving it with the ideal actuator is an error).
+    ``df/dt = (u_cmd - f) / tau`` per actuator, ``tau = actuator_time_constant`` (s, in
+    :data:`~gym_suspension.vehicles.actuators.TIME_CONSTANT_RANGE`, 1e-5 to 1e3 s; default
+    :data:`~gym_suspension.vehicles.actuators.DEFAULT_TIME_CONSTANT`, 0.02 s, a force
+    bandwidth of ~8 Hz; giving it with the ideal actuator is an error).
     With the lag, the description is :func:`~gym_suspension.vehicles.actuators.
     with_actuator_lag` of the vehicle: the action is the force command ``u_cmd``, the
     physical forces ``f`` are states (the last ``m`` of ``env.unwrapped.state``, named
-    ``"force_<actuator>"``; the ``state`` observation scales them by ``max_force``), and
-    the outputs, the costs, every baseline and J* see the physical force. The stage cost's
-    force term stays on the command, ``R = force_weight I``, and ``info["force"]`` is the
-    command applied (clipped). The lag is an option of every vehicle's env, the quarter
-    car's (``QuarterCar-v0``) included; the quarter car's v1 baselines
-    (:mod:`baselines.policies`) assume its ideal actuator.
+    ``"force_<actuator>"``, the quarter car's ``"actuator_force"``; the ``state``
+    observation scales them by ``max_force``), and the outputs, the costs, every baseline
+    and J* see the physical force. The stage cost's force term stays on the command,
+    ``R = force_weight I``; ``info["force"]`` is the force applied at the start of the step
+    (the force states) and ``info["force_command"]`` the command (clipped, N). The lag is
+    an option of every vehicle's env, the quarter car's (``QuarterCar-v0``) included; the
+    quarter car's v1 baselines (:mod:`baselines.policies`) assume its ideal actuator.
 
     ``actuator="semi_active"``: a controllable damper per station
     (:mod:`gym_suspension.vehicles.semi_active`) REPLACING the passive damper there (the
@@ -98,7 +100,8 @@ class VehicleConfig(EnvConfig):
 
     Nonlinear elements (off by default; see docs/nonlinear.md): ``bump_stops=True`` adds a
     stop spring at every station beyond ``rattle_space``, ``bump_stop_stiffness`` N/m (one
-    number or one per station; default
+    number or one per station, each at most
+    :data:`~gym_suspension.vehicles.elements.BUMP_STOP_STIFFNESS_LIMIT` = 1e8; default
     :data:`~gym_suspension.vehicles.elements.BUMP_STOP_RATIO` = 10 times each station's
     suspension spring); ``tire_contact="unilateral"`` (default "bilateral") lets the tyres
     lift off. Either makes the step the exact event-driven one of :attr:`piecewise`.

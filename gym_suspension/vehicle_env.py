@@ -96,7 +96,7 @@ class ConfigField:
 
     A data descriptor, so that an assignment raises instead of landing in the instance's
     ``__dict__``, where the step, which runs on what was built from the configuration,
-    would never see it (issue 18, item 7). Mutable values (``param_ranges``) come as copies.
+    would never see it. Mutable values (``param_ranges``) come as copies.
     """
 
     def __init__(self, name: str) -> None:

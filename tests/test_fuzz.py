@@ -294,22 +294,30 @@ def test_single_env_steps_stay_finite_and_inside_their_spaces(
 
 @budget(10)
 @given(data=st.data(), config=configurations(), seed=SEEDS)
-def test_lag_info_force_is_the_clipped_command(
+def test_lag_info_reports_the_applied_force_and_the_command(
     data: Any, config: tuple[str, dict[str, Any]], seed: int
 ) -> None:
-    """With actuator="lag", info["force"] is the command applied, clipped (the docstring of
-    VehicleConfig), each actuator at its own limit."""
+    """With actuator="lag", info["force_command"] is the command, clipped at each actuator's
+    own limit, and info["force"] the force applied at the start of the step: 0 at rest,
+    then the first-order lag's exact update f' = e^{-dt/tau} f + (1 - e^{-dt/tau}) u."""
     vehicle, kw = config
     kw = {**kw, "actuator": "lag"}
     kw.pop("damping_range", None)
     env = make_single(vehicle, kw)
     env.reset(seed=seed)
-    limits = env.unwrapped.config.max_forces
+    u = env.unwrapped
+    limits = u.config.max_forces
+    decay = np.exp(-u.dt / np.asarray(u.config.actuator_time_constant, dtype=float))
+    expected = np.zeros_like(limits)
     for k, a in enumerate(data.draw(action_sequences(n_actuators(vehicle), 1, 5))):
         out = env.step(a)
-        forces = np.atleast_1d(np.asarray(out[4]["force"], dtype=np.float64))
-        np.testing.assert_allclose(forces, clipped(a) * limits, rtol=1e-6, atol=1e-9,
-                                   err_msg=f"step {k}")  # fmt: skip
+        command = np.atleast_1d(np.asarray(out[4]["force_command"], dtype=np.float64))
+        applied = np.atleast_1d(np.asarray(out[4]["force"], dtype=np.float64))
+        np.testing.assert_allclose(command, clipped(a) * limits, rtol=1e-6, atol=1e-9,
+                                   err_msg=f"command, step {k}")  # fmt: skip
+        np.testing.assert_allclose(applied, expected, rtol=1e-9, atol=1e-9 * limits.max(),
+                                   err_msg=f"applied force, step {k}")  # fmt: skip
+        expected = decay * expected + (1.0 - decay) * command
         if out[2] or out[3]:
             break
 

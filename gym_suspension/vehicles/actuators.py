@@ -118,7 +118,8 @@ def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     Raises
     ------
     ValueError
-        If ``tau`` is not in :data:`TIME_CONSTANT_RANGE`, or a force state's name is already a state's.
+        If ``tau`` is not in :data:`TIME_CONSTANT_RANGE`, or a force state's name is already
+        a state's.
     """
     tau = check_time_constant(tau)
     v = vehicle

@@ -19,7 +19,6 @@ docs/nonlinear.md derives the static loads and the mode matrices of
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -60,12 +59,12 @@ def station_stiffness(vehicle: LinearVehicle) -> FloatArray:
     return np.array([float(s.ks) for s in builders[vehicle.name](params).stations])
 
 
-BUMP_STOP_STIFFNESS_LIMIT = 1e9
-"""Largest ``bump_stop_stiffness`` taken (N/m, per station): 1 kN/mm, a thousand times the
-defaults (10 ks, 3e5-9e5 N/m) and the order of a steel-on-steel contact. Stiffer stops
-make the stop's mode so fast that the event-driven step's sampling of the guards (2 per
-radian of the fastest mode) cannot be allocated (1e200 N/m), and their forces overflow the
-cost."""
+BUMP_STOP_STIFFNESS_LIMIT = 1e8
+"""Largest ``bump_stop_stiffness`` taken (N/m, per station): 100 kN/mm, over a hundred times
+the defaults (10 ks, 3e5-9e5 N/m) and fifty times the end rate of the stiffest progressive
+stops. Stiffer stops bounce a wheel at thousands of rad/s: at 1e9 N/m a wheel pressed into
+a 3 mm rattle space switches its stops over 200 times in a 0.05 s step (the event-driven
+step's cap), and at 1e200 N/m the step cannot even allocate its guard samples."""
 
 
 def check_bump_stop_stiffness(value: Any, n_stations: int) -> FloatArray:

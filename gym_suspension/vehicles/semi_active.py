@@ -42,8 +42,8 @@ FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_DAMPING_RANGE = (300.0, 5000.0)
 """Default ``(c_min, c_max)`` of every semi-active damper, N s/m: from a nearly open valve
-to about 4.5 times the quarter car's passive 1095 N s/m, the range of the issue's
-prototype and of production magnetorheological dampers of a car corner."""
+to about 4.5 times the quarter car's passive 1095 N s/m, the range of production
+magnetorheological dampers of a car corner."""
 
 DAMPER_FIELDS: dict[str, tuple[str, ...]] = {
     "quarter": ("bs",),
