@@ -14,7 +14,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[train,dev,render,zoo,sweep]"
+	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[train,dev,render,zoo,sweep,jax]"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -4,6 +4,7 @@
     python train.py --obs-mode preview                # PPO with 1 s of road preview
     python train.py --algo sac --total-timesteps 50000
     python train.py --eval-only runs/<run>            # re-evaluate a saved run
+    python train.py --backend jax --seeds 0-4         # rejax PPO, 5 seeds in one jitted call
 
 Each run writes a folder ``<out>/<env>__<algo>__<seed>__<time>`` with ``model.zip``
 (the best model on the held-out validation roads), ``final_model.zip``,
@@ -74,6 +75,18 @@ class TrainArgs:
     )
     n_envs: int | None = option(None, "parallel cars", default_help="the preset's")
     seed: int = option(0, "seed of the agent, the training roads and torch")
+    seeds: str | None = option(
+        None,
+        "several seeds, e.g. 0-4 or 0,3,7, a run folder each: with --backend jax trained in "
+        "one vmapped call, with sb3 one after another",
+        default_help="--seed",
+    )
+    backend: str = option(
+        "sb3",
+        "training library: sb3 (Stable-Baselines3, torch, the numpy env) or jax (rejax PPO "
+        "on the pure-JAX env, the whole loop jitted; needs the jax extra and rejax)",
+        choices=("sb3", "jax"),
+    )
     device: str = option("cpu", "torch device")
     torch_threads: int | None = option(
         None,
@@ -160,17 +173,29 @@ def main(argv: list[str] | None = None) -> int:
                 progress=args.progress,
             )
             return 0
-        plan = training.plan_run(args)
+        plans = training.plan_runs(args)
     except (TypeError, ValueError, FileNotFoundError) as e:
         print(f"train.py: error: {e}", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    previous = signal.signal(signal.SIGTERM, _stop_on_sigterm)
-    try:
-        run_dir = training.train(plan)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    print(f"\nrun folder: {run_dir}  ({time.perf_counter() - start:.0f} s)")
+    if plans[0].backend == "jax":
+        from training import jax_backend
+
+        for run_dir in jax_backend.train_runs(plans):
+            _print_jax_summary(run_dir)
+        return 0
+    for plan in plans:
+        previous = signal.signal(signal.SIGTERM, _stop_on_sigterm)
+        try:
+            run_dir = training.train(plan)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        print(f"\nrun folder: {run_dir}  ({time.perf_counter() - start:.0f} s)")
+        _print_summary(run_dir)
+    return 0
+
+
+def _print_summary(run_dir: Path) -> None:
     summary = json.loads((run_dir / "report.json").read_text())["training"]
     print(
         f"training: {summary['total_timesteps_trained']} steps "
@@ -179,7 +204,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     for warning in summary["warnings"]:
         print(f"warning: {warning}")
-    return 0
+
+
+def _print_jax_summary(run_dir: Path) -> None:
+    """One --backend jax run: the exact evaluation's standing and the call's timings."""
+    report = json.loads((run_dir / "report.json").read_text())
+    summary, agent = report["training"], report["controllers"]["agent"]
+    print(
+        f"\nrun folder: {run_dir}\ntraining (rejax): {summary['total_timesteps_trained']} "
+        f"steps ({summary['total_timesteps_requested']} requested), {summary['n_updates']} "
+        f"updates, {summary['train_time_s']:.1f} s for {summary['seeds_in_call']} seed(s) "
+        f"(+{summary['compile_time_s']:.1f} s compiling); model.npz: {summary['model']}; "
+        f"agent mean cost {agent['mean_cost']['mean']:.4f}, J/J* "
+        f"{agent['optimality_ratio']['mean']:.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import importlib.util
 import json
 import os
 import platform
@@ -156,6 +157,56 @@ def sac_row(n_envs: int, steps: int) -> dict[str, Any]:
     return {**row, **result}
 
 
+def library_versions() -> dict[str, str | None]:
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {}
+    for dist in ("stable-baselines3", "torch", "jax", "jaxlib", "rejax", "flax", "optax"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            versions[dist] = None
+    return versions
+
+
+def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
+    """rejax PPO (train.py's JAX backend) at ``ppo-state``: ``n_seeds`` in one vmapped call."""
+    from training import jax_backend
+
+    preset = PRESETS["ppo-state"]
+    n_envs = preset["n_envs"]
+    algo = jax_backend.make_algo(
+        "quarter", {"obs_mode": "state"}, n_envs, preset["hyperparams"],
+        norm_reward=preset["norm_reward"],
+    )  # fmt: skip
+    steps = jax_backend.schedule(rollouts * PPO_ROLLOUT, PPO_ROLLOUT, 0)
+    result = jax_backend.train_seeds(algo, steps, list(range(n_seeds)))
+    total = steps.timesteps * n_seeds
+    return {
+        "algo": "ppo (rejax)", "n_envs": n_envs, "n_steps": PPO_ROLLOUT // n_envs,
+        "seeds": n_seeds, "steps": total, "seconds": result.train_time_s,
+        "compile_s": result.compile_time_s, "steps_per_s": total / result.train_time_s,
+    }  # fmt: skip
+
+
+def jax_markdown(doc: dict[str, Any]) -> str:
+    """The JAX rows beside SB3 PPO at the preset's 8 cars (when measured)."""
+    sb3 = {r["n_envs"]: r["steps_per_s"] for r in doc["rows"] if r["algo"] == "ppo"}
+    lines = [
+        "",
+        "| trainer | cars x steps | seeds in one call | train steps/s (all seeds) | "
+        "compile (s) | vs SB3 PPO, 8 cars |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for r in doc["jax_rows"]:
+        ratio = f"{r['steps_per_s'] / sb3[8]:.1f}x" if 8 in sb3 else "-"
+        lines.append(
+            f"| {r['algo']} | {r['n_envs']} x {r['n_steps']} | {r['seeds']} | "
+            f"{r['steps_per_s']:.0f} | {r['compile_s']:.1f} | {ratio} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def markdown(doc: dict[str, Any]) -> str:
     lines = [
         f"CPU: {doc['cpu']}; load average (1 min) at start {doc['load_start']:.1f}, at end "
@@ -169,6 +220,10 @@ def markdown(doc: dict[str, Any]) -> str:
             f"| {r['algo']} | {r['n_envs']} | {r['steps_per_s']:.0f} | {r['env_steps_per_s']:.0f} "
             f"| {100 * r['env_share']:.1f} % |"
         )
+    versions = ", ".join(f"{k} {v}" for k, v in doc.get("versions", {}).items() if v)
+    lines += ["", f"Libraries: {versions}."] if versions else []
+    if doc.get("jax_rows"):
+        lines.append(jax_markdown(doc))
     return "\n".join(lines) + "\n"
 
 
@@ -178,6 +233,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rollouts", type=int, default=2, help="PPO rollouts per size")
     p.add_argument("--sac-n-envs", type=int, nargs="*", default=list(DEFAULT_SAC_N_ENVS))
     p.add_argument("--sac-steps", type=int, default=6000, help="SAC steps per size")
+    p.add_argument(
+        "--jax-seeds",
+        type=int,
+        nargs="*",
+        default=[1, 5],
+        help="seed counts of the JAX backend's PPO rows (none: skip them)",
+    )
+    p.add_argument("--jax-rollouts", type=int, default=6, help="PPO rollouts per JAX seed")
     p.add_argument("--markdown", type=Path, default=None, help="write the table here")
     p.add_argument("--json", type=Path, default=None, help="write the measurements here")
     args = p.parse_args(argv)
@@ -201,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{row['env_steps_per_s']:9.0f} steps/s, {100 * row['env_share']:.1f} % in env.step",
             flush=True,
         )
+    doc["versions"] = library_versions()
+    doc["jax_rows"] = _jax_rows(args.jax_seeds, args.jax_rollouts)
     doc["load_end"] = os.getloadavg()[0]
     table = markdown(doc)
     print("\n" + table)
@@ -209,6 +274,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(json.dumps(doc, indent=2))
     return 0
+
+
+def _jax_rows(seed_counts: list[int], rollouts: int) -> list[dict[str, Any]]:
+    if not seed_counts:
+        return []
+    if importlib.util.find_spec("rejax") is None:
+        print("rejax is not installed: no JAX backend rows", flush=True)
+        return []
+    rows = []
+    for n in seed_counts:
+        rows.append(jax_ppo_row(n, rollouts))
+        print(
+            f"ppo (rejax) {n} seed(s): {rows[-1]['steps_per_s']:7.0f} train steps/s (all "
+            f"seeds), compile {rows[-1]['compile_s']:.1f} s",
+            flush=True,
+        )
+    return rows
 
 
 if __name__ == "__main__":

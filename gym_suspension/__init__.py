@@ -50,6 +50,7 @@ for _vehicle, _env_id in VEHICLE_ENV_IDS.items():
             vector_entry_point=f"gym_suspension.vehicle_vector:{_VEHICLE_CLASSES[_vehicle]}VectorEnv",
             max_episode_steps=None,
         )
+__import__("gym_suspension.functional.registration", fromlist=["_"]).register_jax_envs()  # JAX ids
 
 __all__ = [
     "VEHICLE_ENV_IDS",

@@ -74,6 +74,17 @@ def train(extra: str) -> Callable[[Path], None]:
     return check
 
 
+def train_jax(tmp: Path) -> None:
+    """Two seeds in one call (the README shows five), each a run folder with its report."""
+    pytest.importorskip("rejax")
+    extra = "--backend jax --seeds 0-1 --hyperparams '{\"n_steps\": 256}'"
+    run([PY, "train.py", *shlex.split(extra), *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
+        ROOT)  # fmt: skip
+    runs = sorted(tmp.iterdir())
+    assert len(runs) == 2 and all((r / "report.json").is_file() for r in runs)
+    assert all((r / "model.npz").is_file() for r in runs)
+
+
 def make_train(tmp: Path) -> None:
     out = run(make("train", f"{TRAIN_CHEAP} --out {tmp}"), ROOT)
     assert "run folder:" in out.stdout
@@ -337,6 +348,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python train.py --algo sac": train("--algo sac"),
     "python train.py --algo td3": train("--algo td3"),
     "python train.py --eval-only runs/<run>": eval_only,
+    "python train.py --backend jax --seeds 0-4": train_jax,
     "python train.py --env-id gym_suspension/HalfCar-v0": train(
         "--env-id gym_suspension/HalfCar-v0"
     ),

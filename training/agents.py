@@ -66,7 +66,7 @@ class AgentPolicy:
         path = Path(path)
         run_dir = path if path.is_dir() else path.parent
         model_path = path / "model.zip" if path.is_dir() else path
-        if not model_path.exists():
+        if not model_path.exists() and not (run_dir / "model.npz").exists():
             raise FileNotFoundError(f"no SB3 model at {model_path}")
         config_path = run_dir / "run_config.json"
         run_config: dict[str, Any] = {}
@@ -79,6 +79,14 @@ class AgentPolicy:
                 "algorithm saved this model"
             )
         mode = obs_mode or run_config.get("obs_mode", "state")
+        if run_config.get("backend") == "jax":  # train.py --backend jax: an exported policy
+            from training.jax_backend import MODEL_FILE, NumpyPolicy
+
+            path = run_dir / MODEL_FILE if path.is_dir() else path
+            return cls(
+                NumpyPolicy.load(path), algo=algo, obs_mode=mode,
+                env_kwargs=run_config.get("env_kwargs"),
+            )  # fmt: skip
         model = algorithm_class(algo).load(model_path, device="cpu")
         normalizer = None
         stats = run_dir / "vecnormalize.pkl"

@@ -15,8 +15,8 @@ suite's budget of 300 k steps; the preview presets take the same hyperparameters
 1.108x the discrete LQR's cost (the earlier preset: 1.201x in the same search); its best
 validation came at 45 k steps, later training did not improve it. TD3 (trial c015f357,
 150 k steps, 124 s of training): test J/J* 1.876, 1.158x the LQR's cost (the earlier
-preset, which had no exploration noise: 1.241x). Neither reaches the issue's target of
-1.02x the LQR's cost in these one-seed searches.
+preset, which had no exploration noise: 1.241x). Neither comes within 1.02x of the
+LQR's cost in these one-seed searches.
 """
 
 from __future__ import annotations

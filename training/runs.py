@@ -85,6 +85,8 @@ class RunPlan:
     vector: bool
     progress: bool
     tensorboard: bool
+    backend: str = "sb3"
+    """``sb3`` (Stable-Baselines3, torch) or ``jax`` (rejax on the pure-JAX env)."""
 
 
 def kernel_threads() -> int:
@@ -143,6 +145,7 @@ def plan_run(args: Any) -> RunPlan:
     _positive("--eval-episodes", args.eval_episodes)
     _positive("--final-episodes", final)
     _positive("--checkpoint-freq", args.checkpoint_freq, allow_zero=True)
+    backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, vehicle, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
     name = args.run_name or (
@@ -174,7 +177,69 @@ def plan_run(args: Any) -> RunPlan:
         vector=bool(args.vector),
         progress=bool(args.progress),
         tensorboard=bool(args.tensorboard),
+        backend=backend,
     )
+
+
+BACKENDS = ("sb3", "jax")
+"""train.py's training libraries: Stable-Baselines3 (torch) and rejax (the JAX env)."""
+
+
+def _check_backend(
+    args: Any,
+    algo: str,
+    hyperparams: dict[str, Any],
+    env_kwargs: dict[str, Any],
+    vehicle: str | None,
+    n_envs: int,
+) -> str:
+    """``args.backend`` (default sb3), checked: for jax, everything rejax and the JAX env
+    cannot do raises now (the JAX env checks its own options), before any training."""
+    backend = str(getattr(args, "backend", "sb3"))
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "jax":
+        from training import jax_backend
+
+        jax_backend.check_supported(algo, hyperparams, env_kwargs)
+        jax_backend.rollout_size(n_envs, hyperparams)
+        jax_backend.check_env(vehicle or "quarter", {**env_kwargs, "obs_mode": args.obs_mode})
+    return backend
+
+
+def parse_seeds(text: str | None, default: int) -> list[int]:
+    """``--seeds``: ``"0-4"``, ``"0,3,7"`` or a mix (``"0-2,9"``); None gives ``[default]``."""
+    if text is None:
+        return [default]
+    seeds: list[int] = []
+    try:
+        for part in str(text).split(","):
+            first, _, last = part.strip().partition("-")
+            seeds += list(range(int(first), int(last or first) + 1))
+    except ValueError as e:
+        raise ValueError(f"--seeds must look like 0-4 or 0,3,7, got {text!r}") from e
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must name distinct seeds >= 0, got {text!r}")
+    return seeds
+
+
+def plan_runs(args: Any) -> list[RunPlan]:
+    """One plan per seed of ``--seeds`` (else ``--seed``), each with its own run folder.
+
+    With several seeds a ``--run-name`` gets ``__SEED`` appended; the default names hold
+    the seed already.
+    """
+    import copy
+
+    seeds = parse_seeds(getattr(args, "seeds", None), args.seed)
+    plans = []
+    for seed in seeds:
+        one = copy.copy(args)
+        one.seed = seed
+        if args.run_name and len(seeds) > 1:
+            one.run_name = f"{args.run_name}__{seed}"
+        plans.append(plan_run(one))
+    return plans
 
 
 def make_training_env(plan: RunPlan) -> Any:
@@ -543,6 +608,12 @@ def _write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) -
         },
         "versions": software_versions(),
     }
+    if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
+        from training.jax_backend import MODEL_FILE, library_versions
+
+        config.update(backend="jax", library="rejax")
+        config["final_evaluation"]["model"] = MODEL_FILE
+        config["versions"].update(library_versions())
     (plan.run_dir / "run_config.json").write_text(json.dumps(config, indent=2))
 
 
@@ -551,7 +622,8 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 def _require_model(run_dir: Path) -> None:
-    if not (run_dir / "model.zip").exists():
+    # model.npz: the exported policy of a --backend jax run.
+    if not (run_dir / "model.zip").exists() and not (run_dir / "model.npz").exists():
         raise FileNotFoundError(f"{run_dir} holds no model.zip (not a train.py run folder?)")
 
 
@@ -850,15 +922,23 @@ def training_markdown(training: Mapping[str, Any]) -> str:
     if "timesteps_note" in training:
         budget += f" ({training['timesteps_note']})"
     lines.append(budget)
+    jax = training.get("backend") == "jax"
+    if jax:
+        lines.append(
+            f"- backend: jax ({training.get('library')}), {training.get('seeds_in_call')} "
+            f"seed(s) in one call: {training.get('train_time_s', 0):.1f} s of training, "
+            f"{training.get('compile_time_s', 0):.1f} s of compiling"
+        )
     if "n_updates" in training:
-        lines.append(f"- SB3 updates (train/n_updates): {training['n_updates']}")
+        kind = "PPO epochs" if jax else "SB3 updates (train/n_updates)"
+        lines.append(f"- {kind}: {training['n_updates']}")
     if "model" in training:
         where = ""
         if "model_timesteps" in training:
             where = (
                 f" (at {training['model_timesteps']} steps, {training['model_n_updates']} updates)"
             )
-        lines.append(f"- model.zip: {training['model']}{where}")
+        lines.append(f"- {'model.npz' if jax else 'model.zip'}: {training['model']}{where}")
     lines += [f"- **warning:** {w}" for w in training.get("warnings", [])]
     return "\n".join(lines) + "\n"
 

@@ -1,0 +1,31 @@
+"""The JAX ids, registered without importing jax (it is imported when an env is made)."""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+JAX_ENV_IDS = {
+    "quarter": "gym_suspension/QuarterCarJax-v0",
+    "half": "gym_suspension/HalfCarJax-v0",
+    "full": "gym_suspension/FullCarJax-v0",
+    "tracked": "gym_suspension/TrackedVehicleJax-v0",
+}
+_CLASSES = {"quarter": "QuarterCar", "half": "HalfCar", "full": "FullCar",
+            "tracked": "TrackedVehicle"}  # fmt: skip
+_MODULE = "gym_suspension.functional.gymnasium_env"
+
+
+def register_jax_envs() -> None:
+    """Register every ``gym_suspension/<Vehicle>Jax-v0`` as Gymnasium registers phys2d's:
+    no env checker (it would pull jax arrays to numpy every step), no TimeLimit (the env
+    truncates at the road's end itself)."""
+    for vehicle, env_id in JAX_ENV_IDS.items():
+        if env_id not in registry:
+            name = _CLASSES[vehicle]
+            register(
+                id=env_id,
+                entry_point=f"{_MODULE}:{name}JaxEnv",
+                vector_entry_point=f"{_MODULE}:{name}JaxVectorEnv",
+                max_episode_steps=None,
+                disable_env_checker=True,
+            )

@@ -1,0 +1,485 @@
+"""train.py's JAX backend: PPO by rejax on the pure-JAX env, several seeds in one call.
+
+The env (:class:`~gym_suspension.functional.gymnax_env.SuspensionGymnax`) and the whole
+training loop run inside one jitted function, ``jax.vmap``-ed over the seeds' keys. The
+agent follows SB3's PPO where rejax's defaults differ, so the presets (written for SB3)
+mean the same here:
+
+- networks: separate policy and value MLPs, orthogonal initialisation (hidden layers gain
+  sqrt(2), policy head 0.01, value head 1), zero biases, ``tanh``; a state-independent log
+  std starting at ``log_std_init``;
+- Adam with SB3's epsilon 1e-5 and gradients clipped to ``max_grad_norm`` (0.5);
+- the rollout: ``n_envs`` x ``n_steps``, minibatches of ``batch_size``, ``n_epochs``;
+- rewards normalised by the running std of the discounted return (VecNormalize's rule,
+  with the preset's gamma) when the preset normalises them.
+
+What rejax does its own way: it clips the value update to ``clip_range`` and treats the
+road's end as terminal (SB3 bootstraps there). Snapshots of the policy are taken every
+``eval_freq`` steps inside the jitted loop; train.py scores them afterwards with the exact
+numpy evaluation on the validation roads and keeps the best, as its SB3 path does.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+JAX_ALGORITHMS = ("ppo",)
+"""The algorithms ``--backend jax`` trains (rejax's SAC and TD3 are not wired in yet)."""
+
+PPO_HYPERPARAMS = {
+    "n_steps": 2048, "batch_size": 64, "n_epochs": 10, "learning_rate": 3e-4,
+    "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0,
+    "vf_coef": 0.5, "max_grad_norm": 0.5, "normalize_advantage": True,
+}  # fmt: skip
+"""SB3 PPO's defaults for the names the JAX backend translates (the others are refused)."""
+
+POLICY_KWARGS = {"net_arch": [64, 64], "log_std_init": 0.0, "ortho_init": True,
+                 "activation_fn": "tanh"}  # fmt: skip
+"""SB3 ``policy_kwargs`` the JAX backend translates, with SB3's defaults."""
+
+UNSUPPORTED_ENV_OPTIONS = ("bump_stops", "tire_contact", "param_ranges")
+"""Env options the JAX env does not port (event-driven or per-episode parameters)."""
+
+MODEL_FILE = "model.npz"
+"""A JAX run's policy: the actor's weights (and observation statistics) as numpy arrays."""
+
+
+def check_supported(algo: str, hyperparams: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
+    """Raise ValueError for what ``--backend jax`` cannot train, before any JAX import."""
+    if algo not in JAX_ALGORITHMS:
+        raise ValueError(
+            f"--backend jax trains {', '.join(JAX_ALGORITHMS)} only (rejax), got --algo "
+            f"{algo}; use --backend sb3 for it"
+        )
+    for name in UNSUPPORTED_ENV_OPTIONS:
+        if name in env_kwargs and env_kwargs[name] not in (False, None, "bilateral"):
+            raise ValueError(
+                f"--backend jax: the JAX env does not support {name}={env_kwargs[name]!r} "
+                "(bump stops, tyre lift-off and param_ranges are numpy-only); use --backend sb3"
+            )
+    unknown = sorted(set(hyperparams) - set(PPO_HYPERPARAMS) - {"policy_kwargs"})
+    unknown += sorted(set(hyperparams.get("policy_kwargs", {})) - set(POLICY_KWARGS))
+    if unknown:
+        raise ValueError(
+            f"--backend jax: hyperparameter(s) {unknown} have no rejax equivalent; it takes "
+            f"{sorted(PPO_HYPERPARAMS)} and policy_kwargs {sorted(POLICY_KWARGS)}"
+        )
+    policy = {**POLICY_KWARGS, **hyperparams.get("policy_kwargs", {})}
+    if not isinstance(policy["net_arch"], list) or policy["activation_fn"] not in ("tanh", "relu"):
+        raise ValueError(
+            "--backend jax: policy_kwargs net_arch must be a list of layer sizes (shared by "
+            "the policy and value networks) and activation_fn 'tanh' or 'relu'"
+        )
+    if not isinstance(hyperparams.get("learning_rate", 0.0), int | float):
+        raise ValueError("--backend jax: learning_rate must be a number (no schedules)")
+    if not hyperparams.get("normalize_advantage", True):
+        raise ValueError("--backend jax: rejax always normalises advantages")
+
+
+def check_env(vehicle: str, env_kwargs: dict[str, Any]) -> None:
+    """Build the JAX env once: its own checks (e.g. the road's FFT grid) raise ValueError."""
+    from gym_suspension.functional.gymnax_env import SuspensionGymnax
+
+    try:
+        SuspensionGymnax(vehicle, **env_kwargs)
+    except ValueError as e:
+        raise ValueError(f"--backend jax: {e}") from e
+
+
+def rollout_size(n_envs: int, hyperparams: dict[str, Any]) -> tuple[int, int]:
+    """Transitions per rollout and minibatches per epoch; the batch must divide the rollout."""
+    size = n_envs * int(hyperparams.get("n_steps", PPO_HYPERPARAMS["n_steps"]))
+    batch = int(hyperparams.get("batch_size", PPO_HYPERPARAMS["batch_size"]))
+    if size % batch:
+        raise ValueError(
+            f"--backend jax: batch_size {batch} must divide the rollout's {size} transitions "
+            "(n_envs x n_steps): rejax splits a rollout into equal minibatches"
+        )
+    return size, size // batch
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Rollouts to train: ``chunks`` snapshots ``chunk`` rollouts apart, then ``rest``."""
+
+    rollout: int
+    chunk: int
+    chunks: int
+    rest: int
+
+    @property
+    def timesteps(self) -> int:
+        return self.rollout * (self.chunk * self.chunks + self.rest)
+
+
+def schedule(total: int, rollout: int, eval_freq: int) -> Schedule:
+    """Whole rollouts covering ``total`` (as SB3 rounds), a snapshot every ``eval_freq``."""
+    rollouts = math.ceil(total / rollout)
+    chunk = min(rollouts, max(1, math.ceil(eval_freq / rollout))) if eval_freq else rollouts
+    return Schedule(rollout, chunk, rollouts // chunk, rollouts % chunk)
+
+
+def make_algo(
+    vehicle: str,
+    env_kwargs: dict[str, Any],
+    n_envs: int,
+    hyperparams: dict[str, Any],
+    *,
+    norm_obs: bool = False,
+    norm_reward: bool = False,
+    bootstrap_truncation: bool = True,
+    clip_value: bool = False,
+) -> Any:
+    """rejax's PPO (with SB3's networks, :class:`training.jax_agents.SB3PPO`) on the JAX env.
+
+    ``hyperparams`` take SB3's names (the presets'); ``env_kwargs`` include ``obs_mode``.
+    """
+    from gym_suspension.functional.gymnax_env import SuspensionGymnax
+    from training.jax_agents import SB3PPO, BootstrapTruncation
+
+    hp = {**PPO_HYPERPARAMS, **hyperparams}
+    policy = {**POLICY_KWARGS, **hp.pop("policy_kwargs", {})}
+    _, minibatches = rollout_size(n_envs, hp)
+    env = SuspensionGymnax(vehicle, **env_kwargs)
+    params = env.default_params
+    if bootstrap_truncation:
+        env = BootstrapTruncation(env)
+    return SB3PPO.create(
+        env=env, env_params=params, clip_value=clip_value, num_envs=n_envs,
+        num_steps=int(hp["n_steps"]), num_minibatches=minibatches,
+        num_epochs=int(hp["n_epochs"]), learning_rate=float(hp["learning_rate"]),
+        gamma=float(hp["gamma"]), gae_lambda=float(hp["gae_lambda"]),
+        clip_eps=float(hp["clip_range"]), ent_coef=float(hp["ent_coef"]),
+        vf_coef=float(hp["vf_coef"]), max_grad_norm=float(hp["max_grad_norm"]),
+        normalize_observations=norm_obs, normalize_rewards=norm_reward,
+        reward_normalization_discount=float(hp["gamma"]),  # VecNormalize's: the preset's gamma
+        skip_initial_evaluation=True,
+        agent_kwargs={"hidden_layer_sizes": tuple(policy["net_arch"]),
+                      "activation": policy["activation_fn"],
+                      "log_std_init": float(policy["log_std_init"]),
+                      "ortho_init": bool(policy["ortho_init"])},
+    )  # fmt: skip
+
+
+def _policy_snapshot(ts: Any) -> dict[str, Any]:
+    """What the exported policy needs: the actor's weights and the observation statistics."""
+    snap = {"params": ts.actor_ts.params}
+    if hasattr(ts, "obs_rms_state"):
+        snap["obs_mean"], snap["obs_var"] = ts.obs_rms_state.mean, ts.obs_rms_state.var
+    return snap
+
+
+def train_function(algo: Any, plan: Schedule) -> Callable[[Any], tuple[Any, Any]]:
+    """key -> (final snapshot, snapshots every ``plan.chunk`` rollouts), to jit and vmap.
+
+    rejax's own ``train`` runs its evaluation callback between chunks; this loop takes
+    snapshots there instead (scored later by the exact numpy evaluation) and ends after
+    exactly the rollouts SB3 would train (``plan.rest`` after the last snapshot).
+    """
+    import jax
+
+    def iterate(ts: Any, n: int) -> Any:
+        return jax.lax.fori_loop(0, n, lambda _, t: algo.train_iteration(t), ts)
+
+    def run(key: Any) -> tuple[Any, Any]:
+        ts = algo.init_state(key)
+
+        def chunk(ts: Any, _: Any) -> tuple[Any, Any]:
+            ts = iterate(ts, plan.chunk)
+            return ts, _policy_snapshot(ts)
+
+        ts, snapshots = jax.lax.scan(chunk, ts, None, plan.chunks)
+        ts = iterate(ts, plan.rest) if plan.rest else ts
+        return _policy_snapshot(ts), snapshots
+
+    return run
+
+
+@dataclass
+class TrainResult:
+    """Per-seed snapshots (numpy, leading axis the seed) and the timings of the call."""
+
+    final: dict[str, Any]
+    snapshots: dict[str, Any]
+    compile_time_s: float
+    train_time_s: float
+
+
+def train_seeds(algo: Any, plan: Schedule, seeds: Sequence[int]) -> TrainResult:
+    """Train every seed in one jitted, vmapped call; compilation timed apart from training."""
+    import jax
+
+    keys = jax.numpy.stack([jax.random.PRNGKey(int(s)) for s in seeds])
+    start = time.perf_counter()
+    compiled = jax.jit(jax.vmap(train_function(algo, plan))).lower(keys).compile()
+    compile_time = time.perf_counter() - start
+    start = time.perf_counter()
+    final, snapshots = jax.block_until_ready(compiled(keys))
+    train_time = time.perf_counter() - start
+    to_numpy = lambda tree: jax.tree.map(np.asarray, tree)  # noqa: E731
+    return TrainResult(to_numpy(final), to_numpy(snapshots), compile_time, train_time)
+
+
+def flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, npt.NDArray[Any]]:
+    """A nested dict of arrays as ``{"a/b/c": array}`` (what ``np.savez`` stores)."""
+    flat: dict[str, npt.NDArray[Any]] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(flatten(value, f"{prefix}{key}/"))
+        else:
+            flat[f"{prefix}{key}"] = np.asarray(value)
+    return flat
+
+
+def seed_slice(tree: dict[str, Any], index: int) -> dict[str, Any]:
+    """One seed's (or one snapshot's) entry of arrays with a leading batch axis."""
+    return {k: seed_slice(v, index) if isinstance(v, dict) else np.asarray(v)[index]
+            for k, v in tree.items()}  # fmt: skip
+
+
+class NumpyPolicy:
+    """An exported JAX policy with SB3's ``predict``: the deterministic mean action in numpy.
+
+    ``weights`` is :func:`flatten` of a snapshot (``params/params/features/Dense_i``,
+    ``params/params/action_mean``, optional ``obs_mean``/``obs_var``): the forward pass is
+    rejax's, written out so that evaluating needs neither JAX nor rejax.
+    """
+
+    def __init__(
+        self,
+        weights: dict[str, npt.NDArray[Any]],
+        activation: str = "tanh",
+        observation_space: Any = None,
+    ) -> None:
+        self.weights = {k: np.asarray(v) for k, v in weights.items()}
+        self.activation = activation
+        base = "params/params/features/"
+        if observation_space is None:  # what AgentPolicy.bind checks: the input's shape
+            import gymnasium
+
+            n_obs = self.weights[f"{base}Dense_0/kernel"].shape[0]
+            observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+        self.observation_space = observation_space
+        n = len({k.split("/")[3] for k in self.weights if k.startswith(base)})
+        self.layers = [
+            (self.weights[f"{base}Dense_{i}/kernel"], self.weights[f"{base}Dense_{i}/bias"])
+            for i in range(n)
+        ]
+        head = "params/params/action_mean/"
+        self.head = (self.weights[f"{head}kernel"], self.weights[f"{head}bias"])
+
+    def mean_action(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        x = np.asarray(obs, dtype=np.float32).reshape(-1, self.observation_space.shape[0])
+        if "obs_mean" in self.weights:  # rejax's observation normalisation (no clipping)
+            x = (x - self.weights["obs_mean"]) / np.sqrt(self.weights["obs_var"] + 1e-8)
+        act = np.tanh if self.activation == "tanh" else (lambda v: np.maximum(v, 0.0))
+        for kernel, bias in self.layers:
+            x = act(x @ kernel + bias)
+        return np.clip(x @ self.head[0] + self.head[1], -1.0, 1.0).astype(np.float32)
+
+    def predict(
+        self,
+        observation: npt.ArrayLike,
+        state: Any = None,
+        episode_start: npt.ArrayLike | None = None,
+        deterministic: bool = True,
+    ) -> tuple[npt.NDArray[np.float32], Any]:
+        """SB3's signature; always the mean action (the policy as it is evaluated)."""
+        obs = np.asarray(observation, dtype=np.float32)
+        action = self.mean_action(obs)
+        return (action[0] if obs.ndim == 1 else action), state
+
+    def save(self, path: Path) -> None:
+        np.savez(path, activation=np.array(self.activation), **self.weights)
+
+    @classmethod
+    def load(cls, path: Path) -> NumpyPolicy:
+        with np.load(path) as data:
+            weights = {k: data[k] for k in data.files if k != "activation"}
+            activation = str(data["activation"])
+        return cls(weights, activation)
+
+
+def library_versions() -> dict[str, Any]:
+    """Versions of what a JAX run's numbers depend on, beside train.py's own list."""
+    from importlib import metadata
+
+    versions: dict[str, Any] = {}
+    for dist in ("jax", "jaxlib", "rejax", "flax", "optax", "gymnax"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            versions[dist] = None
+    return versions
+
+
+def _same_but_seed(plans: Sequence[Any]) -> None:
+    """One vmapped call trains one configuration: the plans may differ only in the seed."""
+    import dataclasses
+
+    ignore = {"seed", "run_dir"}
+    first = {k: v for k, v in dataclasses.asdict(plans[0]).items() if k not in ignore}
+    for plan in plans[1:]:
+        if {k: v for k, v in dataclasses.asdict(plan).items() if k not in ignore} != first:
+            raise ValueError("the seeds of one --backend jax call must share every other option")
+
+
+def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
+    """Train the plans' seeds in one call (what :func:`train_runs` scores and reports)."""
+    from training.runs import vehicle_of
+
+    _same_but_seed(plans)
+    plan = plans[0]
+    vehicle = vehicle_of(plan.env_id, plan.env_kwargs) or "quarter"
+    algo = make_algo(
+        vehicle, {**plan.env_kwargs, "obs_mode": plan.obs_mode}, plan.n_envs, plan.hyperparams,
+        norm_obs=plan.norm_obs, norm_reward=plan.norm_reward,
+    )  # fmt: skip
+    rollout, _ = rollout_size(plan.n_envs, plan.hyperparams)
+    steps = schedule(plan.total_timesteps, rollout, plan.eval_freq)
+    print(
+        f"rejax PPO: {len(plans)} seed(s) {[p.seed for p in plans]} in one jitted call, "
+        f"{steps.timesteps} steps each; compiling...", flush=True,
+    )  # fmt: skip
+    result = train_seeds(algo, steps, [p.seed for p in plans])
+    print(
+        f"compiled in {result.compile_time_s:.1f} s, trained in {result.train_time_s:.1f} s "
+        f"({steps.timesteps * len(plans) / result.train_time_s:.0f} steps/s, all seeds)",
+        flush=True,
+    )
+    return result, steps
+
+
+def _candidates(result: TrainResult, index: int, steps: Schedule, activation: str) -> list[Any]:
+    """(rollouts trained, policy) of seed ``index``: every snapshot, then the final policy."""
+    snapshots = seed_slice(result.snapshots, index)
+    out = [((j + 1) * steps.chunk, NumpyPolicy(flatten(seed_slice(snapshots, j)), activation))
+           for j in range(steps.chunks)]  # fmt: skip
+    if steps.rest:
+        final = NumpyPolicy(flatten(seed_slice(result.final, index)), activation)
+        out.append((steps.chunks * steps.chunk + steps.rest, final))
+    return out
+
+
+def _validate(plan: Any, candidates: list[Any]) -> tuple[list[dict[str, Any]], int]:
+    """The learning curve (train.py's points, the exact numpy validation) and the best index.
+
+    Without validation (``--eval-freq 0``) the curve is empty and the final policy chosen.
+    """
+    from training import runs
+
+    if not plan.eval_freq:
+        return [], len(candidates) - 1
+    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    curve: list[dict[str, Any]] = []
+    best = 0
+    for i, (rollouts, policy) in enumerate(candidates):
+        summary = runs._validation_summary(plan, runs._agent_spec(policy, plan, None))
+        curve.append({
+            "timesteps": rollouts * rollout_size(plan.n_envs, plan.hyperparams)[0],
+            "n_updates": rollouts * n_epochs,  # SB3's count for PPO: epochs
+            "optimality_ratio": summary["optimality_ratio"]["mean"],
+            "mean_cost": summary["mean_cost"]["mean"],
+        })  # fmt: skip
+        if curve[i]["optimality_ratio"] < curve[best]["optimality_ratio"]:
+            best = i
+        print(runs.validation_line(curve[i], curve[best]), flush=True)
+    return curve, best
+
+
+def _save_models(plan: Any, candidates: list[Any], best: int) -> str:
+    """final_model.npz, best_model.npz (with validation) and model.npz, the chosen one."""
+    candidates[-1][1].save(plan.run_dir / "final_model.npz")
+    chosen = candidates[best][1]
+    if plan.eval_freq:
+        chosen.save(plan.run_dir / "best_model.npz")
+    chosen.save(plan.run_dir / MODEL_FILE)
+    return _model_note(plan)
+
+
+def _training_section(
+    plan: Any, result: TrainResult, steps: Schedule, point: dict[str, Any], n_seeds: int
+) -> dict[str, Any]:
+    """The report's ``training`` section: the SB3 runs' keys, plus the backend's own."""
+    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    rollouts = steps.chunks * steps.chunk + steps.rest
+    return {
+        "algo": plan.algo, "obs_mode": plan.obs_mode, "backend": "jax", "library": "rejax",
+        "library_versions": library_versions(), "hyperparams": plan.hyperparams,
+        "hyperparams_overrides": plan.preset.get("hyperparams_overrides", {}),
+        "n_envs": plan.n_envs, "seed": plan.seed,
+        "total_timesteps_requested": plan.total_timesteps,
+        "total_timesteps_trained": steps.timesteps, "n_updates": rollouts * n_epochs,
+        # One call trained every seed: its time is shared, the rate is this seed's share.
+        "compile_time_s": result.compile_time_s, "train_time_s": result.train_time_s,
+        "seeds_in_call": n_seeds, "steps_per_s": steps.timesteps / result.train_time_s,
+        "steps_per_s_all_seeds": n_seeds * steps.timesteps / result.train_time_s,
+        "interrupted": False, "device": _jax_device(), "norm_obs": plan.norm_obs,
+        "norm_reward": plan.norm_reward, "model": _model_note(plan),
+        "model_timesteps": int(point["timesteps"]), "model_n_updates": int(point["n_updates"]),
+        "warnings": [],
+    }  # fmt: skip
+
+
+def _model_note(plan: Any) -> str:
+    return "best on validation roads" if plan.eval_freq else "final"
+
+
+def _jax_device() -> str:
+    import jax
+
+    return str(jax.devices()[0].platform)
+
+
+def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_seeds: int) -> Path:
+    """Seed ``index``'s run folder: validation, models, run_config, the exact final report."""
+    from baselines.evaluate import EVAL_SEED_BASE
+    from training import runs
+
+    start = time.perf_counter()
+    activation = {**POLICY_KWARGS, **plan.hyperparams.get("policy_kwargs", {})}["activation_fn"]
+    candidates = _candidates(result, index, steps, activation)
+    print(f"\nseed {plan.seed}: validating {len(candidates)} snapshot(s)", flush=True)
+    curve, best = _validate(plan, candidates)
+    _save_models(plan, candidates, best)
+    rollout = rollout_size(plan.n_envs, plan.hyperparams)[0]
+    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    point = (
+        curve[best]
+        if curve
+        else {"timesteps": steps.timesteps, "n_updates": steps.timesteps // rollout * n_epochs}
+    )
+    training = _training_section(plan, result, steps, point, n_seeds)
+    if steps.timesteps != plan.total_timesteps:
+        training["timesteps_note"] = runs.collection_step(plan)[1]
+    runs._write_run_config(plan, trained=training)
+    (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
+    document = runs.evaluate_run(
+        plan.run_dir, episodes=plan.final_episodes, seed_base=EVAL_SEED_BASE,
+        out_dir=plan.run_dir, progress=plan.progress, training=training,
+    )  # fmt: skip
+    document["training"]["evaluation_time_s"] = time.perf_counter() - start
+    runs._write_report(document, plan.run_dir)
+    return plan.run_dir
+
+
+def train_runs(plans: Sequence[Any]) -> list[Path]:
+    """``train.py --backend jax``: every seed in one call, then a run folder per seed."""
+    from training import runs
+
+    for plan in plans:
+        plan.run_dir.mkdir(parents=True, exist_ok=True)
+        runs._write_run_config(plan)
+    for note in runs.plan_notes(plans[0]):
+        print(f"note: {note}", flush=True)
+    result, steps = train_plans(plans)
+    return [write_run(plan, result, i, steps, len(plans)) for i, plan in enumerate(plans)]
