@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml constraints-cpu.txt
 install: $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 # The tests whose results must hold bit for bit on every x86-64 CPU, run again as an
 # AVX2-only CPU runs them (numpy's AVX2 loops, OpenBLAS's Haswell kernels, the compiled
@@ -30,8 +30,8 @@ CPU_PATH_TESTS := tests/test_road_determinism.py tests/test_synthesis_speed.py \
 AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell
 
 test-cpu-paths: $(STAMP)
-	$(AVX2) GYM_SUSPENSION_VECTOR_WIDTH=256 $(PY) -m pytest -q -p no:cacheprovider $(CPU_PATH_TESTS)
-	GYM_SUSPENSION_VECTOR_WIDTH=128 $(PY) -m pytest -q -p no:cacheprovider $(CPU_PATH_TESTS)
+	$(AVX2) GYM_SUSPENSION_VECTOR_WIDTH=256 $(PY) -m pytest -q -p no:cacheprovider -n 2 --dist loadfile $(CPU_PATH_TESTS)
+	GYM_SUSPENSION_VECTOR_WIDTH=128 $(PY) -m pytest -q -p no:cacheprovider -n 2 --dist loadfile $(CPU_PATH_TESTS)
 
 train: $(STAMP)
 	$(PY) train.py $(ARGS)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gym_suspension import ENV_ID
 from training.cli import dataclass_parser, option
 from training.presets import PRESETS, TRAINABLE_ALGORITHMS, TRAINABLE_ENV_IDS, TRAINABLE_OBS_MODES
 
@@ -38,7 +39,7 @@ class TrainArgs:
     """Command-line options of train.py (each field is one --flag)."""
 
     env_id: str = option(
-        "gym_suspension/QuarterCar-v0",
+        ENV_ID,
         "environment: the quarter car or a vehicle of the family",
         choices=TRAINABLE_ENV_IDS,
     )

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from baselines.policies import optimal_plan
-from gym_suspension import comfort
+from gym_suspension import ENV_ID, comfort
 from gym_suspension.dynamics import tire_force
 
 FloatArray = npt.NDArray[np.float64]
@@ -66,7 +66,7 @@ def make_env(env_kwargs: Mapping[str, Any], obs_mode: str) -> gym.Env:
     """The registered env with ``env_kwargs`` and the given observation mode."""
     kwargs = dict(env_kwargs)
     kwargs["obs_mode"] = obs_mode
-    return gym.make("gym_suspension/QuarterCar-v0", **kwargs)
+    return gym.make(ENV_ID, **kwargs)
 
 
 def rollout(env: gym.Env, policy: Any, road_seed: int, *, deterministic: bool = True) -> Trajectory:

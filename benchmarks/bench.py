@@ -496,8 +496,16 @@ def plain_table(rows: list[tuple[str, ...]]) -> str:
 
 
 def markdown_table(rows: list[tuple[str, ...]], results: dict[str, Any]) -> str:
-    """The table as README.md shows it, with the machine and the BLAS it ran on."""
-    lines = ["| " + " | ".join(HEADER[:-1]) + " | |", "|" + "---|" * len(HEADER)]
+    """The performance page: the table, with the machine and the BLAS it ran on."""
+    lines = [
+        "# Performance",
+        "",
+        'Written by `make bench ARGS="--markdown docs/performance.md"` (benchmarks/bench.py):',
+        "every ratio is against a reference measured in the same run, on the machine below.",
+        "",
+        "| " + " | ".join(HEADER[:-1]) + " | |",
+        "|" + "---|" * len(HEADER),
+    ]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     pools = ", ".join(
         f"{p['internal_api']} {p['version']} ({p['architecture']}, {p['num_threads']} threads)"
@@ -525,7 +533,7 @@ def main() -> None:
         "--smoke", action="store_true", help="check that it runs: 1 and 16 cars, no memory"
     )
     parser.add_argument("--json", type=Path, help="write the results here")
-    parser.add_argument("--markdown", type=Path, help="write the README's table here")
+    parser.add_argument("--markdown", type=Path, help="write the performance page here")
     parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--memory-steps", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()

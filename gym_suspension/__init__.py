@@ -16,18 +16,15 @@ from gym_suspension.params import QuarterCarParams
 from gym_suspension.road import RoadProfile
 from gym_suspension.vehicles.full import FullCarParams
 from gym_suspension.vehicles.half import HalfCarParams
+from gym_suspension.vehicles.registry import VEHICLES
 from gym_suspension.vehicles.tracked import TrackedVehicleParams
 
 __version__ = "0.1.0"
 
-ENV_ID = "gym_suspension/QuarterCar-v0"
+ENV_ID = VEHICLES["quarter"].env_id
 
-VEHICLE_ENV_IDS = {
-    "half": "gym_suspension/HalfCar-v0",
-    "full": "gym_suspension/FullCar-v0",
-    "tracked": "gym_suspension/TrackedVehicle-v0",
-}
-_VEHICLE_CLASSES = {"half": "HalfCar", "full": "FullCar", "tracked": "TrackedVehicle"}
+VEHICLE_ENV_IDS = {name: spec.env_id for name, spec in VEHICLES.items() if name != "quarter"}
+"""The family's ids beside the quarter car's :data:`ENV_ID` (from the vehicles' table)."""
 
 # Gymnasium's defaults (the passive env checker and order enforcing) stay on: tools that
 # inspect the made env expect them (skrl's wrap_env picks its wrapper from the classes). No
@@ -46,8 +43,10 @@ for _vehicle, _env_id in VEHICLE_ENV_IDS.items():
     if _env_id not in registry:
         register(  # as QuarterCar-v0: Gymnasium's default wrappers, no TimeLimit
             id=_env_id,
-            entry_point=f"gym_suspension.vehicle_env:{_VEHICLE_CLASSES[_vehicle]}Env",
-            vector_entry_point=f"gym_suspension.vehicle_vector:{_VEHICLE_CLASSES[_vehicle]}VectorEnv",
+            entry_point=f"gym_suspension.vehicle_env:{VEHICLES[_vehicle].class_name}Env",
+            vector_entry_point=(
+                f"gym_suspension.vehicle_vector:{VEHICLES[_vehicle].class_name}VectorEnv"
+            ),
             max_episode_steps=None,
         )
 __import__("gym_suspension.functional.registration", fromlist=["_"]).register_jax_envs()  # JAX ids

@@ -198,15 +198,9 @@ class VehicleVecEnv(SuspensionVecEnv):
 
     def __init__(self, vehicle: str, num_envs: int = 1, **kwargs: Any) -> None:
         from gym_suspension import vehicle_vector
+        from gym_suspension.vehicles.registry import vehicle_spec
 
-        classes = {
-            "quarter": vehicle_vector.QuarterCarFamilyVectorEnv,
-            "half": vehicle_vector.HalfCarVectorEnv,
-            "full": vehicle_vector.FullCarVectorEnv,
-            "tracked": vehicle_vector.TrackedVehicleVectorEnv,
-        }
-        if vehicle not in classes:
-            raise ValueError(f"vehicle must be one of {sorted(classes)}, got {vehicle!r}")
-        super().__init__(
-            classes[vehicle](num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
-        )
+        # the quarter car with the family's options: the family's quarter vector env
+        prefix = vehicle_spec(vehicle).class_name.replace("QuarterCar", "QuarterCarFamily")
+        cls = getattr(vehicle_vector, f"{prefix}VectorEnv")
+        super().__init__(cls(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))

@@ -340,7 +340,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make paper": make_paper,
     'make paper ARGS="--episodes 1 --quick"': make_paper,
     "make bench": make_bench,
-    'make bench ARGS="--markdown table.md"': make_bench,
+    'make bench ARGS="--markdown docs/performance.md"': make_bench,
     "make lint": make_lint,
     "python train.py": train(""),
     "python train.py --help": train_help,

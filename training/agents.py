@@ -80,7 +80,7 @@ class AgentPolicy:
             )
         mode = obs_mode or run_config.get("obs_mode", "state")
         if run_config.get("backend") == "jax":  # train.py --backend jax: an exported policy
-            from training.jax_backend import MODEL_FILE, NumpyPolicy
+            from training.numpy_policy import MODEL_FILE, NumpyPolicy
 
             path = run_dir / MODEL_FILE if path.is_dir() else path
             return cls(

@@ -32,79 +32,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-JAX_ALGORITHMS = ("ppo",)
-"""The algorithms ``--backend jax`` trains (rejax's SAC and TD3 are not wired in yet)."""
-
-PPO_HYPERPARAMS = {
-    "n_steps": 2048, "batch_size": 64, "n_epochs": 10, "learning_rate": 3e-4,
-    "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0,
-    "vf_coef": 0.5, "max_grad_norm": 0.5, "normalize_advantage": True,
-}  # fmt: skip
-"""SB3 PPO's defaults for the names the JAX backend translates (the others are refused)."""
-
-POLICY_KWARGS = {"net_arch": [64, 64], "log_std_init": 0.0, "ortho_init": True,
-                 "activation_fn": "tanh"}  # fmt: skip
-"""SB3 ``policy_kwargs`` the JAX backend translates, with SB3's defaults."""
-
-UNSUPPORTED_ENV_OPTIONS = ("bump_stops", "tire_contact", "param_ranges")
-"""Env options the JAX env does not port (event-driven or per-episode parameters)."""
-
-MODEL_FILE = "model.npz"
-"""A JAX run's policy: the actor's weights (and observation statistics) as numpy arrays."""
-
-
-def check_supported(algo: str, hyperparams: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
-    """Raise ValueError for what ``--backend jax`` cannot train, before any JAX import."""
-    if algo not in JAX_ALGORITHMS:
-        raise ValueError(
-            f"--backend jax trains {', '.join(JAX_ALGORITHMS)} only (rejax), got --algo "
-            f"{algo}; use --backend sb3 for it"
-        )
-    for name in UNSUPPORTED_ENV_OPTIONS:
-        if name in env_kwargs and env_kwargs[name] not in (False, None, "bilateral"):
-            raise ValueError(
-                f"--backend jax: the JAX env does not support {name}={env_kwargs[name]!r} "
-                "(bump stops, tyre lift-off and param_ranges are numpy-only); use --backend sb3"
-            )
-    unknown = sorted(set(hyperparams) - set(PPO_HYPERPARAMS) - {"policy_kwargs"})
-    unknown += sorted(set(hyperparams.get("policy_kwargs", {})) - set(POLICY_KWARGS))
-    if unknown:
-        raise ValueError(
-            f"--backend jax: hyperparameter(s) {unknown} have no rejax equivalent; it takes "
-            f"{sorted(PPO_HYPERPARAMS)} and policy_kwargs {sorted(POLICY_KWARGS)}"
-        )
-    policy = {**POLICY_KWARGS, **hyperparams.get("policy_kwargs", {})}
-    if not isinstance(policy["net_arch"], list) or policy["activation_fn"] not in ("tanh", "relu"):
-        raise ValueError(
-            "--backend jax: policy_kwargs net_arch must be a list of layer sizes (shared by "
-            "the policy and value networks) and activation_fn 'tanh' or 'relu'"
-        )
-    if not isinstance(hyperparams.get("learning_rate", 0.0), int | float):
-        raise ValueError("--backend jax: learning_rate must be a number (no schedules)")
-    if not hyperparams.get("normalize_advantage", True):
-        raise ValueError("--backend jax: rejax always normalises advantages")
-
-
-def check_env(vehicle: str, env_kwargs: dict[str, Any]) -> None:
-    """Build the JAX env once: its own checks (e.g. the road's FFT grid) raise ValueError."""
-    from gym_suspension.functional.gymnax_env import SuspensionGymnax
-
-    try:
-        SuspensionGymnax(vehicle, **env_kwargs)
-    except ValueError as e:
-        raise ValueError(f"--backend jax: {e}") from e
-
-
-def rollout_size(n_envs: int, hyperparams: dict[str, Any]) -> tuple[int, int]:
-    """Transitions per rollout and minibatches per epoch; the batch must divide the rollout."""
-    size = n_envs * int(hyperparams.get("n_steps", PPO_HYPERPARAMS["n_steps"]))
-    batch = int(hyperparams.get("batch_size", PPO_HYPERPARAMS["batch_size"]))
-    if size % batch:
-        raise ValueError(
-            f"--backend jax: batch_size {batch} must divide the rollout's {size} transitions "
-            "(n_envs x n_steps): rejax splits a rollout into equal minibatches"
-        )
-    return size, size // batch
+from training.jax_options import (
+    POLICY_KWARGS,
+    PPO_HYPERPARAMS,
+    library_versions,
+    rollout_size,
+)
+from training.numpy_policy import MODEL_FILE, NumpyPolicy
 
 
 @dataclass(frozen=True)
@@ -246,82 +180,6 @@ def seed_slice(tree: dict[str, Any], index: int) -> dict[str, Any]:
             for k, v in tree.items()}  # fmt: skip
 
 
-class NumpyPolicy:
-    """An exported JAX policy with SB3's ``predict``: the deterministic mean action in numpy.
-
-    ``weights`` is :func:`flatten` of a snapshot (``params/params/features/Dense_i``,
-    ``params/params/action_mean``, optional ``obs_mean``/``obs_var``): the forward pass is
-    rejax's, written out so that evaluating needs neither JAX nor rejax.
-    """
-
-    def __init__(
-        self,
-        weights: dict[str, npt.NDArray[Any]],
-        activation: str = "tanh",
-        observation_space: Any = None,
-    ) -> None:
-        self.weights = {k: np.asarray(v) for k, v in weights.items()}
-        self.activation = activation
-        base = "params/params/features/"
-        if observation_space is None:  # what AgentPolicy.bind checks: the input's shape
-            import gymnasium
-
-            n_obs = self.weights[f"{base}Dense_0/kernel"].shape[0]
-            observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-        self.observation_space = observation_space
-        n = len({k.split("/")[3] for k in self.weights if k.startswith(base)})
-        self.layers = [
-            (self.weights[f"{base}Dense_{i}/kernel"], self.weights[f"{base}Dense_{i}/bias"])
-            for i in range(n)
-        ]
-        head = "params/params/action_mean/"
-        self.head = (self.weights[f"{head}kernel"], self.weights[f"{head}bias"])
-
-    def mean_action(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        x = np.asarray(obs, dtype=np.float32).reshape(-1, self.observation_space.shape[0])
-        if "obs_mean" in self.weights:  # rejax's observation normalisation (no clipping)
-            x = (x - self.weights["obs_mean"]) / np.sqrt(self.weights["obs_var"] + 1e-8)
-        act = np.tanh if self.activation == "tanh" else (lambda v: np.maximum(v, 0.0))
-        for kernel, bias in self.layers:
-            x = act(x @ kernel + bias)
-        return np.clip(x @ self.head[0] + self.head[1], -1.0, 1.0).astype(np.float32)
-
-    def predict(
-        self,
-        observation: npt.ArrayLike,
-        state: Any = None,
-        episode_start: npt.ArrayLike | None = None,
-        deterministic: bool = True,
-    ) -> tuple[npt.NDArray[np.float32], Any]:
-        """SB3's signature; always the mean action (the policy as it is evaluated)."""
-        obs = np.asarray(observation, dtype=np.float32)
-        action = self.mean_action(obs)
-        return (action[0] if obs.ndim == 1 else action), state
-
-    def save(self, path: Path) -> None:
-        np.savez(path, activation=np.array(self.activation), **self.weights)
-
-    @classmethod
-    def load(cls, path: Path) -> NumpyPolicy:
-        with np.load(path) as data:
-            weights = {k: data[k] for k in data.files if k != "activation"}
-            activation = str(data["activation"])
-        return cls(weights, activation)
-
-
-def library_versions() -> dict[str, Any]:
-    """Versions of what a JAX run's numbers depend on, beside train.py's own list."""
-    from importlib import metadata
-
-    versions: dict[str, Any] = {}
-    for dist in ("jax", "jaxlib", "rejax", "flax", "optax", "gymnax"):
-        try:
-            versions[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            versions[dist] = None
-    return versions
-
-
 def _same_but_seed(plans: Sequence[Any]) -> None:
     """One vmapped call trains one configuration: the plans may differ only in the seed."""
     import dataclasses
@@ -383,7 +241,7 @@ def _validate(plan: Any, candidates: list[Any]) -> tuple[list[dict[str, Any]], i
     curve: list[dict[str, Any]] = []
     best = 0
     for i, (rollouts, policy) in enumerate(candidates):
-        summary = runs._validation_summary(plan, runs._agent_spec(policy, plan, None))
+        summary = runs.validation_summary(plan, runs.agent_spec(policy, plan, None))
         curve.append({
             "timesteps": rollouts * rollout_size(plan.n_envs, plan.hyperparams)[0],
             "n_updates": rollouts * n_epochs,  # SB3's count for PPO: epochs
@@ -461,14 +319,14 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
     training = _training_section(plan, result, steps, point, n_seeds)
     if steps.timesteps != plan.total_timesteps:
         training["timesteps_note"] = runs.collection_step(plan)[1]
-    runs._write_run_config(plan, trained=training)
+    runs.write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
     document = runs.evaluate_run(
         plan.run_dir, episodes=plan.final_episodes, seed_base=EVAL_SEED_BASE,
         out_dir=plan.run_dir, progress=plan.progress, training=training,
     )  # fmt: skip
     document["training"]["evaluation_time_s"] = time.perf_counter() - start
-    runs._write_report(document, plan.run_dir)
+    runs.write_run_report(document, plan.run_dir)
     return plan.run_dir
 
 
@@ -478,7 +336,7 @@ def train_runs(plans: Sequence[Any]) -> list[Path]:
 
     for plan in plans:
         plan.run_dir.mkdir(parents=True, exist_ok=True)
-        runs._write_run_config(plan)
+        runs.write_run_config(plan)
     for note in runs.plan_notes(plans[0]):
         print(f"note: {note}", flush=True)
     result, steps = train_plans(plans)

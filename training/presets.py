@@ -25,9 +25,9 @@ import copy
 import json
 from typing import Any
 
-from gym_suspension import VEHICLE_ENV_IDS
+from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 
-TRAINABLE_ENV_IDS = ("gym_suspension/QuarterCar-v0", *VEHICLE_ENV_IDS.values())
+TRAINABLE_ENV_IDS = (ENV_ID, *VEHICLE_ENV_IDS.values())
 """The quarter car and the vehicle family (each has analytic baselines and a J*)."""
 
 TRAINABLE_OBS_MODES = ("state", "preview", "full", "sensors")

@@ -38,7 +38,7 @@ from baselines.evaluate import (
 )
 from baselines.rollout import ControllerSpec, evaluate_controllers, summarize
 from baselines.vehicle_evaluate import parse_env_items
-from gym_suspension import VEHICLE_ENV_IDS
+from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.config import EnvConfig, make_config
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
 from training.agents import AgentPolicy, algorithm_class
@@ -53,7 +53,6 @@ from training.presets import (
 )
 
 VALIDATION_SEED_BASE = 2_000_000
-ENV_ID = "gym_suspension/QuarterCar-v0"
 DEFAULT_FINAL_EPISODES = 10
 DEFAULT_TORCH_THREADS = 1
 REEVALUATION_DIR = "reevaluation"
@@ -199,11 +198,11 @@ def _check_backend(
     if backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "jax":
-        from training import jax_backend
+        from training import jax_options
 
-        jax_backend.check_supported(algo, hyperparams, env_kwargs)
-        jax_backend.rollout_size(n_envs, hyperparams)
-        jax_backend.check_env(vehicle or "quarter", {**env_kwargs, "obs_mode": args.obs_mode})
+        jax_options.check_supported(algo, hyperparams, env_kwargs)
+        jax_options.rollout_size(n_envs, hyperparams)
+        jax_options.check_env(vehicle or "quarter", {**env_kwargs, "obs_mode": args.obs_mode})
     return backend
 
 
@@ -336,7 +335,7 @@ def _n_updates(model: Any) -> int:
     return int(getattr(model, "_n_updates", 0))
 
 
-def _agent_spec(model: Any, plan: RunPlan, normalizer: Any) -> ControllerSpec:
+def agent_spec(model: Any, plan: RunPlan, normalizer: Any) -> ControllerSpec:
     agent = AgentPolicy(
         model,
         algo=plan.algo,
@@ -387,8 +386,8 @@ def _callbacks(plan: RunPlan, curve: list[dict[str, Any]]) -> list[Any]:
 
         def validate(self) -> None:
             normalizer = self.model.get_vec_normalize_env()
-            spec = _agent_spec(self.model, plan, normalizer)
-            summary = _validation_summary(plan, spec)
+            spec = agent_spec(self.model, plan, normalizer)
+            summary = validation_summary(plan, spec)
             ratio = summary["optimality_ratio"]["mean"]
             cost = summary["mean_cost"]["mean"]
             self.logger.record("eval/optimality_ratio", ratio)
@@ -447,7 +446,7 @@ def train(plan: RunPlan) -> Path:
         tensorboard_log=tb,
         **sb3_kwargs(plan.hyperparams, int(venv.action_space.shape[0])),
     )
-    _write_run_config(plan)
+    write_run_config(plan)
     curve: list[dict[str, Any]] = []
     callbacks = _callbacks(plan, curve)
     validator = callbacks[0]
@@ -501,7 +500,7 @@ def train(plan: RunPlan) -> Path:
     }
     if done != plan.total_timesteps:
         training["timesteps_note"] = collection_step(plan)[1]
-    _write_run_config(plan, trained=training)
+    write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
     document = evaluate_run(
         plan.run_dir,
@@ -512,7 +511,7 @@ def train(plan: RunPlan) -> Path:
         training=training,
     )
     document["training"]["wall_time_s"] = time.perf_counter() - start
-    _write_report(document, plan.run_dir)
+    write_run_report(document, plan.run_dir)
     venv.close()
     return plan.run_dir
 
@@ -571,7 +570,7 @@ def _choose_model(run_dir: Path) -> str:
     return "best on validation roads" if best.exists() else "final"
 
 
-def _write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) -> None:
+def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) -> None:
     """run_config.json: how the agent was trained and how its final comparison is made.
 
     Written before training (``total_timesteps_trained`` still null) and again after it.
@@ -609,7 +608,8 @@ def _write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) -
         "versions": software_versions(),
     }
     if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
-        from training.jax_backend import MODEL_FILE, library_versions
+        from training.jax_options import library_versions
+        from training.numpy_policy import MODEL_FILE
 
         config.update(backend="jax", library="rejax")
         config["final_evaluation"]["model"] = MODEL_FILE
@@ -685,7 +685,7 @@ def evaluate_run(
     trajectories = document.pop("_trajectories")
     document["per_road"] = per_road_costs(trajectories, document["config"]["road_seeds"])
     _attach_training(document, run_dir, training)
-    _write_report(document, out)
+    write_run_report(document, out)
     from training import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
@@ -743,7 +743,7 @@ def vehicle_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str 
     return None
 
 
-def _validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
+def validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
     """The agent's metrics (mean over the validation roads) on the plan's env."""
     if vehicle_of(plan.env_id, plan.env_kwargs) is None:
         metrics, _ = evaluate_controllers(
@@ -787,7 +787,7 @@ def _evaluate_vehicle_run(
     )  # fmt: skip
     document.pop("_policies", None)
     _attach_training(document, run_dir, training)
-    _write_report(document, out)
+    write_run_report(document, out)
     from training import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
@@ -889,7 +889,7 @@ def reevaluate_run(
     return document
 
 
-def _write_report(document: Mapping[str, Any], out_dir: Path) -> None:
+def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
     """report.json / report.md, the Markdown with a section on the training."""
     env_id = document.get("config", {}).get("env_id", ENV_ID)
     if "vehicle" not in document.get("config", {}):  # the quarter car's own evaluation

@@ -30,17 +30,15 @@ from typing import Any
 
 import numpy as np
 
+from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
+
 SUITE_VERSION = "4"
 """Version of :data:`SUITE`; bump it whenever any task of the suite changes."""
 
-QUARTER_CAR = "gym_suspension/QuarterCar-v0"
+QUARTER_CAR = ENV_ID
 """The quarter car's env id."""
 
-HALF_CAR, FULL_CAR, TRACKED = (
-    "gym_suspension/HalfCar-v0",
-    "gym_suspension/FullCar-v0",
-    "gym_suspension/TrackedVehicle-v0",
-)
+HALF_CAR, FULL_CAR, TRACKED = (VEHICLE_ENV_IDS[v] for v in ("half", "full", "tracked"))
 """The vehicle family's env ids (their references come from
 :func:`baselines.vehicle_evaluate.vehicle_controllers`)."""
 

@@ -23,9 +23,9 @@ from gym_suspension.functional.observations import observe
 from gym_suspension.functional.pytrees import EnvState, to_device
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
 from gym_suspension.vehicle_observations import observation_space
+from gym_suspension.vehicles.registry import VEHICLES
 
-ENV_NAMES = {"quarter": "QuarterCarJax-v0", "half": "HalfCarJax-v0", "full": "FullCarJax-v0",
-             "tracked": "TrackedVehicleJax-v0"}  # fmt: skip
+ENV_NAMES = {name: spec.jax_env_id.split("/")[-1] for name, spec in VEHICLES.items()}
 
 
 class SuspensionGymnax(environment.Environment[EnvState, FunctionalParams]):

@@ -4,14 +4,9 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-JAX_ENV_IDS = {
-    "quarter": "gym_suspension/QuarterCarJax-v0",
-    "half": "gym_suspension/HalfCarJax-v0",
-    "full": "gym_suspension/FullCarJax-v0",
-    "tracked": "gym_suspension/TrackedVehicleJax-v0",
-}
-_CLASSES = {"quarter": "QuarterCar", "half": "HalfCar", "full": "FullCar",
-            "tracked": "TrackedVehicle"}  # fmt: skip
+from gym_suspension.vehicles.registry import VEHICLES
+
+JAX_ENV_IDS = {name: spec.jax_env_id for name, spec in VEHICLES.items()}
 _MODULE = "gym_suspension.functional.gymnasium_env"
 
 
@@ -21,7 +16,7 @@ def register_jax_envs() -> None:
     truncates at the road's end itself)."""
     for vehicle, env_id in JAX_ENV_IDS.items():
         if env_id not in registry:
-            name = _CLASSES[vehicle]
+            name = VEHICLES[vehicle].class_name
             register(
                 id=env_id,
                 entry_point=f"{_MODULE}:{name}JaxEnv",

@@ -1,4 +1,8 @@
-"""The vehicles of the family by name: parameter class, builder and env id."""
+"""The vehicles of the family by name: parameter class, builder, class name and env ids.
+
+The one table of env ids: the registrations (numpy and JAX), the SB3 adapter and the
+evaluations read them from here.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +23,13 @@ class VehicleSpec:
     module: str
     params_name: str
     builder_name: str
+    class_name: str
+    """Prefix of the vehicle's env classes (``HalfCar``: ``HalfCarEnv``, ``HalfCarVectorEnv``)."""
+
+    @property
+    def jax_env_id(self) -> str:
+        """The id of the vehicle's JAX env (``gym_suspension/HalfCarJax-v0``)."""
+        return f"gym_suspension/{self.class_name}Jax-v0"
 
     @property
     def params(self) -> type:
@@ -32,19 +43,19 @@ class VehicleSpec:
 VEHICLES: dict[str, VehicleSpec] = {
     "quarter": VehicleSpec(
         "quarter", "gym_suspension/QuarterCar-v0", "gym_suspension.vehicles.quarter",
-        "QuarterCarParams", "quarter_car",
+        "QuarterCarParams", "quarter_car", "QuarterCar",
     ),
     "half": VehicleSpec(
         "half", "gym_suspension/HalfCar-v0", "gym_suspension.vehicles.half", "HalfCarParams",
-        "half_car",
+        "half_car", "HalfCar",
     ),
     "full": VehicleSpec(
         "full", "gym_suspension/FullCar-v0", "gym_suspension.vehicles.full", "FullCarParams",
-        "full_car",
+        "full_car", "FullCar",
     ),
     "tracked": VehicleSpec(
         "tracked", "gym_suspension/TrackedVehicle-v0", "gym_suspension.vehicles.tracked",
-        "TrackedVehicleParams", "tracked_vehicle",
+        "TrackedVehicleParams", "tracked_vehicle", "TrackedVehicle",
     ),
 }  # fmt: skip
 
