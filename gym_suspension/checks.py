@@ -12,6 +12,7 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
 from gym_suspension.road import RoadProfile
+from gym_suspension.vehicles.roads import TrackRoads
 
 FloatArray = npt.NDArray[np.float64]
 RESET_OPTIONS = ("x0", "road", "road_seed", "reset_mask")
@@ -256,3 +257,20 @@ def chosen_road(
     if seed is not None:
         return road_from_seed(seed)
     return None
+
+
+def check_track_road(road: Any, config: Any, n_tracks: int, remedy: str) -> Any:
+    """The reset option ``road`` of a vehicle env, checked: a ``TrackRoads`` with the env's
+    number of tracks, frequencies and amplitudes (``config``'s); ``remedy`` says how to get
+    one (the env's ``road_from_seed``)."""
+    if not isinstance(road, TrackRoads):
+        raise TypeError(f"reset option road must be a TrackRoads, got {road!r}")
+    if road.n_tracks != n_tracks or not (
+        np.allclose(road.frequencies, config.frequencies, rtol=1e-12, atol=0.0)
+        and np.allclose(road.amplitudes, config.amplitudes, rtol=1e-12, atol=0.0)
+    ):
+        raise ValueError(
+            f"reset option road must have {n_tracks} track(s) and this env's "
+            f"frequencies and amplitudes; use {remedy}"
+        )
+    return road

@@ -59,7 +59,13 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from gym_suspension.checks import check_option_keys, check_road_seed, check_x0, chosen_road
+from gym_suspension.checks import (
+    check_option_keys,
+    check_road_seed,
+    check_track_road,
+    check_x0,
+    chosen_road,
+)
 from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
 from gym_suspension.vehicle_kernel import coerce_action, make_scalar_step
 from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
@@ -293,18 +299,8 @@ class VehicleEnv(gym.Env):
                           c.speed, c.road_length)  # fmt: skip
 
     def _check_road(self, road: Any) -> TrackRoads:
-        c = self._config
-        if not isinstance(road, TrackRoads):
-            raise TypeError(f"reset option road must be a TrackRoads, got {road!r}")
-        if road.n_tracks != self.vehicle.n_tracks or not (
-            np.allclose(road.frequencies, c.frequencies, rtol=1e-12, atol=0.0)
-            and np.allclose(road.amplitudes, c.amplitudes, rtol=1e-12, atol=0.0)
-        ):
-            raise ValueError(
-                f"reset option road must have {self.vehicle.n_tracks} track(s) and this env's "
-                "frequencies and amplitudes; use env.unwrapped.road_from_seed(seed)"
-            )
-        return road
+        return check_track_road(road, self._config, self.vehicle.n_tracks,
+                                "env.unwrapped.road_from_seed(seed)")  # fmt: skip
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

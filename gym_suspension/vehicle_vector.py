@@ -19,7 +19,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from gym_suspension.checks import check_road_seed, check_vector_args
+from gym_suspension.checks import check_road_seed, check_track_road, check_vector_args
 from gym_suspension.vector_cars import RoadTables, aligned_copy, check_road_dtype
 from gym_suspension.vector_options import ResetRequest, Road, parse_vector_options
 from gym_suspension.vector_step import VectorStep
@@ -229,17 +229,8 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
 
     def _check_road(self, road: Any) -> FloatArray:
         """The phases (n_tracks, h) of a road given as the reset option ``road``."""
-        c = self._config
-        if not isinstance(road, TrackRoads):
-            raise TypeError(f"reset option road must be a TrackRoads, got {road!r}")
-        if road.n_tracks != self.vehicle.n_tracks or not (
-            np.allclose(road.frequencies, c.frequencies, rtol=1e-12, atol=0.0)
-            and np.allclose(road.amplitudes, c.amplitudes, rtol=1e-12, atol=0.0)
-        ):
-            raise ValueError(
-                f"reset option road must have {self.vehicle.n_tracks} track(s) and this env's "
-                "frequencies and amplitudes; use env.road_from_seed(seed)"
-            )
+        road = check_track_road(road, self._config, self.vehicle.n_tracks,
+                                "env.road_from_seed(seed)")  # fmt: skip
         return road.phases
 
     def _reset_cars(self, request: ResetRequest) -> npt.NDArray[np.float32]:
