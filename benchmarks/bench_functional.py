@@ -1,4 +1,4 @@
-"""The JAX env's own step rate beside the compiled C step's vector env (issue 19).
+"""The JAX env's own step rate beside the compiled C step's vector env.
 
 For 1, 256 and 4096 vehicles of each vehicle: a jit-compiled ``lax.scan`` of 1000 steps of
 ``core.step`` vmapped over the vehicles (compile time apart), and the numpy vector env

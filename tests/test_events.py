@@ -1,4 +1,4 @@
-"""The event-driven step at simultaneous events and grazes (issue 18, item 2).
+"""The event-driven step at simultaneous events and grazes.
 
 Before the fix, guards crossing at one instant (the left and right stations on identical
 tracks, or the stations of a symmetric vehicle in pure heave) flipped each other back and
@@ -122,8 +122,8 @@ def some_pair_engaged(config: VehicleConfig) -> bool:
 # ----- simultaneous events ------------------------------------------------------------------
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_issues_full_car_on_identical_tracks_steps_on(seed: int) -> None:
-    """The issue's reproduction (stalled at step 8 with seed 1 here, step 11 with seed 0 on
-    the reporter's machine): now the left and right stops switch together."""
+    """A full car on identical tracks that once stalled (at step 8 with seed 1, step 11
+    with seed 0 on another machine): the left and right stops switch together."""
     env = FullCarEnv(**ISSUE)
     env.reset(seed=seed)
     bumps = 0
@@ -136,7 +136,7 @@ def test_the_issues_full_car_on_identical_tracks_steps_on(seed: int) -> None:
 
 
 def coherent_full_car(seed: int) -> tuple[VehicleConfig, np.ndarray, np.ndarray, np.ndarray]:
-    """The issue's full car on identical tracks at the configuration's level."""
+    """That full car on identical tracks, at the configuration's level."""
     config = VehicleConfig(vehicle="full", **ISSUE)
     rng = np.random.default_rng(seed)
     phases = draw_track_phases(rng, config.description.n_tracks, config.n_harmonics, True)
@@ -207,7 +207,7 @@ def test_a_graze_within_one_sample_is_located_not_flipped_back() -> None:
 
 
 def test_the_semi_active_half_car_found_by_fuzzing_steps_on() -> None:
-    """A single-guard stall of the issue's fuzz (the rear compression stop, leaving and
+    """A single-guard stall found by fuzzing (the rear compression stop, leaving and
     re-entering within one sample in step 12)."""
     env = HalfCarEnv(actuator="semi_active", bump_stops=True,
                      damping_range=(241.42814527328107, 1360.7744166189111),

@@ -130,7 +130,7 @@ def test_equal_to_numpy_x64(vehicle: str, actuator: str) -> None:
 
 
 # The two largest vehicles, between them the non-ideal actuators (every case is one
-# compile of seconds; the report of issue 19 lists every vehicle and actuator in float32).
+# compile of seconds; the x64 tests cover every vehicle and actuator).
 FLOAT32_CASES = [("full", "semi_active"), ("tracked", "lag")]
 
 

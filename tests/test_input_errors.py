@@ -1,5 +1,5 @@
-"""Input validation of the vehicle envs (issue 18, items 3, 5, 6, 8, 9, 10 and 11), and
-what the suite's fuzzer found of the same families afterwards (the last section).
+"""Input validation of the vehicle envs, and what the suite's fuzzer found of the same
+families (the last section).
 
 Each test holds for every vehicle, single and vector env, where the option exists there.
 """
@@ -305,7 +305,7 @@ def test_param_ranges_whose_ends_cannot_be_built_are_refused_by_name(
             make_env(**SHORT, param_ranges=ranges)
 
 
-# ===== Fuzzer findings after issue 18 ======================================================
+# ===== Fuzzer findings ====================================================================
 # tests/test_fuzz.py found these once the items above were fixed: the same families (an
 # absurd value refused with a misleading error or none, finite values that overflow, an
 # observation unit that is rounding).

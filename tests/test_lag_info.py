@@ -1,4 +1,4 @@
-"""Issue 17, item 8: with actuator lag, ``info["force"]`` is the force applied.
+"""With actuator lag, ``info["force"]`` is the force applied.
 
 The lag's force ``f`` follows the command with ``df/dt = (c - f) / tau``; from rest under
 a constant command ``c`` it is ``c (1 - exp(-t / tau))``. Every info entry describes the

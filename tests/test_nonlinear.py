@@ -1,4 +1,4 @@
-"""Bump stops and unilateral tyre contact (issue 10, item 5): the exact event-driven step.
+"""Bump stops and unilateral tyre contact : the exact event-driven step.
 
 The reference is scipy's solve_ivp (DOP853, rtol 1e-12) on the nonlinear vector field
 written directly from the physics (stop force ``-k (|s| - r) sign(s)`` beyond the rattle

@@ -1,4 +1,4 @@
-"""Semi-active dampers (issue 10 item 4): the actuator, its laws and its two references."""
+"""Semi-active dampers: the actuator, its laws and its two references."""
 
 from __future__ import annotations
 

@@ -111,8 +111,8 @@ def test_quarter_car_episode_parameters_follow_param_ranges() -> None:
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_assigning_max_force_raises(env_id: str) -> None:
-    """Issue 18, item 7: ``env.unwrapped.max_force = 1`` was silently ignored on the
-    vehicles (it landed in the instance; the step kept the limit it was built with)."""
+    """``env.unwrapped.max_force = 1`` raises: an assignment that landed in the instance
+    would be ignored (the step keeps the limit it was built with)."""
     env = gym.make(env_id, **SHORT)
     with pytest.raises(AttributeError, match="max_force is part of the configuration"):
         env.unwrapped.max_force = 1

@@ -1,4 +1,4 @@
-"""Robustness of the vector envs (issue 18): autoreset across consecutive terminations,
+"""Robustness of the vector envs: autoreset across consecutive terminations,
 options the family vector envs do not take, pickling and deepcopy.
 
 The reference is the single env: every car's episode must be the single env's on that
