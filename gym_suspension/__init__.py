@@ -12,6 +12,7 @@ from gymnasium.envs.registration import register, registry
 from gym_suspension.config import EnvConfig
 from gym_suspension.dynamics import CostWeights
 from gym_suspension.env import QuarterCarEnv
+from gym_suspension.functional.registration import register_jax_envs
 from gym_suspension.params import QuarterCarParams
 from gym_suspension.road import RoadProfile
 from gym_suspension.vehicles.full import FullCarParams
@@ -49,7 +50,7 @@ for _vehicle, _env_id in VEHICLE_ENV_IDS.items():
             ),
             max_episode_steps=None,
         )
-__import__("gym_suspension.functional.registration", fromlist=["_"]).register_jax_envs()  # JAX ids
+register_jax_envs()  # the JAX ids (jax is imported when one is made)
 
 __all__ = [
     "VEHICLE_ENV_IDS",

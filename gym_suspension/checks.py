@@ -167,25 +167,6 @@ def check_actions(actions: npt.ArrayLike, n: int) -> npt.NDArray[Any]:
     return a
 
 
-def add_final_step(
-    info: dict[str, Any], obs: npt.NDArray[np.float32], ended: npt.NDArray[np.intp]
-) -> None:
-    """Add Gymnasium's same-step autoreset entries for the cars ``ended``.
-
-    ``final_obs`` (object array, the final observation or None) and ``final_info`` (the
-    step's info arrays), each with its ``_`` mask, as SyncVectorEnv's SAME_STEP mode.
-    """
-    mask = np.zeros(obs.shape[0], dtype=bool)
-    mask[ended] = True
-    final_obs = np.full(obs.shape[0], None, dtype=object)
-    for i in ended.tolist():
-        final_obs[i] = obs[i].copy()
-    final_info: dict[str, Any] = {}
-    for key in INFO_KEYS:
-        final_info[key], final_info[f"_{key}"] = info[key].copy(), mask
-    info.update(final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask)
-
-
 def check_vector_args(
     num_envs: Any,
     render_mode: Any,

@@ -92,10 +92,13 @@ class RoadTables:
 
     def rows(self, k: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(d, r, p)`` of step k of every vehicle, float64 (a float32 table converted)."""
-        r, p = self.height[k], self.velocity[k]
-        if self.single:
-            r, p = r.astype(np.float64), p.astype(np.float64)
-        return self.disturbance[k], r, p
+        p = self.velocity[k]
+        return self.disturbance[k], self.heights(k), p.astype(np.float64) if self.single else p
+
+    def heights(self, k: int) -> FloatArray:
+        """The road heights ``r`` of step k of every vehicle, float64."""
+        r = self.height[k]
+        return r.astype(np.float64) if self.single else r
 
     def gather(
         self, steps: npt.NDArray[np.int64], cars: npt.NDArray[np.intp]

@@ -89,7 +89,7 @@ class VectorStep:
         k = int(self._steps[0])
         d, r, p = self._tables.rows(k)
         # Row k + 1: the road heights of the state observation after the step.
-        r_next = self._tables.rows(k + 1)[1] if self._road_obs else r
+        r_next = self._tables.heights(k + 1) if self._road_obs else r
         obs, reward, terminated, truncated, info, done = self._batch.episode_step(
             a, k, self._X, self._U, d, r, p, r_next, self._state_obs
         )

@@ -72,8 +72,9 @@ def forced_width(environ: Mapping[str, str] | None = None) -> int | None:
 
 if compiled is not None:
     compiled.threads(default_threads())
-    if forced_width() is not None:
-        compiled.vector_width(forced_width())  # ValueError if this CPU cannot run it
+    _width = forced_width()
+    if _width is not None:
+        compiled.vector_width(_width)  # ValueError if this CPU cannot run it
 
 
 CACHE_LINE = 64
