@@ -517,8 +517,7 @@ def markdown_table(rows: list[tuple[str, ...]], results: dict[str, Any]) -> str:
         f"One `make bench` run on {results['cpu']} ({results['blas']['cpus']} cores), "
         f"Python {results['python']}, numpy {results['numpy']}, gymnasium "
         f"{results['gymnasium']}; BLAS {pools}; {env}; compiled step with "
-        f"{results['kernel_vector_bits']}-bit vectors; load average "
-        f"{results['load_average'][0]:.2f} at the start.",
+        f"{results['kernel_vector_bits']}-bit vectors.",
     ]
     return "\n".join(lines) + "\n"
 
