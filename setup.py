@@ -20,8 +20,8 @@ def numpy_include() -> list[str]:
 setup(
     ext_modules=[
         Extension(
-            "gym_suspension._vehicle_kernel",
-            sources=["gym_suspension/_vehicle_kernel.c"],
+            "gym_suspension.physics._kernel",
+            sources=["gym_suspension/physics/_kernel.c"],
             include_dirs=numpy_include(),
             optional=True,
         ),

@@ -189,8 +189,8 @@ def semi_active_evaluation_controllers() -> Registry:
 # ----- which evaluation, with which defaults -----------------------------------------------
 def family_only_options() -> frozenset[str]:
     """Env options that only the family's code takes (actuator variants, nonlinear elements)."""
-    from gym_suspension.config import EnvConfig
-    from gym_suspension.vehicle_config import VehicleConfig
+    from gym_suspension.envs.config import VehicleConfig
+    from gym_suspension.envs.quarter_config import EnvConfig
 
     family = {f.name for f in dataclasses.fields(VehicleConfig)}
     return frozenset(family - {f.name for f in dataclasses.fields(EnvConfig)})

@@ -53,7 +53,7 @@ from baselines.rollout import (
 )
 from baselines.user_policy import AgentLoader, add_policy_arguments, cli_controllers
 from gym_suspension import ENV_ID
-from gym_suspension.config import make_config
+from gym_suspension.envs.quarter_config import make_config
 
 PAPER_SETTING: dict[str, Any] = {
     "road_standard": "paper",
@@ -185,7 +185,7 @@ def theorem1_report(config: Any, alphas: Sequence[float] = (0.0, 1.0)) -> dict[s
     Re eig(A - S P1) < -2 alpha.
     """
     from baselines.lq import exact_feedforward
-    from gym_suspension.road import exosystem_matrices
+    from gym_suspension.road.random_phase import exosystem_matrices
 
     m = config.model
     G, F = exosystem_matrices(config.frequencies)

@@ -16,7 +16,7 @@ from baselines.controllers import baseline_controllers
 from baselines.evaluation_common import EVAL_SEED_BASE, PAPER_LABELS, PAPER_SET
 from baselines.rollout import evaluate_controllers, summarize
 from gym_suspension import comfort
-from gym_suspension.config import make_config
+from gym_suspension.envs.quarter_config import make_config
 
 CONTROLLER_STYLES: dict[str, dict[str, str]] = {
     "passive": {"color": "0.45", "linestyle": "--"},

@@ -42,9 +42,9 @@ from baselines.vehicle_policies import (
     VehiclePreviewPolicy,
     VehicleSkyhookPolicy,
 )
-from gym_suspension.config import EnvConfig
-from gym_suspension.model import DiscreteModel
-from gym_suspension.vehicle_config import VehicleConfig
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.physics.quarter_model import DiscreteModel
 
 FloatArray = npt.NDArray[np.float64]
 

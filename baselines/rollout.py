@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from baselines.policies import optimal_plan
 from gym_suspension import ENV_ID, comfort
-from gym_suspension.dynamics import tire_force
+from gym_suspension.physics.quarter_dynamics import tire_force
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -40,9 +40,9 @@ import numpy.typing as npt
 from scipy.optimize import minimize
 
 from baselines.vehicle_control import road_lqr
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.step import controlled_outputs, stage_cost
 from gym_suspension.vehicles.semi_active import SemiActiveDamper
-from gym_suspension.vehicles.step import controlled_outputs, stage_cost
 
 FloatArray = npt.NDArray[np.float64]
 _FIXED_POINT_PASSES = 20  # of the clipped set in simulate(); then the sequential loop
@@ -156,7 +156,7 @@ def simulate(
 def episode_cost(
     model: VehicleModel, states: FloatArray, forces: FloatArray, heights: FloatArray
 ) -> FloatArray:
-    """Stage costs (T,) of the env (:func:`gym_suspension.vehicles.step.stage_cost`)."""
+    """Stage costs (T,) of the env (:func:`gym_suspension.physics.step.stage_cost`)."""
     y = controlled_outputs(model, states[:-1].T, forces.T, heights.T)
     return stage_cost(model, y, forces.T)
 

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from baselines.rollout import ControllerSpec
-from gym_suspension.config import OBS_MODES
+from gym_suspension.envs.quarter_config import OBS_MODES
 
 POLICY_FORMS = (
     "an object with predict(obs, state=None, episode_start=None, deterministic=True), a "

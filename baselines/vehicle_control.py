@@ -1,6 +1,6 @@
 """Analytic baselines of every vehicle of the family from one code (MIMO, delayed contacts).
 
-Everything here works on a :class:`~gym_suspension.vehicles.discrete.VehicleModel`, the
+Everything here works on a :class:`~gym_suspension.physics.discrete.VehicleModel`, the
 exact discrete model ``x_{k+1} = Ad x_k + Bd u_k + d_k`` of a
 :class:`~gym_suspension.vehicles.description.LinearVehicle` (n states, m actuators, q road
 contacts on ``n_tracks`` tracks), with the stage cost at the start of step k
@@ -74,9 +74,9 @@ from baselines.riccati import (
     lqr_solution,
     solve_stein,
 )
-from gym_suspension.dynamics import exosystem_transition, harmonic_input_gains
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.quarter_dynamics import exosystem_transition, harmonic_input_gains
 from gym_suspension.vehicles.description import LinearVehicle, TireForce
-from gym_suspension.vehicles.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
@@ -761,7 +761,7 @@ def preview_blocks(model: VehicleModel, offsets: FloatArray) -> list[tuple[Float
 def road_gains(model: VehicleModel, frequencies: npt.ArrayLike) -> ComplexArray:
     """``g`` (h, n, n_tracks): the step's response per unit road-velocity coefficient.
 
-    As ``model.gains`` (:mod:`gym_suspension.vehicles.discrete`) but at any frequencies
+    As ``model.gains`` (:mod:`gym_suspension.physics.discrete`) but at any frequencies
     (rad/s, > 0): ``d_k = Re(V e^{i w t_k} g_t)`` for track t's front road velocity
     ``Re(V e^{iwt})``.
     """

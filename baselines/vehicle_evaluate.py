@@ -75,7 +75,7 @@ from baselines.vehicle_policies import (
     episode_optimum,
 )
 from gym_suspension import comfort
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
 

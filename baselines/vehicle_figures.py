@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from baselines.figures import controller_style, legend_below, plain_log_axis, pyplot, save_figure
 from baselines.vehicle_control import Feedforward, heave_acc_psd, transmissibility
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
 Law = tuple[FloatArray, Feedforward | None]

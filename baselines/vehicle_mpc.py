@@ -58,7 +58,7 @@ from baselines.vehicle_control import (
     vehicle_lqr,
 )
 from baselines.vehicle_policies import VehiclePolicy
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -67,7 +67,8 @@ def _times_transition(X: FloatArray, frequencies: FloatArray, t: float) -> Float
     """``X e^{G t}`` for the exosystem ``dw/dt = G w`` (columns ``[xi; dxi]``), in closed form.
 
     ``e^{G t}`` rotates each harmonic: ``xi <- c xi + s / w dxi``, ``dxi <- -w s xi + c dxi``
-    with ``c, s = cos(w t), sin(w t)`` (:func:`gym_suspension.dynamics.exosystem_transition`),
+    with ``c, s = cos(w t), sin(w t)``
+    (:func:`gym_suspension.physics.quarter_dynamics.exosystem_transition`),
     so ``X e^{G t}`` costs two elementwise products instead of a dense power of ``Phi``.
     """
     M = frequencies.size

@@ -1,6 +1,6 @@
 """LQG from the ``sensors`` observation of any vehicle of the family.
 
-The ``sensors`` observation (:func:`gym_suspension.vehicle_observations.sensor_observation`)
+The ``sensors`` observation (:func:`gym_suspension.envs.observations.sensor_observation`)
 holds, over their passive RMS and with optional Gaussian noise, the vertical body
 acceleration above each actuator, ``Ca x_k + Da u_{k-1}`` (with the force applied over the
 previous step; the road acts on the wheels only), and each suspension deflection
@@ -59,8 +59,8 @@ from baselines.kalman import (
 )
 from baselines.vehicle_control import discrete_full_information, vehicle_exosystem
 from baselines.vehicle_policies import VehiclePolicy
-from gym_suspension.dynamics import exosystem_transition
-from gym_suspension.vehicle_config import VehicleConfig
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.physics.quarter_dynamics import exosystem_transition
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,7 +1,7 @@
 """The analytic baselines of the half car, full car and tracked vehicle as SB3-style policies.
 
 Every policy is built for one env of the family (``gym.make("gym_suspension/HalfCar-v0",
-...)``, or its ``unwrapped``, or the env's :class:`~gym_suspension.vehicle_config.VehicleConfig`)
+...)``, or its ``unwrapped``, or the env's :class:`~gym_suspension.envs.config.VehicleConfig`)
 and reads the observation scaling, the force limits and the model from it:
 
 | policy                       | obs_mode             | law                                       |
@@ -52,10 +52,10 @@ from baselines.vehicle_control import (
     theorem1,
     vehicle_exosystem,
 )
-from gym_suspension.config import OBS_MODES
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_observations import observation_space
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.observations import observation_space
+from gym_suspension.envs.quarter_config import OBS_MODES
+from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
 FULL_INFORMATION_FORMS = ("discrete", "exact", "published")

@@ -35,8 +35,8 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import gym_suspension  # noqa: E402,F401  (registers the env)
-from gym_suspension import vehicle_kernel  # noqa: E402
-from gym_suspension.vector import QuarterCarVectorEnv  # noqa: E402
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv  # noqa: E402
+from gym_suspension.physics import kernel as vehicle_kernel  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 CAR_COUNTS = (1, 16, 256, 4096, 65536)
@@ -197,7 +197,7 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     """The vector steps of the half car, full car and 6-station tracked vehicle at 4096
     vehicles against CartPoleVectorEnv (the full car's on one and two threads; alternating,
     best of repeats), and the full car's controller synthesis."""
-    from gym_suspension.vehicle_vector import (
+    from gym_suspension.envs.vector import (
         FullCarVectorEnv,
         HalfCarVectorEnv,
         TrackedVehicleVectorEnv,
@@ -344,8 +344,8 @@ def baselines(quick: bool) -> dict[str, float] | None:
         from baselines import lq, lq_discrete
     except ImportError:
         return None
-    from gym_suspension.config import make_config
-    from gym_suspension.road import RoadProfile
+    from gym_suspension.envs.quarter_config import make_config
+    from gym_suspension.road.random_phase import RoadProfile
 
     config = make_config({})
     m = config.model

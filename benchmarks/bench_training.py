@@ -91,7 +91,7 @@ def _timed(venv: Any) -> Any:
 def _vec_env(n_envs: int, seed: int = 0) -> Any:
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from gym_suspension.sb3 import QuarterCarVecEnv
+    from gym_suspension.envs.sb3 import QuarterCarVecEnv
 
     venv = QuarterCarVecEnv(num_envs=n_envs, obs_mode="state")
     venv.seed(seed)

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from gym_suspension.config import EnvConfig
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.env import QuarterCarEnv
+from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.functional.registration import register_jax_envs
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import RoadProfile
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.vehicles.full import FullCarParams
 from gym_suspension.vehicles.half import HalfCarParams
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 from gym_suspension.vehicles.registry import VEHICLES
 from gym_suspension.vehicles.tracked import TrackedVehicleParams
 
@@ -35,8 +35,8 @@ VEHICLE_ENV_IDS = {name: spec.env_id for name, spec in VEHICLES.items() if name 
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
-        entry_point="gym_suspension.env:QuarterCarEnv",
-        vector_entry_point="gym_suspension.vector:QuarterCarVectorEnv",
+        entry_point="gym_suspension.envs.quarter_env:QuarterCarEnv",
+        vector_entry_point="gym_suspension.envs.quarter_vector:QuarterCarVectorEnv",
         max_episode_steps=None,
     )
 
@@ -44,9 +44,9 @@ for _vehicle, _env_id in VEHICLE_ENV_IDS.items():
     if _env_id not in registry:
         register(  # as QuarterCar-v0: Gymnasium's default wrappers, no TimeLimit
             id=_env_id,
-            entry_point=f"gym_suspension.vehicle_env:{VEHICLES[_vehicle].class_name}Env",
+            entry_point=f"gym_suspension.envs.env:{VEHICLES[_vehicle].class_name}Env",
             vector_entry_point=(
-                f"gym_suspension.vehicle_vector:{VEHICLES[_vehicle].class_name}VectorEnv"
+                f"gym_suspension.envs.vector:{VEHICLES[_vehicle].class_name}VectorEnv"
             ),
             max_episode_steps=None,
         )

@@ -20,12 +20,12 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_suspension  # noqa: F401  (registers the env ids)
 from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.road import harmonic_amplitudes, harmonic_frequencies
-from gym_suspension.vehicle_config import make_vehicle_config
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.physics.discrete import VehicleModel, draw_track_phases, vehicle_inputs
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.road.random_phase import harmonic_amplitudes, harmonic_frequencies
 from gym_suspension.vehicles import full_car, half_car, tracked_vehicle
 from gym_suspension.vehicles.actuators import lag_state_name, with_actuator_lag
-from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases, vehicle_inputs
 
 ROAD = dict(speed=15.0, road_length=60.0, n_harmonics=12, dt=0.01)
 ENV_IDS = ("HalfCar-v0", "FullCar-v0", "TrackedVehicle-v0")
@@ -177,8 +177,8 @@ def test_lag_half_car_passes_the_checker_in_every_obs_mode(mode: str) -> None:
 
 
 def test_vector_env_with_lag_matches_the_single_env() -> None:
-    from gym_suspension.vehicle_env import VehicleEnv
-    from gym_suspension.vehicle_vector import HalfCarVectorEnv
+    from gym_suspension.envs.env import VehicleEnv
+    from gym_suspension.envs.vector import HalfCarVectorEnv
 
     vector = HalfCarVectorEnv(num_envs=2, actuator="lag", road_length=60.0)
     single = VehicleEnv(actuator="lag", road_length=60.0)

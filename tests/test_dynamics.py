@@ -1,4 +1,5 @@
-"""Tests for gym_suspension.dynamics: eq. (6) matrices, exact discretisation, costs."""
+"""Tests for gym_suspension.physics.quarter_dynamics: eq. (6) matrices, exact discretisation,
+costs."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
-from gym_suspension.dynamics import (
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.quarter_dynamics import (
     CostWeights,
     continuous_matrices,
     cost_matrices,
@@ -19,11 +21,10 @@ from gym_suspension.dynamics import (
     output_matrices,
     tire_force,
 )
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import RoadProfile
+from gym_suspension.physics.step import controlled_outputs, stage_cost, vehicle_step
+from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.vehicles import quarter_car
-from gym_suspension.vehicles.discrete import VehicleModel
-from gym_suspension.vehicles.step import controlled_outputs, stage_cost, vehicle_step
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 P = QuarterCarParams()
 

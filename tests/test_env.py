@@ -1,4 +1,5 @@
-"""Tests for gym_suspension.env.QuarterCarEnv: API, exact physics, rewards, options, config."""
+"""Tests for gym_suspension.envs.quarter_env.QuarterCarEnv: API, exact physics, rewards, options,
+config."""
 
 from __future__ import annotations
 
@@ -20,11 +21,11 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_suspension
 from gym_suspension import QuarterCarEnv
-from gym_suspension.config import EnvConfig
-from gym_suspension.dynamics import CostWeights, cost_matrices
-from gym_suspension.observations import unscale_full
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import ISO8608_CLASSES, PAPER_GRADES, RoadProfile
+from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.envs.quarter_observations import unscale_full
+from gym_suspension.physics.quarter_dynamics import CostWeights, cost_matrices
+from gym_suspension.road.random_phase import ISO8608_CLASSES, PAPER_GRADES, RoadProfile
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 ENV_ID = gym_suspension.ENV_ID
 OBS_MODES = ("state", "preview", "full", "sensors")
@@ -464,8 +465,8 @@ def test_gym_make_with_prior_import():
     assert isinstance(env.unwrapped, QuarterCarEnv)
     assert env.unwrapped.speed == 10.0
     spec = gym.spec(ENV_ID)
-    assert spec.entry_point == "gym_suspension.env:QuarterCarEnv"
-    assert spec.vector_entry_point == "gym_suspension.vector:QuarterCarVectorEnv"
+    assert spec.entry_point == "gym_suspension.envs.quarter_env:QuarterCarEnv"
+    assert spec.vector_entry_point == "gym_suspension.envs.quarter_vector:QuarterCarVectorEnv"
 
 
 # ----- actions --------------------------------------------------------------------------------

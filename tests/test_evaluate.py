@@ -199,7 +199,7 @@ def test_cli_bad_arguments_exit_nonzero_with_a_message(tmp_path: Path) -> None:
 
 def test_theorem1_report_flags_existence_and_the_finite_horizon_limit() -> None:
     from baselines.evaluate import theorem1_report
-    from gym_suspension.config import make_config
+    from gym_suspension.envs.quarter_config import make_config
 
     report = theorem1_report(make_config({}), alphas=(0.0, 1.0, 3.0))
     for key, entry in report.items():

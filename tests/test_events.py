@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import gym_suspension.vehicles.piecewise as piecewise
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_env import FullCarEnv, HalfCarEnv
-from gym_suspension.vehicles.discrete import draw_track_phases, vehicle_inputs
+import gym_suspension.physics.piecewise as piecewise
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.env import FullCarEnv, HalfCarEnv
+from gym_suspension.physics.discrete import draw_track_phases, vehicle_inputs
+from gym_suspension.physics.piecewise import EventLog
 from gym_suspension.vehicles.elements import force_columns, wheel_force_columns
-from gym_suspension.vehicles.piecewise import EventLog
 
 AGREEMENT = 1e-8
 """Largest difference from the reference, relative to each state's largest magnitude."""

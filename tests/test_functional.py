@@ -27,8 +27,8 @@ from gym_suspension.functional.export import functional_params  # noqa: E402
 from gym_suspension.functional.observations import observe  # noqa: E402
 from gym_suspension.functional.pytrees import to_device  # noqa: E402
 from gym_suspension.functional.registration import JAX_ENV_IDS  # noqa: E402
-from gym_suspension.road import RoadProfile  # noqa: E402
-from gym_suspension.vehicles.roads import TrackRoads  # noqa: E402
+from gym_suspension.road.random_phase import RoadProfile  # noqa: E402
+from gym_suspension.road.tracks import TrackRoads  # noqa: E402
 
 NUMPY_IDS = {"quarter": "gym_suspension/QuarterCar-v0", "half": "gym_suspension/HalfCar-v0",
              "full": "gym_suspension/FullCar-v0",

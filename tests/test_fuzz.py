@@ -39,12 +39,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import gym_suspension  # noqa: F401  (registers the envs)
-from gym_suspension.config import OBS_MODES
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.road import ROAD_STANDARDS, RoadProfile, road_classes
-from gym_suspension.vehicle_config import ACTUATOR_MODELS, TRACK_COHERENCES, VehicleConfig
-from gym_suspension.vehicle_vector import QuarterCarFamilyVectorEnv
+from gym_suspension.envs.config import ACTUATOR_MODELS, TRACK_COHERENCES, VehicleConfig
+from gym_suspension.envs.quarter_config import OBS_MODES
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.road.random_phase import ROAD_STANDARDS, RoadProfile, road_classes
 from gym_suspension.vehicles.elements import TIRE_CONTACTS
 from gym_suspension.vehicles.registry import VEHICLES
 from gym_suspension.vehicles.semi_active import DAMPER_FIELDS

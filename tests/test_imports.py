@@ -131,4 +131,4 @@ def test_the_graph_reads_deferred_and_relative_imports() -> None:
     assert "baselines.figures" in graph["baselines.evaluate"]
     assert "baselines.rollout" in graph["training.agents"]
     # A compiled extension is a module of its own, not its package.
-    assert "gym_suspension" not in graph["gym_suspension.vehicle_kernel"]
+    assert "gym_suspension" not in graph["gym_suspension.physics.kernel"]

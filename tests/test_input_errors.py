@@ -14,23 +14,23 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from gym_suspension.checks import NUM_ENVS_LIMIT, X0_LIMIT
-from gym_suspension.config import MAX_FORCE_LIMIT, REWARD_SCALE_LIMIT
-from gym_suspension.dynamics import WEIGHT_LIMIT, CostWeights
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.vector import QuarterCarVectorEnv
-from gym_suspension.vehicle_env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.vehicle_vector import (
+from gym_suspension.envs.checks import NUM_ENVS_LIMIT, X0_LIMIT
+from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
+from gym_suspension.envs.quarter_config import MAX_FORCE_LIMIT, REWARD_SCALE_LIMIT
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
+from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
     QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.physics.quarter_dynamics import WEIGHT_LIMIT, CostWeights
 from gym_suspension.vehicles.actuators import TIME_CONSTANT_RANGE
 from gym_suspension.vehicles.elements import BUMP_STOP_STIFFNESS_LIMIT
 from gym_suspension.vehicles.full import FullCarParams
 from gym_suspension.vehicles.half import HalfCarParams
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 from gym_suspension.vehicles.registry import vehicle_spec
 from gym_suspension.vehicles.tracked import TrackedVehicleParams
 

@@ -1,5 +1,5 @@
-"""The quarter car's compiled step (the family's ``_vehicle_kernel.c``) against the numpy
-reference step (:func:`gym_suspension.vehicles.step.vehicle_step`) and the exact affine map.
+"""The quarter car's compiled step (the family's ``physics/_kernel.c``) against the numpy
+reference step (:func:`gym_suspension.physics.step.vehicle_step`) and the exact affine map.
 
 The quarter car has one step of each kind, shared with every vehicle of the family; these
 tests hold its v1 behaviour (scalar info keys, clipping, errors) on both.
@@ -12,7 +12,7 @@ import pytest
 from gymnasium.error import ResetNeeded
 
 from gym_suspension import QuarterCarEnv
-from gym_suspension.vehicle_kernel import PythonScalarStep, compiled, make_scalar_step
+from gym_suspension.physics.kernel import PythonScalarStep, compiled, make_scalar_step
 
 pytestmark = pytest.mark.skipif(compiled is None, reason="C extension not built")
 
@@ -113,7 +113,7 @@ def test_compiled_step_errors_and_inputs() -> None:
 
 
 def test_numpy_step_serves_without_the_compiled_one(monkeypatch) -> None:
-    from gym_suspension import vehicle_kernel
+    from gym_suspension.physics import kernel as vehicle_kernel
 
     monkeypatch.setattr(vehicle_kernel, "compiled", None)
     env = QuarterCarEnv()
@@ -146,7 +146,7 @@ def test_observations_returned_earlier_do_not_change() -> None:
 @pytest.mark.parametrize("autoreset", ["NextStep", "SameStep"])
 def test_compiled_vector_step_equals_the_numpy_step(autoreset: str) -> None:
     """The vector env's compiled path (BatchStep) against its numpy path (vehicle_step)."""
-    from gym_suspension.vector import QuarterCarVectorEnv
+    from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 
     kwargs = {"road_length": 40.0, "autoreset_mode": autoreset, "rattle_space": 0.01}
     fast = QuarterCarVectorEnv(num_envs=130, **kwargs)  # more than two blocks of 64 cars
@@ -177,7 +177,7 @@ def test_compiled_vector_step_equals_the_numpy_step(autoreset: str) -> None:
 
 
 def test_compiled_vector_step_rejects_bad_actions_before_changing_state() -> None:
-    from gym_suspension.vector import QuarterCarVectorEnv
+    from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 
     env = QuarterCarVectorEnv(num_envs=3)
     env.reset(seed=0)

@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 import gym_suspension
-from gym_suspension import vehicle_kernel, vehicle_vector
-from gym_suspension.vector import QuarterCarVectorEnv
+from gym_suspension.envs import vector as vehicle_vector
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
+from gym_suspension.physics import kernel as vehicle_kernel
 from gym_suspension.vehicles.actuators import lag_state_name
 
 IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
@@ -157,7 +158,7 @@ def test_vector_env_reports_the_applied_force(env_id: str, path: str,
         pytest.skip("the compiled extension was not built")
     if path == "numpy":
         monkeypatch.setattr(vehicle_vector, "compiled", None)
-        monkeypatch.setattr("gym_suspension.vector.compiled", None)
+        monkeypatch.setattr("gym_suspension.envs.quarter_vector.compiled", None)
     env = vector_env(env_id, 3)
     if path == "compiled_general" and isinstance(env.unwrapped, QuarterCarVectorEnv):
         # One compiled path there: the family's quarter vector env has both.
@@ -185,7 +186,7 @@ def test_compiled_and_numpy_vector_steps_agree(
 ) -> None:
     fast = vector_env(env_id, 5)
     monkeypatch.setattr(vehicle_vector, "compiled", None)
-    monkeypatch.setattr("gym_suspension.vector.compiled", None)
+    monkeypatch.setattr("gym_suspension.envs.quarter_vector.compiled", None)
     slow = vector_env(env_id, 5)
     assert slow.unwrapped._batch is None
     actions = random_actions(fast.action_space.shape, 4)

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from gym_suspension.params import GRAVITY
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_env import VehicleEnv
-from gym_suspension.vehicle_vector import VehicleVectorEnv
-from gym_suspension.vehicles.discrete import draw_track_phases, vehicle_inputs
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.env import VehicleEnv
+from gym_suspension.envs.vector import VehicleVectorEnv
+from gym_suspension.physics.discrete import draw_track_phases, vehicle_inputs
+from gym_suspension.physics.piecewise import PiecewiseVehicle
 from gym_suspension.vehicles.elements import (
     BUMP_STOP_RATIO,
     force_columns,
@@ -23,7 +23,7 @@ from gym_suspension.vehicles.elements import (
     wheel_force_columns,
 )
 from gym_suspension.vehicles.full import full_car_mechanics
-from gym_suspension.vehicles.piecewise import PiecewiseVehicle
+from gym_suspension.vehicles.quarter_params import GRAVITY
 from gym_suspension.vehicles.tracked import tracked_mechanics
 
 ROUGH = {"road_class": "E", "speed": 30.0, "rattle_space": 0.02}
@@ -385,10 +385,10 @@ def test_evaluation_labels_the_linear_optimum_a_reference(tmp_path) -> None:
     "kwargs", [{"bump_stops": True}, {"tire_contact": "unilateral"}, {"actuator": "semi_active"}]
 )
 def test_the_quarter_cars_own_vector_env_refuses_what_it_cannot_step(kwargs: dict) -> None:
-    from gym_suspension.vector import QuarterCarVectorEnv
-    from gym_suspension.vehicle_vector import QuarterCarFamilyVectorEnv
+    from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
+    from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
 
-    wanted = "QuarterCarVectorEnv does not take .*use .*vehicle_vector.QuarterCarFamilyVectorEnv"
+    wanted = "QuarterCarVectorEnv does not take .*use .*envs.vector.QuarterCarFamilyVectorEnv"
     with pytest.raises(ValueError, match=wanted):
         QuarterCarVectorEnv(2, **kwargs)
     QuarterCarFamilyVectorEnv(2, **kwargs).reset(seed=0)  # the family's vector env takes it

@@ -35,7 +35,7 @@ from baselines.policies import (
     PassivePolicy,
 )
 from baselines.rollout import episode_metrics, rollout
-from gym_suspension.config import make_config
+from gym_suspension.envs.quarter_config import make_config
 
 ROAD_SEEDS = (101, 102)
 NOISE = (0.05, 5e-4)

@@ -29,7 +29,7 @@ def test_the_compiled_steps_are_optional_extensions() -> None:
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)]
     ext = [c for c in calls if getattr(c.func, "id", None) == "Extension"]
     names = [ast.literal_eval(c.args[0]) for c in ext]
-    assert names == ["gym_suspension._vehicle_kernel"]
+    assert names == ["gym_suspension.physics._kernel"]
     for call in ext:
         keywords = {k.arg: k.value for k in call.keywords}
         assert ast.literal_eval(keywords["optional"]) is True
@@ -40,7 +40,7 @@ def test_the_compiled_steps_are_optional_extensions() -> None:
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler: the Python steps run")
 def test_with_a_compiler_both_compiled_steps_are_built() -> None:
     # Otherwise the kernel tests would skip and the envs run their slower numpy steps.
-    from gym_suspension import vehicle_kernel
+    from gym_suspension.physics import kernel as vehicle_kernel
 
     assert vehicle_kernel.compiled is not None
 

@@ -1,4 +1,5 @@
-"""Tests for gym_suspension.params (Table 2 of the paper, validation, static load)."""
+"""Tests for gym_suspension.vehicles.quarter_params (Table 2 of the paper, validation, static
+load)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gym_suspension.params import GRAVITY, QuarterCarParams
+from gym_suspension.vehicles.quarter_params import GRAVITY, QuarterCarParams
 
 TABLE_2 = {
     "ms": 972.2,

@@ -27,8 +27,8 @@ from baselines.policies import (
     preview_velocity_map,
 )
 from baselines.rollout import Trajectory, episode_metrics, make_env, rollout
-from gym_suspension.config import OBS_MODES, make_config
-from gym_suspension.observations import observation_size
+from gym_suspension.envs.quarter_config import OBS_MODES, make_config
+from gym_suspension.envs.quarter_observations import observation_size
 
 ROAD_SEEDS = (101, 102)
 """Paired roads of the default env on which every baseline is compared."""

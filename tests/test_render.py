@@ -1,4 +1,4 @@
-"""Tests for gym_suspension.render (pygame side view of the quarter car)."""
+"""Tests for gym_suspension.envs.quarter_render (pygame side view of the quarter car)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import gym_suspension  # noqa: F401  (registers the env)
-from gym_suspension.render import HEIGHT, WIDTH
+from gym_suspension.envs.quarter_render import HEIGHT, WIDTH
 
 pytest.importorskip("pygame")
 
@@ -121,7 +121,7 @@ def test_render_without_mode_warns_and_returns_none() -> None:
 def test_missing_pygame_raises_dependency_not_installed(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from gym_suspension.render import SuspensionRenderer
+    from gym_suspension.envs.quarter_render import SuspensionRenderer
 
     env = make()
     monkeypatch.setitem(sys.modules, "pygame", None)

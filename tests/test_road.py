@@ -1,4 +1,5 @@
-"""Tests for gym_suspension.road: eq. (10), ISO 8608, PSD/RMS statistics, FFT sampling."""
+"""Tests for gym_suspension.road.random_phase: eq. (10), ISO 8608, PSD/RMS statistics, FFT
+sampling."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gym_suspension.road import (
+from gym_suspension.road.random_phase import (
     ISO8608_CLASSES,
     PAPER_GRADES,
     RoadProfile,

@@ -15,14 +15,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from gym_suspension.road import direct_series, harmonic_frequencies
-from gym_suspension.vector import QuarterCarVectorEnv
-from gym_suspension.vehicle_vector import (
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
+from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
     QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.road.random_phase import direct_series, harmonic_frequencies
 
 ROADS = {
     "fft": {"road_length": 60.0, "n_harmonics": 30},  # P = 300 steps, bins below P / 2
@@ -110,7 +110,7 @@ def test_direct_series_column_independent_and_exact() -> None:
 
 
 def test_forced_vector_width_is_read_and_checked() -> None:
-    from gym_suspension.vehicle_kernel import WIDTH_VARIABLE, forced_width
+    from gym_suspension.physics.kernel import WIDTH_VARIABLE, forced_width
 
     assert forced_width({}) is None and forced_width({WIDTH_VARIABLE: " "}) is None
     assert forced_width({WIDTH_VARIABLE: "256"}) == 256

@@ -26,10 +26,10 @@ from baselines.semi_active_best import (
     simulate,
 )
 from baselines.vehicle_evaluate import rollout, run_evaluation
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.vehicle_env import HalfCarEnv, VehicleEnv
-from gym_suspension.vehicle_vector import HalfCarVectorEnv, VehicleVectorEnv
+from gym_suspension.envs.env import HalfCarEnv, VehicleEnv
+from gym_suspension.envs.vector import HalfCarVectorEnv, VehicleVectorEnv
 from gym_suspension.vehicles.half import HalfCarParams
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 from gym_suspension.vehicles.registry import vehicle_spec
 from gym_suspension.vehicles.semi_active import (
     DEFAULT_DAMPING_RANGE,

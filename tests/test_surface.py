@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 import gym_suspension
-from gym_suspension.road import RoadProfile
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_env import CONFIG_FIELDS
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.env import CONFIG_FIELDS
+from gym_suspension.road.random_phase import RoadProfile
+from gym_suspension.road.tracks import TrackRoads
 from gym_suspension.vehicles.description import LinearVehicle
-from gym_suspension.vehicles.roads import TrackRoads
 
 IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
 SHORT = {"road_length": 20.0}  # 100 steps
@@ -228,7 +228,7 @@ def test_vector_envs_configuration_is_read_only(env_id: str) -> None:
     """The same mechanism on the vector envs (the quarter car's and the family's)."""
     envs = [gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT)]
     if env_id == gym_suspension.ENV_ID:
-        from gym_suspension.vehicle_vector import QuarterCarFamilyVectorEnv
+        from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
 
         envs.append(QuarterCarFamilyVectorEnv(2, **SHORT))
     for env in envs:

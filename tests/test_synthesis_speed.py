@@ -15,16 +15,21 @@ import numpy as np
 import pytest
 import scipy.fft
 
-from gym_suspension.road import direct_series, fft_period, harmonic_frequencies, harmonic_series
-from gym_suspension.vector import QuarterCarVectorEnv
-from gym_suspension.vehicle_config import make_vehicle_config
-from gym_suspension.vehicle_vector import (
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
+from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
     QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
-from gym_suspension.vehicles.discrete import VehicleInputs, vehicle_inputs
+from gym_suspension.physics.discrete import VehicleInputs, vehicle_inputs
+from gym_suspension.road.random_phase import (
+    direct_series,
+    fft_period,
+    harmonic_frequencies,
+    harmonic_series,
+)
 
 SHORT = {"road_length": 40.0}  # 200 steps: a road period of 200 steps, 201 rows
 VEHICLES = ("quarter", "half", "full", "tracked")

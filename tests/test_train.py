@@ -6,7 +6,7 @@ comparison against every baseline stays cheap. Runs start in pairs (the machine 
 cores; each run uses one torch thread) and are shared by the tests that read them. Their
 stdout is read line by line as it comes, with the time each line arrived.
 
-``--vector`` (the default) needs ``gym_suspension.sb3``; tests of vector runs skip while
+``--vector`` (the default) needs ``gym_suspension.envs.sb3``; tests of vector runs skip while
 that module is missing.
 """
 
@@ -107,7 +107,7 @@ RUNS["td3-hyper"] = Spec(
     False,
     "td3-hyper",
 )
-HAVE_SB3_VEC = importlib.util.find_spec("gym_suspension.sb3") is not None
+HAVE_SB3_VEC = importlib.util.find_spec("gym_suspension.envs.sb3") is not None
 
 
 def _env() -> dict[str, str]:
@@ -214,7 +214,7 @@ class RunBank:
 
     def get(self, key: str) -> Run:
         if RUNS[key].vector:
-            pytest.importorskip("gym_suspension.sb3")
+            pytest.importorskip("gym_suspension.envs.sb3")
         self._start(key)
         self._start(RUNS[key].partner)
         if key not in self.results:

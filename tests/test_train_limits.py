@@ -43,7 +43,7 @@ def test_the_family_vector_env_of_the_quarter_car_steps_like_its_single_env() ->
     import gymnasium as gym
     import numpy as np
 
-    from gym_suspension.sb3 import VehicleVecEnv
+    from gym_suspension.envs.sb3 import VehicleVecEnv
 
     venv = VehicleVecEnv("quarter", 2, actuator="semi_active")
     venv.seed(7)

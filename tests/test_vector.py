@@ -1,4 +1,5 @@
-"""Tests of the vector env (gym_suspension.vector) and its SB3 adapter (gym_suspension.sb3).
+"""Tests of the vector env (gym_suspension.envs.quarter_vector) and its SB3 adapter
+(gym_suspension.envs.sb3).
 
 The reference is the single env: car i of a vector env must behave exactly like a
 QuarterCarEnv driven over car i's road with car i's actions. Gymnasium 1.4's
@@ -18,12 +19,12 @@ from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
 
 import gym_suspension  # noqa: F401  (registers the env)
-from gym_suspension.config import make_config
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.vector import INFO_KEYS, QuarterCarVectorEnv
-from gym_suspension.vehicle_config import make_vehicle_config
-from gym_suspension.vehicle_observations import ObservationInputs, observe
-from gym_suspension.vehicles.discrete import vehicle_inputs
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.observations import ObservationInputs, observe
+from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.envs.quarter_vector import INFO_KEYS, QuarterCarVectorEnv
+from gym_suspension.physics.discrete import vehicle_inputs
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 SHORT = {"road_length": 40.0}  # 200 steps
@@ -400,7 +401,7 @@ def test_batched_inputs_and_observation_helpers() -> None:
 # ----- SB3 adapter ------------------------------------------------------------------------
 def test_sb3_adapter_same_step_semantics() -> None:
     pytest.importorskip("stable_baselines3")
-    from gym_suspension.sb3 import QuarterCarVecEnv
+    from gym_suspension.envs.sb3 import QuarterCarVecEnv
 
     env = QuarterCarVecEnv(3, road_length=1.0)
     venv = QuarterCarVectorEnv(3, road_length=1.0)
@@ -444,7 +445,7 @@ def test_sb3_ppo_with_vecnormalize_learns_a_few_updates() -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from gym_suspension.sb3 import QuarterCarVecEnv
+    from gym_suspension.envs.sb3 import QuarterCarVecEnv
 
     env = VecNormalize(VecMonitor(QuarterCarVecEnv(4, road_length=4.0)))
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=2, device="cpu", seed=0)

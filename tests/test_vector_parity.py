@@ -17,17 +17,17 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.vector_cars import RoadTables
-from gym_suspension.vehicle_config import make_vehicle_config
-from gym_suspension.vehicle_env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.vehicle_vector import (
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.envs.road_tables import RoadTables
+from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
     QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
-from gym_suspension.vehicles.roads import TrackRoads
+from gym_suspension.road.tracks import TrackRoads
 
 PAIRS = {
     "quarter": (QuarterCarFamilyVectorEnv, QuarterCarEnv),

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.vector import INFO_KEYS, QuarterCarVectorEnv
-from gym_suspension.vehicle_vector import (
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.envs.quarter_vector import INFO_KEYS, QuarterCarVectorEnv
+from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
     QuarterCarFamilyVectorEnv,
@@ -209,7 +209,7 @@ def _train_args(monkeypatch: pytest.MonkeyPatch, argv: list[str]) -> Any:
 def test_family_quarter_run_trains_on_randomised_cars(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, actuator: str
 ) -> None:
-    from gym_suspension.sb3 import SuspensionVecEnv
+    from gym_suspension.envs.sb3 import SuspensionVecEnv
     from training import runs
 
     env = [f'actuator="{actuator}"', 'param_ranges={"ms": [300, 3000]}']

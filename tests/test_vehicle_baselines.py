@@ -31,12 +31,12 @@ from baselines.vehicle_policies import (
     VehiclePreviewPolicy,
     VehicleSkyhookPolicy,
 )
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.vehicle_config import make_vehicle_config
-from gym_suspension.vehicle_env import VehicleEnv
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.env import VehicleEnv
+from gym_suspension.physics.discrete import VehicleModel, vehicle_inputs
+from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.vehicles import quarter_car
-from gym_suspension.vehicles.discrete import VehicleModel, vehicle_inputs
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 ROOT = Path(__file__).resolve().parents[1]
 IDS = ["gym_suspension/HalfCar-v0", "gym_suspension/FullCar-v0", "gym_suspension/TrackedVehicle-v0"]
@@ -194,7 +194,7 @@ class QuarterVehicleEnv(VehicleEnv):
 def test_generic_laws_are_the_quarter_cars_own() -> None:
     from baselines.lq import exact_feedforward, published_feedforward, published_gain
     from baselines.lq_discrete import clairvoyant_optimum, discrete_full_information
-    from gym_suspension.road import exosystem_matrices
+    from gym_suspension.road.random_phase import exosystem_matrices
 
     env = QuarterVehicleEnv(**SHORT)
     env.reset(options={"road_seed": 2})
@@ -568,7 +568,7 @@ def test_quarter_policies_are_the_family_laws_on_the_quarter_vehicle() -> None:
     from baselines.lq_discrete import discrete_full_information as quarter_full_information
     from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
     from baselines.riccati import continuous_lq, discrete_lqr
-    from gym_suspension.road import exosystem_matrices
+    from gym_suspension.road.random_phase import exosystem_matrices
 
     def config(mode: str) -> Any:
         return gym.make("gym_suspension/QuarterCar-v0", obs_mode=mode).unwrapped.config

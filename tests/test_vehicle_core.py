@@ -14,17 +14,17 @@ from gymnasium.utils.env_checker import check_env
 from scipy.integrate import solve_ivp
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from gym_suspension.config import make_config
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.env import QuarterCarEnv
-from gym_suspension.model import episode_inputs
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import harmonic_amplitudes, harmonic_frequencies
-from gym_suspension.vehicle_config import make_vehicle_config
-from gym_suspension.vehicle_env import VehicleEnv
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.env import VehicleEnv
+from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.physics.discrete import VehicleModel, draw_track_phases, vehicle_inputs
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.physics.quarter_model import episode_inputs
+from gym_suspension.physics.step import vehicle_step
+from gym_suspension.road.random_phase import harmonic_amplitudes, harmonic_frequencies
 from gym_suspension.vehicles import Contact, LinearVehicle, TireForce, quarter_car
-from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases, vehicle_inputs
-from gym_suspension.vehicles.step import vehicle_step
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 
 class QuarterVehicleEnv(VehicleEnv):

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_suspension
-from gym_suspension.vehicle_vector import VehicleVectorEnv
+from gym_suspension.envs.vector import VehicleVectorEnv
 
 IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
 MODES = ["state", "preview", "full", "sensors"]
@@ -110,7 +110,7 @@ def test_bad_options_are_refused_clearly(env_id, kwargs, error, match) -> None:
 
 
 def test_unknown_render_mode_is_refused() -> None:
-    from gym_suspension.vehicle_env import HalfCarEnv
+    from gym_suspension.envs.env import HalfCarEnv
 
     # The vehicles render (tests/test_vehicle_render.py); other modes are refused.
     with pytest.raises(ValueError, match="render_mode must be None or one of"):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import gym_suspension
-from gym_suspension import vehicle_kernel
-from gym_suspension.vehicle_vector import FullCarVectorEnv, VehicleVectorEnv
-from gym_suspension.vehicles.discrete import VehicleInputs
+from gym_suspension.envs.vector import FullCarVectorEnv, VehicleVectorEnv
+from gym_suspension.physics import kernel as vehicle_kernel
+from gym_suspension.physics.discrete import VehicleInputs
 
 IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
 SHORT = {"road_length": 20.0}  # 100 steps

@@ -1,4 +1,4 @@
-"""Tests for gym_suspension.vehicle_render (pygame side view of the vehicle family)."""
+"""Tests for gym_suspension.envs.render (pygame side view of the vehicle family)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from gymnasium.wrappers.common import PassiveEnvChecker
 
 import gym_suspension
-from gym_suspension.render import BODY, HEIGHT, PULL_DOWN, PUSH_UP, WIDTH
-from gym_suspension.vehicle_env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.vehicle_render import PANEL_X, VehicleRenderer
+from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
+from gym_suspension.envs.quarter_render import BODY, HEIGHT, PULL_DOWN, PUSH_UP, WIDTH
+from gym_suspension.envs.render import PANEL_X, VehicleRenderer
 
 pytest.importorskip("pygame")
 

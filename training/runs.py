@@ -39,8 +39,8 @@ from baselines.evaluate import (
 from baselines.rollout import ControllerSpec, evaluate_controllers, summarize
 from baselines.vehicle_evaluate import parse_env_items
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
-from gym_suspension.config import EnvConfig, make_config
-from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.quarter_config import EnvConfig, make_config
 from training.agents import AgentPolicy, algorithm_class
 from training.presets import (
     TRAINABLE_ALGORITHMS,
@@ -90,7 +90,7 @@ class RunPlan:
 
 def kernel_threads() -> int:
     """Threads the compiled vector step may use for 1024+ vehicles (1 without it)."""
-    from gym_suspension import vehicle_kernel
+    from gym_suspension.physics import kernel as vehicle_kernel
 
     return 1 if vehicle_kernel.compiled is None else int(vehicle_kernel.compiled.threads())
 
@@ -253,7 +253,7 @@ def make_training_env(plan: RunPlan) -> Any:
     kwargs = {**plan.env_kwargs, "obs_mode": plan.obs_mode}
     vehicle = vehicle_of(plan.env_id, plan.env_kwargs)
     if plan.vector:
-        from gym_suspension.sb3 import QuarterCarVecEnv, VehicleVecEnv
+        from gym_suspension.envs.sb3 import QuarterCarVecEnv, VehicleVecEnv
 
         if vehicle is None:
             venv = QuarterCarVecEnv(num_envs=plan.n_envs, **kwargs)
@@ -325,7 +325,7 @@ def software_versions() -> dict[str, Any]:
             versions[dist] = None
     # The compiled and the Python step agree only to rounding (README, "Training agents").
     versions["compiled_step"] = (
-        importlib.util.find_spec("gym_suspension._vehicle_kernel") is not None
+        importlib.util.find_spec("gym_suspension.physics._kernel") is not None
     )
     return versions
 

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from gym_suspension.vehicle_kernel import THREADS_VARIABLE
+from gym_suspension.physics.kernel import THREADS_VARIABLE
 from training.trial_files import REPO, RUN_NAME, TRIAL_FILE, now, read_json, write_json
 
 _VALIDATION = re.compile(

@@ -2,7 +2,7 @@
 
 One vehicle, no batch axis: ``jax.vmap`` batches it, ``jax.jit`` compiles it (``params``
 a pytree argument; its static fields fix the branches). The step is the numpy reference
-step's (:func:`gym_suspension.vehicles.step.vehicle_step`): ``x' = Ad x + Bd u + d_k``,
+step's (:func:`gym_suspension.physics.step.vehicle_step`): ``x' = Ad x + Bd u + d_k``,
 outputs ``y = C x + Du u + Dr r``, stage cost ``W y^2 + r |u|^2``, reward
 ``-reward_scale * cost``, all at the start of the step; the actuators of
 :mod:`gym_suspension.vehicles.actuators` (the lag is in ``Ad``, ``Bd``) and

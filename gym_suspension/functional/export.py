@@ -1,7 +1,7 @@
 """The arrays the JAX env runs on, exported once from the numpy side (no jax here).
 
-:func:`functional_params` reads a :class:`~gym_suspension.vehicle_config.VehicleConfig`
-(its exact discrete :class:`~gym_suspension.vehicles.discrete.VehicleModel`, observation
+:func:`functional_params` reads a :class:`~gym_suspension.envs.config.VehicleConfig`
+(its exact discrete :class:`~gym_suspension.physics.discrete.VehicleModel`, observation
 units and road spectrum) into a frozen :class:`FunctionalParams`: numpy arrays (the
 pytree's leaves) and a few static sizes and switches (its metadata, which fix shapes and
 branches under ``jax.jit``). The JAX side (:mod:`gym_suspension.functional.pytrees`)
@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.config import OBS_LIMIT
-from gym_suspension.road import fft_period
-from gym_suspension.vehicle_config import VehicleConfig
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_config import OBS_LIMIT
+from gym_suspension.road.random_phase import fft_period
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -40,7 +40,7 @@ class FunctionalParams:
     velocity under each contact (m, m/s) and the previewed heights (m, point-major).
 
     Shapes: n states, m actuators, q contacts, p outputs, ns suspension outputs, h
-    harmonics, T tracks. Units as in :class:`~gym_suspension.vehicles.discrete.VehicleModel`
+    harmonics, T tracks. Units as in :class:`~gym_suspension.physics.discrete.VehicleModel`
     (SI, forces in N, frequencies in rad/s, ``dt`` in s).
     """
 
@@ -118,7 +118,7 @@ def check_ported(config: VehicleConfig) -> int:
     """The road period ``P`` (steps) of ``config``, or a ValueError for what is numpy-only.
 
     Bump stops and unilateral tyres make the step event-driven (the exact piecewise
-    integrator of :mod:`gym_suspension.vehicles.piecewise`); ``param_ranges`` rebuilds
+    integrator of :mod:`gym_suspension.physics.piecewise`); ``param_ranges`` rebuilds
     the discrete model every episode; a road off the FFT grid needs the direct sum. None
     of these is in the JAX env.
     """

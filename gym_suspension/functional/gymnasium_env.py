@@ -18,12 +18,12 @@ from gymnasium.envs.functional_jax_env import FunctionalJaxEnv, FunctionalJaxVec
 from gymnasium.experimental.functional import FuncEnv
 from gymnasium.vector import AutoresetMode
 
+from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.observations import observation_space
 from gym_suspension.functional import core
 from gym_suspension.functional.export import FunctionalParams, functional_params
 from gym_suspension.functional.observations import observe
 from gym_suspension.functional.pytrees import EnvState, to_device
-from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_observations import observation_space
 
 # Compiled once per configuration (the params' static fields are part of the pytree).
 _initial = jax.jit(core.initial_state)

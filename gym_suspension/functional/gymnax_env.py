@@ -16,13 +16,13 @@ import jax
 import numpy as np
 from gymnax.environments import environment, spaces
 
+from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.observations import observation_space
 from gym_suspension.functional import core
 from gym_suspension.functional.export import FunctionalParams, functional_params
 from gym_suspension.functional.lazy_cond import lazy_where
 from gym_suspension.functional.observations import observe
 from gym_suspension.functional.pytrees import EnvState, to_device
-from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_observations import observation_space
 from gym_suspension.vehicles.registry import VEHICLES
 
 ENV_NAMES = {name: spec.jax_env_id.split("/")[-1] for name, spec in VEHICLES.items()}

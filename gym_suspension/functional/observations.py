@@ -1,4 +1,4 @@
-"""The JAX env's observations: the maps of :mod:`gym_suspension.vehicle_observations`.
+"""The JAX env's observations: the maps of :mod:`gym_suspension.envs.observations`.
 
 Every observation is float32, as the numpy env's (its observation space): computed in the
 default precision and cast at the end, so under ``jax_enable_x64`` the same state gives

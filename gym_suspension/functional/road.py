@@ -1,13 +1,13 @@
 """The episode's road on the device: phases from ``jax.random``, tables by one inverse FFT.
 
-The same sums as :func:`gym_suspension.vehicles.discrete.vehicle_inputs`: track t's road
+The same sums as :func:`gym_suspension.physics.discrete.vehicle_inputs`: track t's road
 velocity has the complex harmonic coefficients ``V_tj = a_j w_j e^{i theta_tj}``; the
 exact per-step input is ``d_k = Re(sum_j sum_t V_tj g_jt e^{i w_j t_k})``, the height
 under contact c is ``V e^{-i w tau_c} / (i w)``, its velocity ``V e^{-i w tau_c}``, the
 previewed heights ``V e^{i w tau} / (i w)``. Every harmonic sits on bin ``b_j`` of the
 period's grid (``w_j = b_j 2 pi / (P dt)``), so one period of every series is
 ``irfft(spectrum, P, norm="forward")`` with half of each coefficient in its bin, as
-numpy's :func:`gym_suspension.road.harmonic_series` computes it.
+numpy's :func:`gym_suspension.road.random_phase.harmonic_series` computes it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from gym_suspension.functional.export import FunctionalParams
 def draw_phases(key: jax.Array, params: FunctionalParams) -> jax.Array:
     """(n_tracks, h) phases uniform on [0, 2 pi) (rad): one draw per track, or one shared.
 
-    The distribution of :func:`gym_suspension.vehicles.discrete.draw_track_phases` (not its
+    The distribution of :func:`gym_suspension.physics.discrete.draw_track_phases` (not its
     numbers: those come from numpy's generator).
     """
     p = params

@@ -13,7 +13,7 @@ the envs, the compiled step, every baseline and the clairvoyant bound J*) works 
 on the augmented vehicle: the action becomes the force *command* ``u_cmd``.
 
 The lag is an option of the vehicle family's envs (``actuator="lag"`` and
-``actuator_time_constant`` of :class:`gym_suspension.vehicle_config.VehicleConfig`);
+``actuator_time_constant`` of :class:`gym_suspension.envs.config.VehicleConfig`);
 the quarter car's v1 env (``QuarterCar-v0``) keeps its ideal actuator.
 """
 

@@ -14,7 +14,7 @@ Both elements are forces the linear description already has a place for:
   tyre term is replaced by ``-L_c`` (the wheel's share of gravity is no longer carried).
 
 docs/nonlinear.md derives the static loads and the mode matrices of
-:mod:`gym_suspension.vehicles.piecewise`.
+:mod:`gym_suspension.physics.piecewise`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.checks import short_repr
+from gym_suspension.envs.checks import short_repr
 from gym_suspension.vehicles.actuators import lag_state_names
 from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.full import full_car_mechanics

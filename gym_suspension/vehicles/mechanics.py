@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.params import GRAVITY, real_number
 from gym_suspension.vehicles.description import Contact, LinearVehicle, TireForce
+from gym_suspension.vehicles.quarter_params import GRAVITY, real_number
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -2,16 +2,21 @@
 
 Deflection coordinates ``x = [xs - xu, xu - xr, dxs, dxu]``: the road enters through its
 velocity only, one contact, one actuator. The matrices are those of
-:mod:`gym_suspension.dynamics`, so every v1 number is unchanged.
+:mod:`gym_suspension.physics.quarter_dynamics`, so every v1 number is unchanged.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from gym_suspension.dynamics import OUTPUT_NAMES, STATE_NAMES, continuous_matrices, output_matrices
-from gym_suspension.params import QuarterCarParams
+from gym_suspension.physics.quarter_dynamics import (
+    OUTPUT_NAMES,
+    STATE_NAMES,
+    continuous_matrices,
+    output_matrices,
+)
 from gym_suspension.vehicles.description import Contact, LinearVehicle, TireForce
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 
 def quarter_car(params: QuarterCarParams | None = None) -> LinearVehicle:

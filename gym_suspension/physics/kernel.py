@@ -1,8 +1,8 @@
-"""The vehicles' step functions: compiled (``_vehicle_kernel.c``) or, without it, numpy.
+"""The vehicles' step functions: compiled (``physics/_kernel.c``) or, without it, numpy.
 
-Both come from one :class:`~gym_suspension.vehicles.discrete.VehicleModel`:
+Both come from one :class:`~gym_suspension.physics.discrete.VehicleModel`:
 :func:`kernel_constants` hands its matrices to the compiled step, and
-:class:`PythonScalarStep` runs :func:`gym_suspension.vehicles.step.vehicle_step` behind the
+:class:`PythonScalarStep` runs :func:`gym_suspension.physics.step.vehicle_step` behind the
 same interface (``step(action)``, ``get_state()``, ``set_state(x, k, u)``), so the env does
 not know which one it holds. The tests hold them equal.
 """
@@ -18,14 +18,14 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.config import OBS_LIMIT
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicles.discrete import VehicleInputs, VehicleModel
-from gym_suspension.vehicles.piecewise import piecewise_vehicle_step
-from gym_suspension.vehicles.step import vehicle_step
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_config import OBS_LIMIT
+from gym_suspension.physics.discrete import VehicleInputs, VehicleModel
+from gym_suspension.physics.piecewise import piecewise_vehicle_step
+from gym_suspension.physics.step import vehicle_step
 
 try:
-    from gym_suspension import _vehicle_kernel as compiled
+    from gym_suspension.physics import _kernel as compiled
 except ImportError:  # no compiler at install time: the numpy step below
     compiled = None
 

@@ -5,7 +5,7 @@ outputs, costs, per-harmonic road gains) as its analytic baselines read them
 (``env.unwrapped.model``, ``config.model``); :func:`episode_inputs` turns road phases
 into the per-step sequences of one or many episodes with a single inverse FFT. The envs
 step the family's model of the same car (``vehicle_model``,
-:class:`~gym_suspension.vehicles.discrete.VehicleModel`), whose matrices and road
+:class:`~gym_suspension.physics.discrete.VehicleModel`), whose matrices and road
 sequences are these bit for bit (tests/test_vehicle_core.py).
 """
 
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.dynamics import (
+from gym_suspension.physics.quarter_dynamics import (
     CostWeights,
     continuous_matrices,
     cost_matrices,
@@ -27,11 +27,11 @@ from gym_suspension.dynamics import (
     harmonic_input_gains,
     output_matrices,
 )
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import (
+from gym_suspension.road.random_phase import (
     harmonic_series,
     velocity_coefficients,
 )
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -43,7 +43,7 @@ class DiscreteModel:
     ``x_{k+1} = Ad x_k + Bd u_k + d_k`` where ``d_k`` is the exact integral of the road
     velocity over step k, ``y_c = C x + Du u``, stage cost ``x'Qx + 2x'Nu + u'Ru``.
     ``gains[j]`` maps harmonic j of the road velocity to ``d_k`` (see
-    :func:`gym_suspension.dynamics.harmonic_input_gains`).
+    :func:`gym_suspension.physics.quarter_dynamics.harmonic_input_gains`).
     """
 
     params: QuarterCarParams
@@ -153,7 +153,7 @@ def episode_inputs(
         Synthesise ``height`` and ``velocity`` in float32 (errors of about 1e-7 of their
         amplitude), for callers that store them so; disturbance and preview stay float64.
 
-    The sequences come from :func:`gym_suspension.road.harmonic_series`: inverse real
+    The sequences come from :func:`gym_suspension.road.random_phase.harmonic_series`: inverse real
     FFTs when the harmonics sit on the bins of a time grid (a road period is a whole
     number of steps), the exact direct sum otherwise. The arrays are time-first views.
     """

@@ -1,10 +1,10 @@
 """QuarterCarVectorEnv: ``QuarterCar-v0``'s vector env, v0's interface over the family's.
 
 The cars are the family's quarter vector env,
-:class:`~gym_suspension.vehicle_vector.QuarterCarFamilyVectorEnv` (its episodes, road
+:class:`~gym_suspension.envs.vector.QuarterCarFamilyVectorEnv` (its episodes, road
 tables, three autoreset modes, partial resets, compiled step); this module keeps only what
 v0 promises on top of it: the single quarter car env's keyword arguments (the ideal or lag
-actuator, no nonlinear elements), roads as :class:`~gym_suspension.road.RoadProfile`,
+actuator, no nonlinear elements), roads as :class:`~gym_suspension.road.random_phase.RoadProfile`,
 float info per car under the single env's keys, and road height and velocity tables in
 float32 (4096 cars' peak of a reset and an episode: 399 MB).
 """
@@ -17,14 +17,19 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
-from gym_suspension.checks import INFO_KEYS, check_actions, check_road_seed, parse_reset_options
-from gym_suspension.env import check_road, random_road
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import RoadProfile
-from gym_suspension.vector_options import ResetRequest
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_kernel import compiled  # noqa: F401  (tests switch it off here too)
-from gym_suspension.vehicle_vector import QuarterCarFamilyVectorEnv
+from gym_suspension.envs.checks import (
+    INFO_KEYS,
+    check_actions,
+    check_road_seed,
+    parse_reset_options,
+)
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_env import check_road, random_road
+from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
+from gym_suspension.envs.vector_options import ResetRequest
+from gym_suspension.physics.kernel import compiled  # noqa: F401  (tests switch it off here too)
+from gym_suspension.road.random_phase import RoadProfile
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -95,7 +100,7 @@ class QuarterCarVectorEnv(QuarterCarFamilyVectorEnv):
         if unsupported:
             raise ValueError(
                 f"QuarterCarVectorEnv does not take {', '.join(unsupported)}; use "
-                "gym_suspension.vehicle_vector.QuarterCarFamilyVectorEnv (the family's vector "
+                "gym_suspension.envs.vector.QuarterCarFamilyVectorEnv (the family's vector "
                 "env of the quarter car), which does"
             )
 

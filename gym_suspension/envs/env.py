@@ -1,8 +1,8 @@
 """Environments of the half car, the full car and the tracked vehicle.
 
 Every vehicle is a :class:`~gym_suspension.vehicles.LinearVehicle`; this one env class
-serves them all through the exact discrete model (:mod:`gym_suspension.vehicles.discrete`)
-and the numpy reference step (:mod:`gym_suspension.vehicles.step`).
+serves them all through the exact discrete model (:mod:`gym_suspension.physics.discrete`)
+and the numpy reference step (:mod:`gym_suspension.physics.step`).
 
 ## Description
 
@@ -45,7 +45,7 @@ when opted in (``terminate_on_bump_stop``, ``terminate_on_liftoff``).
 
 ## Arguments
 
-Those of ``QuarterCar-v0`` (see :class:`gym_suspension.env.QuarterCarEnv`) with the
+Those of ``QuarterCar-v0`` (see :class:`gym_suspension.envs.quarter_env.QuarterCarEnv`) with the
 vehicle's own ``params``, ``max_force`` as one limit or one per actuator, and, for the full
 car, ``track_coherence`` (0: independent tracks, 1: identical tracks).
 """
@@ -59,24 +59,24 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from gym_suspension.checks import (
+from gym_suspension.envs.checks import (
     check_option_keys,
     check_road_seed,
     check_track_road,
     check_x0,
     chosen_road,
 )
-from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_kernel import coerce_action, make_scalar_step
-from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
-from gym_suspension.vehicles.description import LinearVehicle
-from gym_suspension.vehicles.discrete import (
+from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.observations import ObservationInputs, observation_space, observe
+from gym_suspension.physics.discrete import (
     VehicleInputs,
     VehicleModel,
     draw_track_phases,
     vehicle_inputs,
 )
-from gym_suspension.vehicles.roads import TrackRoads
+from gym_suspension.physics.kernel import coerce_action, make_scalar_step
+from gym_suspension.road.tracks import TrackRoads
+from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.semi_active import semi_active_forces
 
 FloatArray = npt.NDArray[np.float64]
@@ -169,13 +169,13 @@ class VehicleEnv(gym.Env):
         self.render_mode = render_mode
         # Drawn after reset and each step (the quarter car, passing None here, draws itself).
         self._human = render_mode == "human"
-        self._renderer: Any = None  # gym_suspension.vehicle_render.VehicleRenderer, lazily
+        self._renderer: Any = None  # gym_suspension.envs.render.VehicleRenderer, lazily
         self._vehicle = config.description
         self.vehicle_model = config.vehicle_model  # the exact discrete model the step runs on
         m = self._vehicle.n_inputs
         self.action_space = spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
         self.observation_space = observation_space(config)
-        self._kernel: Any = None  # the episode's step function (see vehicle_kernel)
+        self._kernel: Any = None  # the episode's step function (see physics.kernel)
         self._inputs: VehicleInputs | None = None
         self._road: Any = None  # the episode's road (TrackRoads; the quarter car's RoadProfile)
         self._preview: npt.NDArray[np.float32] | None = None
@@ -241,7 +241,7 @@ class VehicleEnv(gym.Env):
     @property
     def model(self) -> Any:
         """The exact discrete model of this episode (a :class:`VehicleModel`; the quarter
-        car's env gives v1's :class:`~gym_suspension.model.DiscreteModel`)."""
+        car's env gives v1's :class:`~gym_suspension.physics.quarter_model.DiscreteModel`)."""
         return self.vehicle_model
 
     def cost_matrices(self) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -421,12 +421,12 @@ class VehicleEnv(gym.Env):
     # ----- rendering ------------------------------------------------------------------------
     def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
         """The frame (``rgb_array``: (400, 600, 3) uint8) or None (``human``: drawn in the
-        window); see :mod:`gym_suspension.vehicle_render` (pygame, the ``render`` extra)."""
+        window); see :mod:`gym_suspension.envs.render` (pygame, the ``render`` extra)."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
         self._require_reset()
-        from gym_suspension.vehicle_render import VehicleRenderer
+        from gym_suspension.envs.render import VehicleRenderer
 
         if self._renderer is None:
             self._renderer = VehicleRenderer(self._config, self.vehicle, self.render_mode)

@@ -23,8 +23,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.dynamics import CostWeights, discretize_inputs, harmonic_input_gains
-from gym_suspension.road import (
+from gym_suspension.physics.quarter_dynamics import (
+    CostWeights,
+    discretize_inputs,
+    harmonic_input_gains,
+)
+from gym_suspension.road.random_phase import (
     fft_series_period,
     harmonic_series,
     periodic_fill,
@@ -224,7 +228,8 @@ def vehicle_inputs(
     """The episode sequences for road phases ``phases`` (n_tracks, h, ...) (rad).
 
     Track t's road is ``sum_j a_j sin(w_j t + phases[t, j])``; each contact sees its
-    track's, delayed. All sequences come from :func:`gym_suspension.road.harmonic_series`
+    track's, delayed. All sequences come from
+    :func:`gym_suspension.road.random_phase.harmonic_series`
     (inverse real FFTs when the harmonics sit on the grid's bins). ``single_precision_road``
     synthesises ``height`` and ``velocity`` in float32, for callers that store them so.
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.dynamics import bump_stop
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.quarter_dynamics import bump_stop
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

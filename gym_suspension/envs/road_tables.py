@@ -2,7 +2,7 @@
 
 :class:`RoadTables` holds the per-step road inputs of every vehicle's episode, laid out
 time first so that step k reads one contiguous slice, synthesised by the family's
-:func:`~gym_suspension.vehicles.discrete.vehicle_inputs` (the single env's, so a vehicle's
+:func:`~gym_suspension.physics.discrete.vehicle_inputs` (the single env's, so a vehicle's
 inputs are the single env's on its road). The tables are filled for any subset of
 vehicles, so a partial reset or an autoreset regenerates only the vehicles that reset.
 """
@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicle_kernel import aligned_empty
-from gym_suspension.vehicles.discrete import VehicleInputs, VehicleModel, vehicle_inputs
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.physics.discrete import VehicleInputs, VehicleModel, vehicle_inputs
+from gym_suspension.physics.kernel import aligned_empty
 
 FloatArray = npt.NDArray[np.float64]
 Cars = slice | npt.NDArray[np.intp]

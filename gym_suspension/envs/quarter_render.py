@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.error import DependencyNotInstalled
 
-from gym_suspension.config import EnvConfig
+from gym_suspension.envs.quarter_config import EnvConfig
 
 WIDTH, HEIGHT = 600, 400
 CAR_SCALE = 100.0  # px/m of the schematic car
@@ -185,7 +185,8 @@ class Canvas:
 
 
 class SuspensionRenderer(Canvas):
-    """Draws a :class:`~gym_suspension.env.QuarterCarEnv` with pygame (see :class:`Canvas`
+    """Draws a :class:`~gym_suspension.envs.quarter_env.QuarterCarEnv` with pygame (see
+    :class:`Canvas`
     for the two render modes)."""
 
     caption = "gym_suspension QuarterCar"

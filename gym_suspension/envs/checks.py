@@ -11,8 +11,8 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
-from gym_suspension.road import RoadProfile
-from gym_suspension.vehicles.roads import TrackRoads
+from gym_suspension.road.random_phase import RoadProfile
+from gym_suspension.road.tracks import TrackRoads
 
 FloatArray = npt.NDArray[np.float64]
 RESET_OPTIONS = ("x0", "road", "road_seed", "reset_mask")

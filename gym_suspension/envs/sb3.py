@@ -1,7 +1,7 @@
 """Stable-Baselines3 adapter: the vector env as an SB3 ``VecEnv`` with same-step autoreset.
 
 ``QuarterCarVecEnv(num_envs, **kwargs)`` steps all cars with one call to
-:class:`~gym_suspension.vector.QuarterCarVectorEnv` instead of one Python env per car
+:class:`~gym_suspension.envs.quarter_vector.QuarterCarVectorEnv` instead of one Python env per car
 (``DummyVecEnv``), and speaks SB3's API: ``step`` returns ``(obs, rewards float32,
 dones, infos)`` with one info dict per car; a car that is done is reset in the same step,
 its final observation in ``infos[i]["terminal_observation"]`` and
@@ -30,7 +30,7 @@ except ImportError as e:  # pragma: no cover - depends on the installed extras
         'stable-baselines3 is not installed, run `pip install "gym-suspension[train]"`'
     ) from e
 
-from gym_suspension.vector import QuarterCarVectorEnv
+from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 
 __all__ = ["QuarterCarVecEnv", "SuspensionVecEnv", "VehicleVecEnv"]
 
@@ -197,7 +197,7 @@ class VehicleVecEnv(SuspensionVecEnv):
     "quarter" for the quarter car with the family's options)."""
 
     def __init__(self, vehicle: str, num_envs: int = 1, **kwargs: Any) -> None:
-        from gym_suspension import vehicle_vector
+        from gym_suspension.envs import vector as vehicle_vector
         from gym_suspension.vehicles.registry import vehicle_spec
 
         # the quarter car with the family's options: the family's quarter vector env

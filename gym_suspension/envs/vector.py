@@ -1,9 +1,9 @@
-"""The batched twin of :class:`~gym_suspension.vehicle_env.VehicleEnv`: many vehicles, one step.
+"""The batched twin of :class:`~gym_suspension.envs.env.VehicleEnv`: many vehicles, one step.
 
 The state of all vehicles is kept as (n, num_envs) float64 and stepped by the same array
-functions as the single env (:mod:`gym_suspension.vector_step`); each vehicle's whole
+functions as the single env (:mod:`gym_suspension.envs.vector_step`); each vehicle's whole
 episode of road inputs is synthesised at its reset into the road tables
-(:class:`gym_suspension.vector_cars.RoadTables`). This module holds the episodes: the
+(:class:`gym_suspension.envs.road_tables.RoadTables`). This module holds the episodes: the
 reset options, each vehicle's road, parameters and step index, and the observations.
 """
 
@@ -19,17 +19,17 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from gym_suspension.checks import check_road_seed, check_track_road, check_vector_args
-from gym_suspension.vector_cars import RoadTables, aligned_copy, check_road_dtype
-from gym_suspension.vector_options import ResetRequest, Road, parse_vector_options
-from gym_suspension.vector_step import VectorStep
-from gym_suspension.vehicle_config import VehicleConfig, make_vehicle_config
-from gym_suspension.vehicle_env import expose_configuration
-from gym_suspension.vehicle_kernel import aligned_zeros, compiled, kernel_constants
-from gym_suspension.vehicle_observations import ObservationInputs, observation_space, observe
-from gym_suspension.vehicles.discrete import VehicleModel, draw_track_phases
-from gym_suspension.vehicles.piecewise import ContactRoad
-from gym_suspension.vehicles.roads import TrackRoads
+from gym_suspension.envs.checks import check_road_seed, check_track_road, check_vector_args
+from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
+from gym_suspension.envs.env import expose_configuration
+from gym_suspension.envs.observations import ObservationInputs, observation_space, observe
+from gym_suspension.envs.road_tables import RoadTables, aligned_copy, check_road_dtype
+from gym_suspension.envs.vector_options import ResetRequest, Road, parse_vector_options
+from gym_suspension.envs.vector_step import VectorStep
+from gym_suspension.physics.discrete import VehicleModel, draw_track_phases
+from gym_suspension.physics.kernel import aligned_zeros, compiled, kernel_constants
+from gym_suspension.physics.piecewise import ContactRoad
+from gym_suspension.road.tracks import TrackRoads
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -107,7 +107,7 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
 
     def _init_episodes(self, config: VehicleConfig, n: int) -> None:
         v = self.vehicle
-        # The compiled step's arrays start at cache lines (see vehicle_kernel.aligned_empty).
+        # The compiled step's arrays start at cache lines (see physics.kernel.aligned_empty).
         self._X = aligned_zeros((v.n_states, n))
         self._U = aligned_zeros((v.n_inputs, n))  # the last forces (N)
         self._steps = np.zeros(n, dtype=np.int64)
@@ -337,7 +337,8 @@ class QuarterCarFamilyVectorEnv(VehicleVectorEnv):
 
     The family's vector env of the quarter car, as :class:`HalfCarVectorEnv` is the half
     car's; the name is kept for the code that uses it.
-    :class:`~gym_suspension.vector.QuarterCarVectorEnv` (``QuarterCar-v0``'s vector entry
+    :class:`~gym_suspension.envs.quarter_vector.QuarterCarVectorEnv` (``QuarterCar-v0``'s vector
+    entry
     point) is this env behind v0's interface: float info per car, ``RoadProfile`` roads,
     float32 road tables, the ideal or lag actuator without nonlinear elements.
     """

@@ -1,7 +1,7 @@
 """The vector env's step: every vehicle's step k, the info, the autoresets.
 
 :class:`VectorStep` is the step side of
-:class:`~gym_suspension.vehicle_vector.VehicleVectorEnv` (which holds the episodes, the
+:class:`~gym_suspension.envs.vector.VehicleVectorEnv` (which holds the episodes, the
 road tables and the observations). Two paths give the same numbers: the common step, one
 call of the compiled ``BatchStep.episode_step`` when every vehicle is at the same step and
 none resets (the fast path of shared parameters), and the general step for the rest
@@ -18,10 +18,10 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
-from gym_suspension.vehicle_config import VehicleConfig
-from gym_suspension.vehicles.piecewise import piecewise_vehicle_step
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.physics.piecewise import piecewise_vehicle_step
+from gym_suspension.physics.step import StepResult, vehicle_step
 from gym_suspension.vehicles.semi_active import semi_active_forces
-from gym_suspension.vehicles.step import StepResult, vehicle_step
 
 FloatArray = npt.NDArray[np.float64]
 StepReturn = tuple[Any, Any, Any, Any, dict[str, Any]]

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.road import RoadProfile
+from gym_suspension.road.random_phase import RoadProfile
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -16,15 +16,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.model import DiscreteModel
-from gym_suspension.params import QuarterCarParams, real_number
-from gym_suspension.road import (
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.physics.quarter_model import DiscreteModel
+from gym_suspension.road.random_phase import (
     ROAD_STANDARDS,
     harmonic_amplitudes,
     harmonic_frequencies,
     road_classes,
 )
+from gym_suspension.vehicles.quarter_params import QuarterCarParams, real_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,7 +69,7 @@ def force_limit(label: str, value: Any) -> float:
 
 REWARD_SCALE_LIMIT = 1e4
 """Largest ``reward_scale`` taken: 1000 times the default. With every other option inside
-its range (x0 and max_force <= 1e7, weights <= :data:`~gym_suspension.dynamics.
+its range (x0 and max_force <= 1e7, weights <= :data:`~gym_suspension.physics.quarter_dynamics.
 WEIGHT_LIMIT`, bump stops <= 1e8 N/m) a stage cost stays below ~1e33, so a reward stays
 below ~1e37: finite in float32 too (an RL library's reward buffer)."""
 

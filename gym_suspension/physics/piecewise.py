@@ -14,7 +14,8 @@ particular solution of the road, ``x_p(t) = Re(sum_j X_j e^{i w_j t})``,
 ``dz/dt = A_m z + B u + c_m`` and is one matrix exponential of the augmented matrix
 ``[[A_m, B, c_m], [0, 0, 0]]``, which needs no inverse of ``A_m`` (singular with a wheel in
 the air). A harmonic at a resonance of ``A_m`` (as in
-:func:`gym_suspension.dynamics.harmonic_input_gains`) joins the augmented matrix as two
+:func:`gym_suspension.physics.quarter_dynamics.harmonic_input_gains`) joins the augmented matrix as
+two
 exosystem states ``e^{+-i w t}`` instead.
 
 Events are located on the exact trajectory: the guards are sampled (spacing at most
@@ -45,11 +46,11 @@ import numpy.typing as npt
 import scipy.linalg
 from scipy.optimize import brentq
 
-from gym_suspension.road import velocity_coefficients
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.step import StepResult, stage_cost, vehicle_step
+from gym_suspension.road.random_phase import velocity_coefficients
 from gym_suspension.vehicles.description import LinearVehicle
-from gym_suspension.vehicles.discrete import VehicleModel
 from gym_suspension.vehicles.elements import force_columns, suspension_rows, wheel_force_columns
-from gym_suspension.vehicles.step import StepResult, stage_cost, vehicle_step
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
@@ -591,7 +592,7 @@ def piecewise_vehicle_step(piecewise: PiecewiseVehicle, model: VehicleModel,
                            d: FloatArray, r: FloatArray, p: FloatArray,
                            steps: npt.NDArray[np.integer], rattle_space: float,
                            ) -> StepResult:  # fmt: skip
-    """:func:`~gym_suspension.vehicles.step.vehicle_step` with the nonlinear elements.
+    """:func:`~gym_suspension.physics.step.vehicle_step` with the nonlinear elements.
 
     The outputs (and so the cost) include the bump-stop forces at the step start (they act
     like actuator forces on the body accelerations); the next state is

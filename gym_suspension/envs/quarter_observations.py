@@ -1,7 +1,7 @@
 """The quarter car's observation layout, as its analytic baselines decode it.
 
 The observations themselves are the vehicle family's
-(:func:`gym_suspension.vehicle_observations.observe`, one function for the single and the
+(:func:`gym_suspension.envs.observations.observe`, one function for the single and the
 vector env); for the quarter car (four states, one actuator, one contact, one track) they
 are, every entry O(1) on the configured road:
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.config import EnvConfig
+from gym_suspension.envs.quarter_config import EnvConfig
 
 FloatArray = npt.NDArray[np.float64]
 

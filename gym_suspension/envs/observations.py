@@ -1,7 +1,7 @@
 """Observations of the vehicle family: one batched function for the single and vector env.
 
 Every function takes B vehicles on a trailing axis; the single env passes B = 1. See
-:mod:`gym_suspension.vehicle_env` for what each mode holds.
+:mod:`gym_suspension.envs.env` for what each mode holds.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from gym_suspension.config import OBS_LIMIT
-from gym_suspension.vehicle_config import VehicleConfig
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_config import OBS_LIMIT
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,6 +1,6 @@
 /*
  * Compiled step of any vehicle of the family, generic in its sizes: the same arithmetic as
- * gym_suspension.vehicles.step.vehicle_step (the numpy reference it is tested against),
+ * gym_suspension.physics.step.vehicle_step (the numpy reference it is tested against),
  * for B vehicles stored row by row (row r of an array at r * B).
  *
  *   y = C x + Du u + Dr r,  cost = sum W y^2 + w_f |u|^2,  x' = Ad x + Bd u + d,
@@ -17,7 +17,7 @@
  * (and the single env) run it one vehicle at a time. Both do the same operations per
  * vehicle in the same order, without FMA contraction, so the single and the vector env
  * agree bit for bit. The matrices come from the model, as a dict of float64 arrays made by
- * gym_suspension.vehicle_kernel.kernel_constants.
+ * gym_suspension.physics.kernel.kernel_constants.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -114,7 +114,7 @@ build_program(Consts *c)
     return 0;
 }
 
-/* The sizes and matrices of gym_suspension.vehicle_kernel.kernel_constants. */
+/* The sizes and matrices of gym_suspension.physics.kernel.kernel_constants. */
 static int
 read_consts(PyObject *dict, Consts *c)
 {
@@ -202,7 +202,7 @@ free_consts(Consts *c)
  * The blocks load and store whole vectors of 8 doubles (64 bytes): from a 16-byte aligned
  * address (malloc's, numpy's) each of them spans two cache lines. Work areas and the
  * arrays episode_step returns are aligned to ALIGN bytes; the Python side aligns the state,
- * the forces and the road tables likewise (gym_suspension.vehicle_kernel.aligned_empty).
+ * the forces and the road tables likewise (gym_suspension.physics.kernel.aligned_empty).
  * At 4096 full cars on an AMD EPYC, the aligned work area alone took the step from
  * 219-268 us (depending on where malloc put it) to 212-226 us, and the aligned state
  * and tables then took it to 193-201 us. */
@@ -655,7 +655,7 @@ work_doubles(const Consts *c)
  * core busy with another process) the calling thread takes the chunks itself: two
  * threads never wait for each other longer than one chunk. At 4096 full cars the step is
  * bound by memory traffic, which a second core adds to. The count is set by threads()
- * (gym_suspension.vehicle_kernel sets it at import from GYM_SUSPENSION_THREADS; default 1:
+ * (gym_suspension.physics.kernel sets it at import from GYM_SUSPENSION_THREADS; default 1:
  * on a virtual machine whose host preempts the helper mid-chunk, the caller waits for it). */
 #define SPLIT_VEHICLES 1024
 #define CHUNK_BLOCKS 2
@@ -1202,7 +1202,7 @@ static PyMethodDef BatchStep_methods[] = {
 
 static PyTypeObject BatchStepType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "gym_suspension._vehicle_kernel.BatchStep",
+    .tp_name = "gym_suspension.physics._kernel.BatchStep",
     .tp_doc = "One step of B vehicles of one configuration (compiled).",
     .tp_basicsize = sizeof(BatchStep),
     .tp_flags = Py_TPFLAGS_DEFAULT,
@@ -1495,7 +1495,7 @@ static PyMethodDef ScalarStep_methods[] = {
 
 static PyTypeObject ScalarStepType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "gym_suspension._vehicle_kernel.ScalarStep",
+    .tp_name = "gym_suspension.physics._kernel.ScalarStep",
     .tp_doc = "One episode's step of a single vehicle (compiled).",
     .tp_basicsize = sizeof(ScalarStep),
     .tp_flags = Py_TPFLAGS_DEFAULT,
@@ -1517,11 +1517,11 @@ static PyMethodDef module_methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_vehicle_kernel", "Compiled step of any vehicle.", -1, module_methods,
+    PyModuleDef_HEAD_INIT, "gym_suspension.physics._kernel", "Compiled step of any vehicle.", -1, module_methods,
 };
 
 PyMODINIT_FUNC
-PyInit__vehicle_kernel(void)
+PyInit__kernel(void)
 {
     import_array();
     choose_blocks();

@@ -1,7 +1,7 @@
 """QuarterCarEnv: active suspension of a quarter car driven over a random road.
 
 The quarter car is the family's ``quarter`` vehicle: this env is the family's
-:class:`~gym_suspension.vehicle_env.VehicleEnv`, with the few things v1's users see that are
+:class:`~gym_suspension.envs.env.VehicleEnv`, with the few things v1's users see that are
 the quarter car's own (see the class docstring, "Implementation").
 """
 
@@ -13,13 +13,13 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.config import EnvConfig
-from gym_suspension.dynamics import CostWeights
-from gym_suspension.model import DiscreteModel
-from gym_suspension.params import QuarterCarParams
-from gym_suspension.road import RoadProfile
-from gym_suspension.vehicle_env import VehicleEnv
-from gym_suspension.vehicles.discrete import VehicleModel
+from gym_suspension.envs.env import VehicleEnv
+from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.physics.quarter_model import DiscreteModel
+from gym_suspension.road.random_phase import RoadProfile
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -137,13 +137,13 @@ class QuarterCarEnv(VehicleEnv):
     ## Implementation
 
     The quarter car is one vehicle of the family (:mod:`gym_suspension.vehicles.quarter`):
-    this env is :class:`~gym_suspension.vehicle_env.VehicleEnv` with ``VEHICLE =
-    "quarter"``, stepped by the family's one compiled step (``_vehicle_kernel.c``, or the
-    numpy reference step :func:`gym_suspension.vehicles.step.vehicle_step` without a
+    this env is :class:`~gym_suspension.envs.env.VehicleEnv` with ``VEHICLE =
+    "quarter"``, stepped by the family's one compiled step (``physics/_kernel.c``, or the
+    numpy reference step :func:`gym_suspension.physics.step.vehicle_step` without a
     compiler). What is the quarter car's own is small: v1's scalar info keys (``force``,
     ``road_height``, ``road_velocity`` as floats), the road as a :class:`RoadProfile`,
     ``last_force`` as a float, ``model`` as v1's :class:`DiscreteModel` (the family's
-    model is ``vehicle_model``) and rendering (:mod:`gym_suspension.render`). The family's options work here too
+    model is ``vehicle_model``) and rendering (:mod:`gym_suspension.envs.quarter_render`). The family's options work here too
     (``actuator="lag"``, ``"semi_active"``).
 
     ## Vectorized environment
@@ -248,7 +248,7 @@ class QuarterCarEnv(VehicleEnv):
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
         self._require_reset()
-        from gym_suspension.render import SuspensionRenderer
+        from gym_suspension.envs.quarter_render import SuspensionRenderer
 
         if self._renderer is None:
             self._renderer = SuspensionRenderer(self._config, self.render_mode)

@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.checks import short_repr
-from gym_suspension.config import EnvConfig, force_limit, make_config
-from gym_suspension.params import real_number
+from gym_suspension.envs.checks import short_repr
+from gym_suspension.envs.quarter_config import EnvConfig, force_limit, make_config
+from gym_suspension.physics.discrete import VehicleModel
+from gym_suspension.physics.piecewise import PiecewiseVehicle
 from gym_suspension.vehicles.actuators import (
     ACTUATORS,
     DEFAULT_TIME_CONSTANT,
@@ -27,14 +28,13 @@ from gym_suspension.vehicles.actuators import (
     with_actuator_lag,
 )
 from gym_suspension.vehicles.description import LinearVehicle
-from gym_suspension.vehicles.discrete import VehicleModel
 from gym_suspension.vehicles.elements import (
     BUMP_STOP_RATIO,
     TIRE_CONTACTS,
     check_bump_stop_stiffness,
     station_stiffness,
 )
-from gym_suspension.vehicles.piecewise import PiecewiseVehicle
+from gym_suspension.vehicles.quarter_params import real_number
 from gym_suspension.vehicles.registry import VEHICLES, vehicle_spec
 from gym_suspension.vehicles.semi_active import (
     DAMPER_FIELDS,
@@ -66,7 +66,7 @@ class VehicleConfig(EnvConfig):
 
     ``vehicle`` is fixed by the env id (not a keyword argument). ``params`` defaults to the
     vehicle's published set; ``max_force`` is one limit (N) for every actuator or one per
-    actuator, each in (0, :data:`~gym_suspension.config.MAX_FORCE_LIMIT`] (1e7 N);
+    actuator, each in (0, :data:`~gym_suspension.envs.quarter_config.MAX_FORCE_LIMIT`] (1e7 N);
     ``track_coherence`` (two-track vehicles only) is 0 for independent left and right
     tracks or 1 for identical ones.
 

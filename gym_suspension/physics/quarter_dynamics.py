@@ -8,7 +8,7 @@ between the masses, disturbance ``p = dxr/dt`` the road velocity (m/s)::
 
 Every function here is a pure array function. The quarter car's description
 (:mod:`gym_suspension.vehicles.quarter`) is built from these matrices; its step is the
-vehicle family's (:mod:`gym_suspension.vehicles.step`, compiled in ``_vehicle_kernel.c``).
+vehicle family's (:mod:`gym_suspension.physics.step`, compiled in ``physics/_kernel.c``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
-from gym_suspension.params import QuarterCarParams, real_number
+from gym_suspension.vehicles.quarter_params import QuarterCarParams, real_number
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]

@@ -1,7 +1,7 @@
 """The vector env's reset options, checked: what each vehicle's new episode starts from.
 
 :func:`parse_vector_options` turns ``reset(options=...)`` of
-:class:`~gym_suspension.vehicle_vector.VehicleVectorEnv` into a :class:`ResetRequest`
+:class:`~gym_suspension.envs.vector.VehicleVectorEnv` into a :class:`ResetRequest`
 (the start states, each vehicle's road, the vehicles to reset), refusing anything else
 with an error that names the option, the value and what is allowed.
 """
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.checks import check_option_keys, check_road_seeds, check_x0, short_repr
+from gym_suspension.envs.checks import check_option_keys, check_road_seeds, check_x0, short_repr
 
 FloatArray = npt.NDArray[np.float64]
 VECTOR_RESET_OPTIONS = ("x0", "road", "road_seed", "reset_mask")
