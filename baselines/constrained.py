@@ -408,6 +408,41 @@ def _remaining_steps(unwrapped: Any) -> tuple[int, int]:
     return k, T
 
 
+def _quadratic_problem(
+    Ad: object,
+    Bd: object,
+    Q: object,
+    R: object,
+    N: object,
+    disturbances: object,
+    x0: object,
+    max_force: object,
+    rattle_space: object,
+    rattle_output: object,
+    state_scale: object,
+) -> tuple[_Problem, FloatArray, float]:
+    """The checked QP of a purely quadratic stage cost, its state units and its start time.
+
+    The start time is taken after the argument checks, before the state scale (the
+    solution's ``solve_time`` counts from it).
+    """
+    Ad, Bd, Q, R, N, d, x0 = checked_episode_problem(Ad, Bd, Q, R, N, disturbances, x0)
+    n, m = Bd.shape
+    U, Cr, r = _limits(max_force, rattle_space, rattle_output, None, x0, m)
+    started = time.perf_counter()
+    if state_scale is None:
+        S = _state_scale(clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
+    else:
+        S = _positive_limits("state_scale", state_scale, n, "state units", "state")
+    W = np.block([[Q, N], [N.T, R]])
+
+    def stage_cost(states: FloatArray, forces: FloatArray) -> FloatArray:
+        z = np.hstack([states, forces])
+        return np.einsum("ki,ij,kj->k", z, W, z)
+
+    return _Problem(Ad, Bd, Q, R, N, d, x0, U, Cr, r, None, stage_cost), S, started
+
+
 def constrained_clairvoyant_optimum(
     Ad: object,
     Bd: object,
@@ -426,9 +461,7 @@ def constrained_clairvoyant_optimum(
 
     Subject to ``x_{k+1} = Ad x_k + Bd u_k + d_k``, ``|u_k,i| <= max_force_i`` and, with
     ``rattle_space``, ``|(rattle_output x_k)_j| <= rattle_space_j`` for k = 0 .. T-1; no
-    terminal cost. Solved as a sparse QP with PIQP (module docstring), whose solver is
-    reused for every episode of the same configuration; the returned forces are the
-    solver's clipped exactly to the limits, the states their exact simulation.
+    terminal cost. Solved by PIQP (module docstring), its forces clipped exactly to the limits.
 
     Parameters
     ----------
@@ -466,21 +499,9 @@ def constrained_clairvoyant_optimum(
     ImportError
         When PIQP is not installed (imported on first use only).
     """
-    Ad, Bd, Q, R, N, d, x0 = checked_episode_problem(Ad, Bd, Q, R, N, disturbances, x0)
-    n, m = Bd.shape
-    U, Cr, r = _limits(max_force, rattle_space, rattle_output, None, x0, m)
-    started = time.perf_counter()
-    if state_scale is None:
-        S = _state_scale(clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
-    else:
-        S = _positive_limits("state_scale", state_scale, n, "state units", "state")
-    W = np.block([[Q, N], [N.T, R]])
-
-    def stage_cost(states: FloatArray, forces: FloatArray) -> FloatArray:
-        z = np.hstack([states, forces])
-        return np.einsum("ki,ij,kj->k", z, W, z)
-
-    problem = _Problem(Ad, Bd, Q, R, N, d, x0, U, Cr, r, None, stage_cost)
+    problem, S, started = _quadratic_problem(
+        Ad, Bd, Q, R, N, disturbances, x0, max_force, rattle_space, rattle_output, state_scale
+    )
     return _solve(problem, S, started, f"max_force={max_force!r}", f"{rattle_space!r}")
 
 
@@ -502,14 +523,13 @@ class _Problem:
     stage_cost: Any  # (states (T, n), forces (T, m)) -> (T,)
 
 
-def _solve(
-    p: _Problem, S: FloatArray, started: float, limit_text: str, rattle_text: str
-) -> ConstrainedSolution:
-    """Solve ``p`` with PIQP (cached per configuration), check it, simulate its forces."""
-    Ad, Bd, d, x0, U, Cr, r = p.Ad, p.Bd, p.d, p.x0, p.U, p.Cr, p.r
-    n = Bd.shape[0]
-    qp = _episode_qp(Ad, Bd, p.Q, p.R, p.N, d.shape[0], U, Cr, r)
-    data = qp.data(d, x0, S, p.linear)
+def _solved_point(
+    qp: _EpisodeQP, data: dict[str, Any], p: _Problem, limit_text: str, rattle_text: str
+) -> tuple[Any, float]:
+    """PIQP's result on ``data`` and its scaled KKT residual; raises on any solver failure.
+
+    A failed solver is dropped from the cache, so the next episode sets up a fresh one.
+    """
     try:
         solver = qp.solve(data)
     except ImportError:
@@ -519,7 +539,7 @@ def _solve(
         raise
     result, info = solver.result, solver.result.info
     status = info.status.name
-    if status == "PIQP_PRIMAL_INFEASIBLE" and Cr is not None:
+    if status == "PIQP_PRIMAL_INFEASIBLE" and p.Cr is not None:
         _forget(qp)
         raise ValueError(
             f"rattle_space={rattle_text} is infeasible for this episode with "
@@ -540,16 +560,25 @@ def _solve(
             f"PIQP reported {status} but the scaled KKT residual is {kkt:.2e} "
             f"(> {_KKT_LIMIT:.0e}); refusing an inaccurate optimum"
         )
-    v = result.x[qp.v_index]
-    # Interior points approach the bounds from inside; clipping makes the limit exact
-    # and keeps the forces feasible however the solver rounded.
-    forces = np.clip(v, -1.0, 1.0) * U
+    return result, kkt
+
+
+def _simulated_states(p: _Problem, forces: FloatArray) -> FloatArray:
+    """``x_0 .. x_T``: the exact simulation of ``forces`` on the episode."""
+    Ad, Bd, d, x0 = p.Ad, p.Bd, p.d, p.x0
+    n = Bd.shape[0]
     states = np.empty((d.shape[0] + 1, n))
     states[0] = x = x0
     drive = forces @ Bd.T + d
     AdT = Ad.T
     for k in range(d.shape[0]):
         states[k + 1] = x = x @ AdT + drive[k]
+    return states
+
+
+def _rattle_active_count(p: _Problem, states: FloatArray, status: str, kkt: float) -> int:
+    """How many (step, output) deflections are at the rattle limit; raises if any is beyond."""
+    Cr, r = p.Cr, p.r
     n_rattle = 0
     if Cr is not None:
         ratio = np.abs(states[:-1] @ Cr.T) / r
@@ -560,6 +589,25 @@ def _solve(
                 f"PIQP status {status}, KKT residual {kkt:.2e}"
             )
         n_rattle = int(np.count_nonzero(ratio >= 1.0 - _ACTIVE_RTOL))
+    return n_rattle
+
+
+def _solve(
+    p: _Problem, S: FloatArray, started: float, limit_text: str, rattle_text: str
+) -> ConstrainedSolution:
+    """Solve ``p`` with PIQP (cached per configuration), check it, simulate its forces."""
+    d, U = p.d, p.U
+    qp = _episode_qp(p.Ad, p.Bd, p.Q, p.R, p.N, d.shape[0], U, p.Cr, p.r)
+    data = qp.data(d, p.x0, S, p.linear)
+    result, kkt = _solved_point(qp, data, p, limit_text, rattle_text)
+    info = result.info
+    status = info.status.name
+    v = result.x[qp.v_index]
+    # Interior points approach the bounds from inside; clipping makes the limit exact
+    # and keeps the forces feasible however the solver rounded.
+    forces = np.clip(v, -1.0, 1.0) * U
+    states = _simulated_states(p, forces)
+    n_rattle = _rattle_active_count(p, states, status, kkt)
     n_force = int(np.count_nonzero(np.abs(v) >= 1.0 - _ACTIVE_RTOL))
     stage = p.stage_cost(states[:-1], forces)
     total = float(stage.sum())
@@ -634,6 +682,47 @@ def constrained_plan(
 
 
 # ----- the vehicle family ----------------------------------------------------------------
+def _vehicle_problem(
+    model: Any,
+    disturbances: object,
+    heights: object,
+    x0: object,
+    max_force: object,
+    rattle_space: object,
+    rattle_output: object,
+    state_scale: object,
+) -> tuple[_Problem, FloatArray, float]:
+    """The checked QP of a vehicle's episode (road-height terms linear), state units, start.
+
+    The episode is checked by its unconstrained optimum, whose states also give the
+    default state units; the start time is taken after the argument checks.
+    """
+    from baselines.vehicle_control import clairvoyant_optimum as vehicle_optimum
+    from baselines.vehicle_control import stage_costs
+
+    reference = vehicle_optimum(model, disturbances, heights, x0)  # validates the episode
+    v = model.vehicle
+    n, m = v.n_states, v.n_inputs
+    d = np.asarray(disturbances, dtype=float)
+    r_road = np.asarray(heights, dtype=float)
+    start = reference.states[0]
+    susp = v.C[list(v.outputs_of_kind("susp_defl"))]
+    U, Cr, r = _limits(max_force, rattle_space, rattle_output, susp, start, m)
+    started = time.perf_counter()
+    if state_scale is None:
+        S = _state_scale(reference.states)
+    else:
+        S = _positive_limits("state_scale", state_scale, n, "state units", "state")
+    linear = (r_road @ model.Sxr.T, r_road @ model.Sur.T)
+
+    def stage_cost(states: FloatArray, forces: FloatArray) -> FloatArray:
+        return stage_costs(model, states, forces, r_road)
+
+    problem = _Problem(model.Ad, model.Bd, model.Q, model.R, model.N, d, start, U, Cr, r,
+                       linear, stage_cost)  # fmt: skip
+    return problem, S, started
+
+
 def vehicle_constrained_optimum(
     model: Any,
     disturbances: object,
@@ -679,29 +768,9 @@ def vehicle_constrained_optimum(
     ConstrainedSolution
         ``stage_costs`` include the road-height terms.
     """
-    from baselines.vehicle_control import clairvoyant_optimum as vehicle_optimum
-    from baselines.vehicle_control import stage_costs
-
-    reference = vehicle_optimum(model, disturbances, heights, x0)  # validates the episode
-    v = model.vehicle
-    n, m = v.n_states, v.n_inputs
-    d = np.asarray(disturbances, dtype=float)
-    r_road = np.asarray(heights, dtype=float)
-    start = reference.states[0]
-    susp = v.C[list(v.outputs_of_kind("susp_defl"))]
-    U, Cr, r = _limits(max_force, rattle_space, rattle_output, susp, start, m)
-    started = time.perf_counter()
-    if state_scale is None:
-        S = _state_scale(reference.states)
-    else:
-        S = _positive_limits("state_scale", state_scale, n, "state units", "state")
-    linear = (r_road @ model.Sxr.T, r_road @ model.Sur.T)
-
-    def stage_cost(states: FloatArray, forces: FloatArray) -> FloatArray:
-        return stage_costs(model, states, forces, r_road)
-
-    problem = _Problem(model.Ad, model.Bd, model.Q, model.R, model.N, d, start, U, Cr, r,
-                       linear, stage_cost)  # fmt: skip
+    problem, S, started = _vehicle_problem(
+        model, disturbances, heights, x0, max_force, rattle_space, rattle_output, state_scale
+    )
     return _solve(problem, S, started, f"max_force={max_force!r}", f"{rattle_space!r}")
 
 

@@ -34,8 +34,8 @@ from baselines.controllers import (
     vehicle_limited_controllers,
 )
 from baselines.evaluation_common import (
-    ENV_IDS,
     EVAL_SEED_BASE,
+    SCORED_ENV_IDS,
     HelpFormatter,
     check_selection,
     jsonable,
@@ -431,10 +431,10 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
     parser.add_argument(
         "--env-id",
         default=ENV_ID,
-        choices=sorted(ENV_IDS.values()),
+        choices=SCORED_ENV_IDS,
         metavar="ENV_ID",
-        help=f"the vehicle, one of {sorted(ENV_IDS.values())}; every one but the quarter car "
-        "(and the quarter car with --env or --start) runs the family's evaluation, "
+        help=f"the vehicle, one of {list(SCORED_ENV_IDS)}; every one but QuarterCar-v0 "
+        "(and QuarterCar-v0 with --env or --start) runs the family's evaluation, "
         "baselines.vehicle_evaluate",
     )
     parser.add_argument(

@@ -20,8 +20,11 @@ from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 EVAL_SEED_BASE = 1_000_000
 """Evaluation roads use seeds from here on; training never draws roads from them."""
 
-ENV_IDS: dict[str, str] = {"quarter": ENV_ID, **VEHICLE_ENV_IDS}
-"""Vehicle name -> env id of every vehicle the evaluations score."""
+ENV_IDS: dict[str, str] = dict(VEHICLE_ENV_IDS)
+"""Vehicle name -> the family's env id of every vehicle (``QuarterCar-v1`` for the quarter)."""
+
+SCORED_ENV_IDS: tuple[str, ...] = tuple(sorted({ENV_ID, *ENV_IDS.values()}))
+"""Every env id the evaluations score: the family's and ``QuarterCar-v0``."""
 
 PAPER_SET = ("passive", "optimal_alpha0", "published_alpha1", "exact_alpha1")
 """The paper's Section 4: the open loop, the ordinary optimum and both alpha = 1 forms."""
@@ -50,12 +53,14 @@ def road_seeds_of(
 
 
 def env_id_vehicle(env_id: str) -> str:
-    """The vehicle name of an env id (``"quarter"`` for QuarterCar-v0); a ValueError
+    """The vehicle name of an env id (``"quarter"`` for QuarterCar-v0 and -v1); a ValueError
     listing the ids for any other."""
+    if env_id == ENV_ID:
+        return "quarter"
     for vehicle, vehicle_id in ENV_IDS.items():
         if vehicle_id == env_id:
             return vehicle
-    raise ValueError(f"env_id must be one of {sorted(ENV_IDS.values())}, got {env_id!r}")
+    raise ValueError(f"env_id must be one of {list(SCORED_ENV_IDS)}, got {env_id!r}")
 
 
 def resolve_params(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -159,6 +164,7 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 __all__ = [
     "ENV_IDS",
+    "SCORED_ENV_IDS",
     "EVAL_SEED_BASE",
     "PAPER_LABELS",
     "PAPER_SET",

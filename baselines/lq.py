@@ -76,6 +76,33 @@ def _harmonic_frequencies(G: np.ndarray) -> np.ndarray | None:
     return np.sqrt(squares) if np.array_equal(G, expected) else None
 
 
+def _check_separation(
+    lq: ContinuousLQ, G: np.ndarray, omegas: np.ndarray | None, alpha: float
+) -> None:
+    """Raise when a closed-loop pole plus 2 alpha meets ``-eig(G)``: ``P2`` does not exist."""
+    exo = np.linalg.eigvals(G) if omegas is None else np.r_[1j * omegas, -1j * omegas]
+    gap = np.abs((lq.poles + alpha)[:, np.newaxis] + (exo + alpha)).min()
+    if gap <= _SEPARATION_RTOL * max(1.0, np.abs(lq.poles).max(), np.abs(exo).max()):
+        raise ValueError(f"no P2: a closed-loop pole + 2 alpha hits -eig(G) (gap {gap:.3e})")
+
+
+def _feedforward_sylvester(
+    M: np.ndarray, G: np.ndarray, E: np.ndarray, omegas: np.ndarray | None, alpha: float
+) -> np.ndarray:
+    """``P2`` solving ``M P2 + P2 (G + alpha I) + E = 0``, per harmonic when G is harmonic."""
+    if omegas is None:  # no harmonic structure to exploit
+        return sla.solve_sylvester(M, G + alpha * np.eye(G.shape[0]), -E)
+    # A harmonic G splits into 2 x 2 blocks on (xi_j, dxi_j): m batched n x n solves replace
+    # the dense Sylvester solve (~30x faster at m = 200).  With M2 = M + alpha I the columns
+    # obey M2 a - w^2 b = -e_xi, M2 b + a = -e_dxi; eliminating via M2^2 + w^2 I needs no
+    # inverse of M2, so w = 0 harmonics are fine.
+    m, M2 = omegas.size, M + alpha * np.eye(M.shape[0])
+    e_xi, e_dxi = E[:, :m].T, E[:, m:].T
+    rhs = np.stack([-(e_xi @ M2.T) - omegas[:, None] ** 2 * e_dxi, e_xi - e_dxi @ M2.T], -1)
+    sol = harmonic_solve(M2, omegas, rhs)
+    return np.concatenate([sol[..., 0].T, sol[..., 1].T], axis=1)
+
+
 def exact_feedforward(
     A: object,
     B: object,
@@ -131,22 +158,8 @@ def exact_feedforward(
     omegas = _harmonic_frequencies(G)
     M = (A - B @ lq.K).T + alpha * np.eye(n)
     E = lq.P @ D @ F
-    exo = np.linalg.eigvals(G) if omegas is None else np.r_[1j * omegas, -1j * omegas]
-    gap = np.abs((lq.poles + alpha)[:, np.newaxis] + (exo + alpha)).min()
-    if gap <= _SEPARATION_RTOL * max(1.0, np.abs(lq.poles).max(), np.abs(exo).max()):
-        raise ValueError(f"no P2: a closed-loop pole + 2 alpha hits -eig(G) (gap {gap:.3e})")
-    if omegas is None:  # no harmonic structure to exploit
-        P2 = sla.solve_sylvester(M, G + alpha * np.eye(G.shape[0]), -E)
-    else:
-        # A harmonic G splits into 2 x 2 blocks on (xi_j, dxi_j): m batched n x n solves replace
-        # the dense Sylvester solve (~30x faster at m = 200).  With M2 = M + alpha I the columns
-        # obey M2 a - w^2 b = -e_xi, M2 b + a = -e_dxi; eliminating via M2^2 + w^2 I needs no
-        # inverse of M2, so w = 0 harmonics are fine.
-        m, M2 = omegas.size, M + alpha * np.eye(n)
-        e_xi, e_dxi = E[:, :m].T, E[:, m:].T
-        rhs = np.stack([-(e_xi @ M2.T) - omegas[:, None] ** 2 * e_dxi, e_xi - e_dxi @ M2.T], -1)
-        sol = harmonic_solve(M2, omegas, rhs)
-        P2 = np.concatenate([sol[..., 0].T, sol[..., 1].T], axis=1)
+    _check_separation(lq, G, omegas, alpha)
+    P2 = _feedforward_sylvester(M, G, E, omegas, alpha)
     Kw, limit = frozen(np.linalg.solve(R, B.T @ P2)), bool(np.all(lq.poles.real < -2 * alpha))
     return FullInformationLQ(lq.K, Kw, lq.P, frozen(P2), lq.poles, alpha, True, limit)
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -233,6 +233,84 @@ def closest_damping(
     return np.clip(ratio, damper.c_min, damper.c_max)
 
 
+def _checked_episode(
+    model: VehicleModel,
+    disturbances: npt.ArrayLike,
+    heights: npt.ArrayLike,
+    x0: npt.ArrayLike,
+    starts: tuple[str, ...],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(d, r, x0)`` as float arrays, their shapes and the start names checked."""
+    d = np.asarray(disturbances, dtype=float)
+    r = np.asarray(heights, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    n = model.Bd.shape[0]
+    if d.ndim != 2 or d.shape[1] != n or d.shape[0] < 1:
+        raise ValueError(f"disturbances must have shape (T >= 1, {n}), got {d.shape}")
+    T = d.shape[0]
+    if r.shape != (T, model.vehicle.n_contacts) or x0.shape != (n,):
+        raise ValueError(f"heights must be (T, q) = ({T}, {model.vehicle.n_contacts}) and x0 "
+                         f"({n},), got {r.shape} and {x0.shape}")  # fmt: skip
+    unknown = sorted(set(starts) - set(STARTS))
+    if unknown:
+        raise ValueError(f"starts must be among {STARTS}, got {unknown}")
+    return d, r, x0
+
+
+def _starting_dampings(
+    model: VehicleModel,
+    damper: SemiActiveDamper,
+    d: FloatArray,
+    r: FloatArray,
+    x0: FloatArray,
+    starts: tuple[str, ...],
+    extra_starts: Mapping[str, npt.ArrayLike] | None,
+) -> dict[str, FloatArray]:
+    """The (T, m) damping sequence of every start, named, the extra ones clipped to range."""
+    T, m = d.shape[0], model.Bd.shape[1]
+    initial: dict[str, FloatArray] = {}
+    for name in starts:
+        if name == "clipped_lqr":
+            initial[name] = clipped_lqr_damping(model, damper, d, r, x0)
+        else:
+            initial[name] = np.full((T, m), damper.c_min if name == "c_min" else damper.c_max)
+    for name, c in (extra_starts or {}).items():
+        initial[name] = np.clip(np.asarray(c, dtype=float).reshape(T, m), damper.c_min,
+                                damper.c_max)  # fmt: skip
+    if not initial:
+        raise ValueError("give at least one start (starts or extra_starts)")
+    return initial
+
+
+def _search_from_starts(
+    objective: Callable[[FloatArray], tuple[float, FloatArray]],
+    initial: Mapping[str, FloatArray],
+    lo: float,
+    span: float,
+    maxiter: int,
+) -> tuple[FloatArray, dict[str, tuple[float, float]], int]:
+    """L-BFGS-B from every start: ``(best z, {name: (J0, J)}, total iterations)``."""
+    best: tuple[float, FloatArray] | None = None
+    start_costs: dict[str, tuple[float, float]] = {}
+    iterations = 0
+    for name, c0 in initial.items():
+        z0 = ((c0 - lo) / span).ravel() if span > 0 else np.zeros(c0.size)
+        J0 = objective(z0)[0]
+        if span > 0:
+            box = [(0.0, 1.0)] * z0.size
+            res = minimize(objective, z0, jac=True, method="L-BFGS-B", bounds=box,
+                           options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-7})  # fmt: skip
+            z, J = res.x, float(res.fun)
+            iterations += int(res.nit)
+        else:
+            z, J = z0, J0
+        start_costs[name] = (J0, J)
+        if best is None or best[0] > J:
+            best = (J, z)
+    assert best is not None
+    return best[1], start_costs, iterations
+
+
 def semi_active_best(
     model: VehicleModel,
     damper: SemiActiveDamper,
@@ -269,31 +347,10 @@ def semi_active_best(
     -------
     SemiActiveBest
     """
-    d = np.asarray(disturbances, dtype=float)
-    r = np.asarray(heights, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
-    n, m = model.Bd.shape
-    if d.ndim != 2 or d.shape[1] != n or d.shape[0] < 1:
-        raise ValueError(f"disturbances must have shape (T >= 1, {n}), got {d.shape}")
-    T = d.shape[0]
-    if r.shape != (T, model.vehicle.n_contacts) or x0.shape != (n,):
-        raise ValueError(f"heights must be (T, q) = ({T}, {model.vehicle.n_contacts}) and x0 "
-                         f"({n},), got {r.shape} and {x0.shape}")  # fmt: skip
-    unknown = sorted(set(starts) - set(STARTS))
-    if unknown:
-        raise ValueError(f"starts must be among {STARTS}, got {unknown}")
+    d, r, x0 = _checked_episode(model, disturbances, heights, x0, starts)
+    T, m = d.shape[0], model.Bd.shape[1]
     lo, span = damper.c_min, damper.c_max - damper.c_min
-    initial: dict[str, FloatArray] = {}
-    for name in starts:
-        if name == "clipped_lqr":
-            initial[name] = clipped_lqr_damping(model, damper, d, r, x0)
-        else:
-            initial[name] = np.full((T, m), damper.c_min if name == "c_min" else damper.c_max)
-    for name, c in (extra_starts or {}).items():
-        initial[name] = np.clip(np.asarray(c, dtype=float).reshape(T, m), damper.c_min,
-                                damper.c_max)  # fmt: skip
-    if not initial:
-        raise ValueError("give at least one start (starts or extra_starts)")
+    initial = _starting_dampings(model, damper, d, r, x0, starts, extra_starts)
 
     def objective(z: FloatArray) -> tuple[float, FloatArray]:
         c = lo + span * z.reshape(T, m)
@@ -301,25 +358,8 @@ def semi_active_best(
         return J / T, (grad * (span / T)).ravel()
 
     began = time.perf_counter()
-    best: tuple[float, FloatArray] | None = None
-    start_costs: dict[str, tuple[float, float]] = {}
-    iterations = 0
-    for name, c0 in initial.items():
-        z0 = ((c0 - lo) / span).ravel() if span > 0 else np.zeros(T * m)
-        J0 = objective(z0)[0]
-        if span > 0:
-            box = [(0.0, 1.0)] * z0.size
-            res = minimize(objective, z0, jac=True, method="L-BFGS-B", bounds=box,
-                           options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-7})  # fmt: skip
-            z, J = res.x, float(res.fun)
-            iterations += int(res.nit)
-        else:
-            z, J = z0, J0
-        start_costs[name] = (J0, J)
-        if best is None or best[0] > J:
-            best = (J, z)
-    assert best is not None
-    damping = lo + span * best[1].reshape(T, m)
+    best_z, start_costs, iterations = _search_from_starts(objective, initial, lo, span, maxiter)
+    damping = lo + span * best_z.reshape(T, m)
     X, U, _ = simulate(model, damper, damping, d, x0)
     stage = episode_cost(model, X, U, r)
     total = float(stage.sum())

@@ -66,6 +66,7 @@ import scipy.linalg as sla
 import scipy.optimize
 
 from baselines.riccati import (
+    ContinuousLQ,
     DiscreteLQ,
     continuous_lq,
     discrete_lqr,
@@ -344,6 +345,60 @@ def _road_terms(model: VehicleModel) -> tuple[FloatArray, FloatArray, FloatArray
     return model.Sxr, model.Sur, model.Srr
 
 
+def _checked_clairvoyant_episode(
+    m: VehicleModel,
+    disturbances: npt.ArrayLike,
+    heights: npt.ArrayLike,
+    x0: npt.ArrayLike | None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(d, r, x0)`` as float arrays (x0 default 0), their shapes and finiteness checked."""
+    v = m.vehicle
+    n, q = v.n_states, v.n_contacts
+    d = np.asarray(disturbances, dtype=float)
+    r = np.asarray(heights, dtype=float)
+    if d.ndim != 2 or d.shape[1] != n or d.shape[0] < 1:
+        raise ValueError(f"disturbances must have shape (T >= 1, {n}), got {d.shape}")
+    if r.shape != (d.shape[0], q):
+        raise ValueError(f"heights must have shape ({d.shape[0]}, {q}) (T, q), got {r.shape}")
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape != (n,):
+        raise ValueError(f"x0 must have shape ({n},), got {x0.shape}")
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(r)) and np.all(np.isfinite(x0))):
+        raise ValueError("disturbances, heights and x0 must be finite")
+    return d, r, x0
+
+
+def _clairvoyant_feedforward(
+    m: VehicleModel,
+    d: FloatArray,
+    r: FloatArray,
+    K: FloatArray,
+    Gff: FloatArray,
+    P_next: FloatArray,
+    AclT: FloatArray,
+) -> FloatArray:
+    """The (T, m) feedforward of the optimal forces: the backward sweep of ``s_k`` and ``v_k``."""
+    T, n = d.shape
+    Sxr, Sur, Srr = _road_terms(m)
+    a = r @ Sxr.T  # (T, n)
+    b = r @ Sur.T  # (T, m)
+    has_b = bool(np.any(Sur))
+    if has_b:
+        Hu = m.R[None] + m.Bd.T[None] @ P_next @ m.Bd[None]
+        Hb = np.linalg.solve(Hu, b[..., None])[..., 0]
+        a = a - np.einsum("kin,ki->kn", K, b)  # a_k - K_k' b_k
+    Pd = np.einsum("kij,kj->ki", P_next, d)
+    V = np.empty((T, n))
+    s = np.zeros(n)
+    for k in range(T - 1, -1, -1):
+        V[k] = vk = Pd[k] + s
+        s = AclT[k] @ vk + a[k]
+    feedforward = np.einsum("kij,kj->ki", Gff, V)
+    if has_b:
+        feedforward = feedforward + Hb
+    return feedforward
+
+
 def clairvoyant_optimum(
     model: VehicleModel,
     disturbances: npt.ArrayLike,
@@ -376,38 +431,10 @@ def clairvoyant_optimum(
     VehicleClairvoyant
     """
     m = _check_model(model)
-    v = m.vehicle
-    n, q = v.n_states, v.n_contacts
-    d = np.asarray(disturbances, dtype=float)
-    r = np.asarray(heights, dtype=float)
-    if d.ndim != 2 or d.shape[1] != n or d.shape[0] < 1:
-        raise ValueError(f"disturbances must have shape (T >= 1, {n}), got {d.shape}")
-    if r.shape != (d.shape[0], q):
-        raise ValueError(f"heights must have shape ({d.shape[0]}, {q}) (T, q), got {r.shape}")
-    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
-    if x0.shape != (n,):
-        raise ValueError(f"x0 must have shape ({n},), got {x0.shape}")
-    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(r)) and np.all(np.isfinite(x0))):
-        raise ValueError("disturbances, heights and x0 must be finite")
-    T = d.shape[0]
-    Sxr, Sur, Srr = _road_terms(m)
+    d, r, x0 = _checked_clairvoyant_episode(m, disturbances, heights, x0)
+    T, n = d.shape
     K, Gff, P_next, AclT = gain_sequence(m.Ad, m.Bd, m.Q, m.R, m.N, T)
-    a = r @ Sxr.T  # (T, n)
-    b = r @ Sur.T  # (T, m)
-    has_b = bool(np.any(Sur))
-    if has_b:
-        Hu = m.R[None] + m.Bd.T[None] @ P_next @ m.Bd[None]
-        Hb = np.linalg.solve(Hu, b[..., None])[..., 0]
-        a = a - np.einsum("kin,ki->kn", K, b)  # a_k - K_k' b_k
-    Pd = np.einsum("kij,kj->ki", P_next, d)
-    V = np.empty((T, n))
-    s = np.zeros(n)
-    for k in range(T - 1, -1, -1):
-        V[k] = vk = Pd[k] + s
-        s = AclT[k] @ vk + a[k]
-    feedforward = np.einsum("kij,kj->ki", Gff, V)
-    if has_b:
-        feedforward = feedforward + Hb
+    feedforward = _clairvoyant_feedforward(m, d, r, K, Gff, P_next, AclT)
     states = np.empty((T + 1, n))
     drive = d - feedforward @ m.Bd.T
     states[0] = x = x0
@@ -535,6 +562,48 @@ class VehicleTheorem1:
     residual: float
 
 
+def _road_sylvester_terms(
+    m: VehicleModel, lq: ContinuousLQ, exo: VehicleExosystem, shift: float
+) -> tuple[FloatArray, FloatArray]:
+    """``(M2, E)`` of the Sylvester equation ``M2 P2 + P2 G + E = 0`` for ``P2``."""
+    v = m.vehicle
+    n = v.n_states
+    M2 = (v.A - v.B @ lq.K).T + shift * np.eye(n)
+    E = lq.P @ (v.E @ exo.velocities + v.Eh @ exo.heights) + (m.Sxr - lq.K.T @ m.Sur) @ exo.heights
+    return M2, E
+
+
+def _check_sylvester_solvable(
+    M2: FloatArray, w: FloatArray, poles: ComplexArray, alpha: float, shift: float
+) -> None:
+    """Raise when a closed-loop pole plus the shift equals some ``+-i w_j``: no ``P2``."""
+    gap = np.min(np.abs(np.linalg.eigvals(M2)[:, None] - 1j * np.r_[w, -w][None, :]))
+    if gap <= 1e-10 * max(1.0, float(np.abs(poles).max()), float(w.max())):
+        raise ValueError(
+            f"no P2 for alpha={alpha}: a closed-loop pole + {shift:g} equals -eig(G) "
+            f"(gap {gap:.3e})"
+        )
+
+
+def _road_sylvester(
+    M2: FloatArray, E: FloatArray, exo: VehicleExosystem
+) -> tuple[FloatArray, float]:
+    """``(P2, relative residual)`` of ``M2 P2 + P2 G + E = 0``, per harmonic; checked."""
+    w = exo.frequencies
+    Mh = w.size
+    e_xi, e_dxi = E[:, :Mh].T, E[:, Mh:].T  # (M, n)
+    # Column pair (a_j, b_j) on (xi_j, dxi_j): M2 a - w^2 b = -e_xi, M2 b + a = -e_dxi.
+    rhs = np.stack([-(e_xi @ M2.T) - w[:, None] ** 2 * e_dxi, e_xi - e_dxi @ M2.T], -1)
+    sol = harmonic_solve(M2, w, rhs)
+    P2 = np.concatenate([sol[..., 0].T, sol[..., 1].T], axis=1)
+    residual = float(
+        np.linalg.norm(M2 @ P2 + P2 @ exo.G + E) / max(np.linalg.norm(E), np.finfo(float).tiny)
+    )
+    if residual > _RESIDUAL_RTOL:
+        raise ValueError(f"the Sylvester solution is inaccurate (relative residual {residual:.2e})")
+    return P2, residual
+
+
 def theorem1(
     model: VehicleModel,
     exo: VehicleExosystem | None = None,
@@ -587,28 +656,10 @@ def theorem1(
     v = m.vehicle
     lq = continuous_lq(v.A, v.B, m.Q, m.R, m.N, alpha=alpha)
     alpha = lq.alpha
-    n = v.n_states
     shift = 2.0 * alpha if form == "exact" else alpha
-    M2 = (v.A - v.B @ lq.K).T + shift * np.eye(n)
-    E = lq.P @ (v.E @ exo.velocities + v.Eh @ exo.heights) + (m.Sxr - lq.K.T @ m.Sur) @ exo.heights
-    w = exo.frequencies
-    gap = np.min(np.abs(np.linalg.eigvals(M2)[:, None] - 1j * np.r_[w, -w][None, :]))
-    if gap <= 1e-10 * max(1.0, float(np.abs(lq.poles).max()), float(w.max())):
-        raise ValueError(
-            f"no P2 for alpha={alpha}: a closed-loop pole + {shift:g} equals -eig(G) "
-            f"(gap {gap:.3e})"
-        )
-    Mh = w.size
-    e_xi, e_dxi = E[:, :Mh].T, E[:, Mh:].T  # (M, n)
-    # Column pair (a_j, b_j) on (xi_j, dxi_j): M2 a - w^2 b = -e_xi, M2 b + a = -e_dxi.
-    rhs = np.stack([-(e_xi @ M2.T) - w[:, None] ** 2 * e_dxi, e_xi - e_dxi @ M2.T], -1)
-    sol = harmonic_solve(M2, w, rhs)
-    P2 = np.concatenate([sol[..., 0].T, sol[..., 1].T], axis=1)
-    residual = float(
-        np.linalg.norm(M2 @ P2 + P2 @ exo.G + E) / max(np.linalg.norm(E), np.finfo(float).tiny)
-    )
-    if residual > _RESIDUAL_RTOL:
-        raise ValueError(f"the Sylvester solution is inaccurate (relative residual {residual:.2e})")
+    M2, E = _road_sylvester_terms(m, lq, exo, shift)
+    _check_sylvester_solvable(M2, exo.frequencies, lq.poles, alpha, shift)
+    P2, residual = _road_sylvester(M2, E, exo)
     Kw = np.linalg.solve(m.R, v.B.T @ P2 + m.Sur @ exo.heights)
     _frozen(P2, Kw)
     limit = bool(np.all(lq.poles.real < -2.0 * alpha))

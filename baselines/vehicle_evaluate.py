@@ -15,7 +15,7 @@ Writes ``metrics.json`` (``{"config", "designs", "stationary_cost", "optimum",
 "controllers": {NAME: {metric: {mean, std, min, max}}}, "section4", ...}``),
 ``metrics.md``, with ``--paper`` also ``paper.md`` (the paper's Section 4 for this
 vehicle), and the figures ``transmissibility.png`` and ``psd_heave_acc.png``
-(:mod:`baselines.vehicle_figures`) to ``--out``.
+(``psd_body_acc.png`` for the quarter car; :mod:`baselines.vehicle_figures`) to ``--out``.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from baselines.evaluation_common import (
     EVAL_SEED_BASE,
     PAPER_LABELS,
     PAPER_SET,
+    SCORED_ENV_IDS,
     HelpFormatter,
     check_selection,
     env_id_vehicle,
@@ -766,12 +767,10 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
     parser.add_argument(
         "--env-id",
         required=True,
-        choices=sorted([gym_suspension.ENV_ID, *VEHICLE_ENV_IDS.values()]),
+        choices=SCORED_ENV_IDS,
         metavar="ENV_ID",
-        help=f"vehicle env, one of {sorted([gym_suspension.ENV_ID, *VEHICLE_ENV_IDS.values()])} "
-        "(required; the quarter car: leave --env-id out, or give "
-        "gym_suspension/QuarterCar-v0 for its family options such as --env "
-        "actuator=semi_active)",
+        help=f"vehicle env, one of {list(SCORED_ENV_IDS)} (required; QuarterCar-v0's own "
+        "evaluation: leave --env-id out)",
     )
     parser.add_argument(
         "--out", default=None, help="output folder (default: results/evaluate_<vehicle>)"

@@ -124,9 +124,11 @@ def psd_figure(
     out: str | Path,
     *,
     coherent_tracks: bool = False,
-    output: str = "heave_acc",
+    output: str | None = None,
 ) -> Path:
-    """Figure (b) into ``out/psd_heave_acc.png``: exact PSD of ``output`` per law."""
+    """Figure (b) into ``out/psd_<output>.png``: exact PSD of ``output`` per law (by default
+    the body's vertical acceleration: ``heave_acc``, the quarter car's ``body_acc``)."""
+    output = output or vertical_acceleration(model)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.8), layout="constrained")
     top = 0.0
@@ -153,6 +155,12 @@ def psd_figure(
     return Path(save_figure(fig, Path(out) / f"psd_{output}.png"))
 
 
+def vertical_acceleration(model: VehicleModel) -> str:
+    """The name of the vehicle's vertical body acceleration (its first output of that kind)."""
+    v = model.vehicle
+    return v.outputs[int(v.outputs_of_kind("body_acc")[0])]
+
+
 def write_all(document: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
     """Both figures of an evaluation ``document`` holding ``"_policies"``; returns paths."""
     policies = document.get("_policies", {})
@@ -166,7 +174,7 @@ def write_all(document: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
     paths = {}
     if any(name in TRANSMISSIBILITY_SET for name in laws):
         paths["transmissibility"] = str(transmissibility_figure(model, laws, out))
-    paths["psd_heave_acc"] = str(
+    paths[f"psd_{vertical_acceleration(model)}"] = str(
         psd_figure(model, laws, config.amplitudes, out, coherent_tracks=config.coherent_tracks)
     )
     return paths
@@ -178,5 +186,6 @@ __all__ = [
     "psd_figure",
     "transmissibility_figure",
     "transmissibility_outputs",
+    "vertical_acceleration",
     "write_all",
 ]

@@ -91,6 +91,114 @@ def sensor_matrices(config: VehicleConfig) -> tuple[FloatArray, FloatArray, Floa
     return Hx, Hu, scale
 
 
+def _design_key(
+    config: VehicleConfig,
+    tau: float,
+    floor: float,
+    Hx: FloatArray,
+    Hu: FloatArray,
+    scale: FloatArray,
+    sensor_scale: FloatArray,
+) -> tuple[Any, ...]:
+    """The cache key of a design: its options and the bytes of every matrix it is built from."""
+    model = config.vehicle_model
+    return (
+        tau,
+        floor,
+        tuple(config.sensor_noise),
+        bool(config.coherent_tracks),
+        *(np.ascontiguousarray(a).tobytes() for a in (model.Ad, model.Bd, model.Q, model.N,
+                                                      model.R, model.Sxr, model.Sur)),
+        model.gains.tobytes(),
+        Hx.tobytes(),
+        Hu.tobytes(),
+        scale.tobytes(),
+        sensor_scale.tobytes(),
+    )  # fmt: skip
+
+
+def _filter_road_expansion(config: VehicleConfig, n_exo_harmonics: int, T: int) -> FloatArray:
+    """The map ``w = expand @ w_f`` from the filter's road to the exosystem's.
+
+    The filter's road w_f is every track's own (independent tracks: the identity), or the
+    one road under both (identical tracks: the tracks' columns summed).
+    """
+    expand = np.eye(n_exo_harmonics * 2)
+    if config.description.n_tracks > T:
+        h = config.n_harmonics
+        copies = np.kron(np.ones((config.description.n_tracks, 1)), np.eye(h))
+        expand = np.kron(np.eye(2), copies)
+    return expand
+
+
+def _scaled_filter_model(
+    config: VehicleConfig,
+    Gamma: FloatArray,
+    Hx: FloatArray,
+    exo_w: FloatArray,
+    rho: float,
+    scale: FloatArray,
+    sensor_scale: FloatArray,
+    T: int,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(F, H, W)``: the filter's transition, measurement and process noise, scaled units."""
+    model = config.vehicle_model
+    n = config.description.n_states
+    M = T * config.n_harmonics
+    nz = n + 2 * M
+    inv = 1.0 / scale
+    F = np.zeros((nz, nz))
+    F[:n, :n] = model.Ad
+    F[:n, n:] = Gamma
+    F[n:, n:] = rho * exosystem_transition(exo_w, config.dt)
+    F = inv[:, None] * F * scale[None, :]
+    H = np.zeros((Hx.shape[0], nz))
+    H[:, :n] = Hx
+    H = H * scale[None, :] / sensor_scale[:, None]
+    road = 0.5 * (1.0 - rho**2) * np.eye(M)
+    W = np.zeros((nz, nz))
+    W[:n, :n] = STATE_NOISE**2 * np.eye(n)
+    W[n : n + M, n : n + M] = W[n + M :, n + M :] = road
+    return F, H, W
+
+
+def _sensor_noise_covariance(
+    config: VehicleConfig, n_readings: int, sensor_scale: FloatArray, floor: float
+) -> FloatArray:
+    """``V``: the configured sensor noise in scaled units, floored at ``floor``."""
+    noise = np.asarray(config.sensor_noise, dtype=float)
+    n_acc = config.description.n_inputs
+    std_si = np.concatenate([np.full(n_acc, noise[0]), np.full(n_readings - n_acc, noise[1])])
+    std = np.maximum(std_si / sensor_scale, floor)
+    return np.diag(std**2)
+
+
+def _per_step_pieces(
+    config: VehicleConfig,
+    design: dict[str, np.ndarray],
+    Hu: FloatArray,
+    exo_w: FloatArray,
+    rho: float,
+) -> dict[str, np.ndarray]:
+    """The contiguous transposed blocks and rotation terms the policy's step multiplies by."""
+    n = config.description.n_states
+    F, H, L, K_z = design["F"], design["H"], design["L"], design["K_z"]
+    inv = 1.0 / design["scale"]
+    sensor_scale = design["sensor_scale"]
+    c, s = np.cos(exo_w * config.dt), np.sin(exo_w * config.dt)
+    return {
+        "L_T": np.ascontiguousarray(L.T),
+        "H_x_T": np.ascontiguousarray(H[:, :n].T),
+        "H_u_T": np.ascontiguousarray((Hu / sensor_scale[:, None]).T),
+        "F_xx_T": np.ascontiguousarray(F[:n, :n].T),
+        "F_xw_T": np.ascontiguousarray(F[:n, n:].T),
+        "B_x_T": np.ascontiguousarray((inv[:n, None] * config.vehicle_model.Bd).T),
+        "K_z_T": np.ascontiguousarray(K_z.T),
+        "rot_c": rho * c,
+        "rot_s": rho * s,
+    }
+
+
 def sensor_lqg_design(
     config: VehicleConfig,
     road_time_constant: float | None = None,
@@ -106,62 +214,24 @@ def sensor_lqg_design(
     tau, floor = check_filter_options(config, road_time_constant, noise_floor)
     model, v = config.vehicle_model, config.description
     Hx, Hu, sensor_scale = sensor_matrices(config)
-    n = v.n_states
     T = 1 if config.coherent_tracks else v.n_tracks  # identical tracks: one road
     amps = np.tile(config.amplitudes, T)
     exo_w = np.tile(config.frequencies, T)
     scale = np.concatenate([_state_units(config.vehicle_rms["states"]), amps, amps * exo_w])
-    key = (
-        tau,
-        floor,
-        tuple(config.sensor_noise),
-        bool(config.coherent_tracks),
-        *(np.ascontiguousarray(a).tobytes() for a in (model.Ad, model.Bd, model.Q, model.N,
-                                                      model.R, model.Sxr, model.Sur)),
-        model.gains.tobytes(),
-        Hx.tobytes(),
-        Hu.tobytes(),
-        scale.tobytes(),
-        sensor_scale.tobytes(),
-    )  # fmt: skip
+    key = _design_key(config, tau, floor, Hx, Hu, scale, sensor_scale)
     if key in _design_cache:
         return _design_cache[key]
     exo = vehicle_exosystem(model)
     law = discrete_full_information(model, exo)
-    # The filter's road w_f: every track's own (independent tracks), or the one road under
-    # both (identical tracks: w = expand @ w_f, the tracks' columns summed).
-    expand = np.eye(exo.n_harmonics * 2)
-    if v.n_tracks > T:
-        h = config.n_harmonics
-        copies = np.kron(np.ones((v.n_tracks, 1)), np.eye(h))
-        expand = np.kron(np.eye(2), copies)
+    expand = _filter_road_expansion(config, exo.n_harmonics, T)
     Gamma, Kw = exo.Gamma @ expand, law.Kw @ expand
-    M = T * config.n_harmonics
-    nz = n + 2 * M
     rho = float(np.exp(-config.dt / tau))
-    inv = 1.0 / scale
-    F = np.zeros((nz, nz))
-    F[:n, :n] = model.Ad
-    F[:n, n:] = Gamma
-    F[n:, n:] = rho * exosystem_transition(exo_w, config.dt)
-    F = inv[:, None] * F * scale[None, :]
-    H = np.zeros((Hx.shape[0], nz))
-    H[:, :n] = Hx
-    H = H * scale[None, :] / sensor_scale[:, None]
-    road = 0.5 * (1.0 - rho**2) * np.eye(M)
-    W = np.zeros((nz, nz))
-    W[:n, :n] = STATE_NOISE**2 * np.eye(n)
-    W[n : n + M, n : n + M] = W[n + M :, n + M :] = road
-    noise = np.asarray(config.sensor_noise, dtype=float)
-    n_acc = v.n_inputs
-    std_si = np.concatenate([np.full(n_acc, noise[0]), np.full(Hx.shape[0] - n_acc, noise[1])])
-    std = np.maximum(std_si / sensor_scale, floor)
-    V = np.diag(std**2)
+    F, H, W = _scaled_filter_model(config, Gamma, Hx, exo_w, rho, scale, sensor_scale, T)
+    V = _sensor_noise_covariance(config, Hx.shape[0], sensor_scale, floor)
     with single_blas_thread():
         P, iterations = filter_riccati(F, H, W, V)
     S = H @ P @ H.T + V
     L = np.linalg.solve(S, H @ P).T  # z_post = z_prior + L (y - y_prior)
-    c, s = np.cos(exo_w * config.dt), np.sin(exo_w * config.dt)
     K_z = np.hstack([law.K, Kw]) * scale[None, :]
     design = {
         "F": F,
@@ -174,16 +244,8 @@ def sensor_lqg_design(
         "scale": scale,
         "sensor_scale": sensor_scale,
         "iterations": np.array(iterations),
-        "L_T": np.ascontiguousarray(L.T),
-        "H_x_T": np.ascontiguousarray(H[:, :n].T),
-        "H_u_T": np.ascontiguousarray((Hu / sensor_scale[:, None]).T),
-        "F_xx_T": np.ascontiguousarray(F[:n, :n].T),
-        "F_xw_T": np.ascontiguousarray(F[:n, n:].T),
-        "B_x_T": np.ascontiguousarray((inv[:n, None] * model.Bd).T),
-        "K_z_T": np.ascontiguousarray(K_z.T),
-        "rot_c": rho * c,
-        "rot_s": rho * s,
     }
+    design.update(_per_step_pieces(config, design, Hu, exo_w, rho))
     return cache_design(_design_cache, key, design)
 
 

@@ -197,22 +197,9 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     """The vector steps of the half car, full car and 6-station tracked vehicle at 4096
     vehicles against CartPoleVectorEnv (the full car's on one and two threads; alternating,
     best of repeats), and the full car's controller synthesis."""
-    from gym_suspension.envs.vector import (
-        FullCarVectorEnv,
-        HalfCarVectorEnv,
-        TrackedVehicleVectorEnv,
-    )
-
     repeats = 2 if smoke else (3 if quick else 7)
-    out: dict[str, Any] = {}
     n = 16 if smoke else 4096
-    venvs = {"full": FullCarVectorEnv(n)}  # the target's vehicle first
-    if not smoke:
-        venvs.update(half=HalfCarVectorEnv(n), tracked=TrackedVehicleVectorEnv(n))
-    actions = {}
-    for key, venv in venvs.items():
-        venv.reset(seed=0)
-        actions[key] = np.zeros(venv.action_space.shape, dtype=np.float32)
+    venvs, actions = family_vector_envs(n, smoke)
     cart = CartPoleVectorEnv(num_envs=n)
     cart.reset(seed=0)
     pool = [np.random.default_rng(i).integers(0, 2, size=n) for i in range(16)]
@@ -237,17 +224,17 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     # see vehicle_kernel.default_threads): one thread and two alternate, beside CartPole.
     kernel = vehicle_kernel.compiled
     two = kernel is not None and n >= 1024
-    counts = [1, 2] if two else [1]
+    thread_counts = [1, 2] if two else [1]
     default = kernel.threads() if two else 1
-    best = dict.fromkeys(counts, math.inf)
+    best = dict.fromkeys(thread_counts, math.inf)
     others = dict.fromkeys([k for k in venvs if k != "full"], math.inf)
     theirs = math.inf
     try:
         for _ in range(repeats):
-            for count in counts:
+            for threads in thread_counts:
                 if two:
-                    kernel.threads(count)
-                best[count] = min(best[count], vehicle_steps())
+                    kernel.threads(threads)
+                best[threads] = min(best[threads], vehicle_steps())
             if two:
                 kernel.threads(default)
             for key in others:
@@ -256,6 +243,36 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
     finally:
         if two:
             kernel.threads(default)
+    out = family_vector_results(n, best, others, theirs, default)
+    out["full_synthesis"] = full_car_synthesis(repeats)
+    return out
+
+
+def family_vector_envs(n: int, smoke: bool) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The reset vector envs of ``n`` vehicles by key (the full car first; alone with
+    ``smoke``) and a zero action for each."""
+    from gym_suspension.envs.vector import (
+        FullCarVectorEnv,
+        HalfCarVectorEnv,
+        TrackedVehicleVectorEnv,
+    )
+
+    venvs = {"full": FullCarVectorEnv(n)}  # the target's vehicle first
+    if not smoke:
+        venvs.update(half=HalfCarVectorEnv(n), tracked=TrackedVehicleVectorEnv(n))
+    actions = {}
+    for key, venv in venvs.items():
+        venv.reset(seed=0)
+        actions[key] = np.zeros(venv.action_space.shape, dtype=np.float32)
+    return venvs, actions
+
+
+def family_vector_results(
+    n: int, best: dict[int, float], others: dict[str, float], theirs: float, default: int
+) -> dict[str, Any]:
+    """The family's vector figures (µs per step, ratios to CartPole) from the best seconds
+    per step: the full car's by thread count (``default`` its own), the others', CartPole's."""
+    out: dict[str, Any] = {}
     ours = best[default]
     out["other_vectors"] = {
         key: {"num_envs": n, "step_us": v * 1e6, "ratio": theirs / v} for key, v in others.items()
@@ -269,7 +286,6 @@ def vehicle_family(quick: bool, smoke: bool) -> dict[str, Any]:
         "step_us_by_threads": {str(k): v * 1e6 for k, v in best.items()},
         "ratio_by_threads": {str(k): theirs / v for k, v in best.items()},
     }
-    out["full_synthesis"] = full_car_synthesis(repeats)
     return out
 
 
@@ -418,7 +434,20 @@ def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
     """(measure, ours, reference, reference value, ratio, target, verdict) per line."""
     base = results["baselines"]
     rows = single_rows(results["single"])
-    for v in results["vector"]:
+    rows += vector_rows(results["vector"])
+    rows += memory_rows(results["memory"])
+    family = results.get("family")
+    if family is not None:
+        rows += family_rows(family)
+    if base is not None:
+        rows += baseline_rows(base)
+    return rows
+
+
+def vector_rows(vector: list[dict[str, float]]) -> list[tuple[str, ...]]:
+    """Per car count: the quarter car's vector step, then its episodes with autoresets."""
+    rows: list[tuple[str, ...]] = []
+    for v in vector:
         n = v["num_envs"]
         aim = n in TARGET_CARS
         cars = f"{n} car" + ("s" if n > 1 else "")
@@ -432,55 +461,71 @@ def report_rows(results: dict[str, Any]) -> list[tuple[str, ...]]:
                      f"{v['cartpole_steps_per_s'] / 1e6:.2f} M steps/s",
                      f"{v['episode_ratio']:.2f}x", ">= 1.5x" if episode_target else "",
                      verdict(v["episode_ratio"], 1.5, True) if episode_target else ""))  # fmt: skip
-    for m in results["memory"]:
+    return rows
+
+
+def memory_rows(memory: list[dict[str, float]]) -> list[tuple[str, ...]]:
+    """Per car count: the peak memory of reset + one episode (the target at 4096 cars)."""
+    rows: list[tuple[str, ...]] = []
+    for m in memory:
         at_target = m["num_envs"] == 4096
         peak = max(m["tracemalloc_peak_mb"], m["rss_increase_mb"])
         rows.append((f"peak memory, {m['num_envs']} cars",
                      f"{m['tracemalloc_peak_mb']:.0f} MB (tracemalloc)", "RSS increase",
                      f"{m['rss_increase_mb']:.0f} MB", "", "<= 400 MB" if at_target else "",
                      verdict(peak, 400.0, False) if at_target else ""))  # fmt: skip
-    family = results.get("family")
-    if family is not None:
-        fv = family["full_vector"]
-        threads = fv.get("threads", 1)
-        rows.append((f"vector step, {fv['num_envs']} full cars ({threads} thread"
-                     f"{'s' if threads > 1 else ''}, the default)", f"{fv['step_us']:.1f} µs",
-                     "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
-                     f"{fv['ratio']:.2f}x", ">= 1x", verdict(fv["ratio"], 1.0, True)))  # fmt: skip
-        for count, us in fv.get("step_us_by_threads", {}).items():
-            if int(count) != threads:
-                rows.append((f"vector step, {fv['num_envs']} full cars ({count} thread"
-                             f"{'s' if int(count) > 1 else ''})", f"{us:.1f} µs",
-                             "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
-                             f"{fv['ratio_by_threads'][count]:.2f}x", "", ""))  # fmt: skip
-        labels = {"half": "half cars", "tracked": "6-station tracked vehicles"}
-        for key, r in family.get("other_vectors", {}).items():
-            rows.append((f"vector step, {r['num_envs']} {labels[key]}", f"{r['step_us']:.1f} µs",
+    return rows
+
+
+def family_rows(family: dict[str, Any]) -> list[tuple[str, ...]]:
+    """The full car's vector step (its default threads, then the others), the other
+    vehicles' steps, and the full car's synthesis and clairvoyant J* when measured."""
+    rows: list[tuple[str, ...]] = []
+    fv = family["full_vector"]
+    threads = fv.get("threads", 1)
+    rows.append((f"vector step, {fv['num_envs']} full cars ({threads} thread"
+                 f"{'s' if threads > 1 else ''}, the default)", f"{fv['step_us']:.1f} µs",
+                 "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
+                 f"{fv['ratio']:.2f}x", ">= 1x", verdict(fv["ratio"], 1.0, True)))  # fmt: skip
+    for count, us in fv.get("step_us_by_threads", {}).items():
+        if int(count) != threads:
+            rows.append((f"vector step, {fv['num_envs']} full cars ({count} thread"
+                         f"{'s' if int(count) > 1 else ''})", f"{us:.1f} µs",
                          "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
-                         f"{r['ratio']:.2f}x", "", ""))  # fmt: skip
-        fs = family.get("full_synthesis")
-        if fs is not None:
-            rows.append(
-                (
-                    "full car synthesis (LQR + Theorem 1)",
-                    f"{fs['synthesis_ms']:.0f} ms",
-                    "",
-                    "",
-                    "",
-                    "<= 150 ms",
-                    verdict(fs["synthesis_ms"], 150.0, False),
-                )
+                         f"{fv['ratio_by_threads'][count]:.2f}x", "", ""))  # fmt: skip
+    labels = {"half": "half cars", "tracked": "6-station tracked vehicles"}
+    for key, r in family.get("other_vectors", {}).items():
+        rows.append((f"vector step, {r['num_envs']} {labels[key]}", f"{r['step_us']:.1f} µs",
+                     "CartPoleVectorEnv", f"{fv['cartpole_step_us']:.1f} µs",
+                     f"{r['ratio']:.2f}x", "", ""))  # fmt: skip
+    fs = family.get("full_synthesis")
+    if fs is not None:
+        rows.append(
+            (
+                "full car synthesis (LQR + Theorem 1)",
+                f"{fs['synthesis_ms']:.0f} ms",
+                "",
+                "",
+                "",
+                "<= 150 ms",
+                verdict(fs["synthesis_ms"], 150.0, False),
             )
-            rows.append((f"full car clairvoyant J*, {fs['steps']} steps",
-                         f"{fs['clairvoyant_ms']:.0f} ms", "", "", "", "<= 500 ms",
-                         verdict(fs["clairvoyant_ms"], 500.0, False)))  # fmt: skip
-    if base is not None:
-        rows.append(("controller synthesis", f"{base['synthesis_ms']:.1f} ms", "", "", "",
-                     "<= 20 ms", verdict(base["synthesis_ms"], 20.0, False)))  # fmt: skip
-        rows.append((f"clairvoyant optimum, {base['clairvoyant_steps']} steps",
-                     f"{base['clairvoyant_cold_ms']:.1f} ms", "with cached gains",
-                     f"{base['clairvoyant_warm_ms']:.1f} ms", "", "<= 100 ms",
-                     verdict(base["clairvoyant_cold_ms"], 100.0, False)))  # fmt: skip
+        )
+        rows.append((f"full car clairvoyant J*, {fs['steps']} steps",
+                     f"{fs['clairvoyant_ms']:.0f} ms", "", "", "", "<= 500 ms",
+                     verdict(fs["clairvoyant_ms"], 500.0, False)))  # fmt: skip
+    return rows
+
+
+def baseline_rows(base: dict[str, float]) -> list[tuple[str, ...]]:
+    """The quarter car's controller synthesis and clairvoyant optimum against their targets."""
+    rows: list[tuple[str, ...]] = []
+    rows.append(("controller synthesis", f"{base['synthesis_ms']:.1f} ms", "", "", "",
+                 "<= 20 ms", verdict(base["synthesis_ms"], 20.0, False)))  # fmt: skip
+    rows.append((f"clairvoyant optimum, {base['clairvoyant_steps']} steps",
+                 f"{base['clairvoyant_cold_ms']:.1f} ms", "with cached gains",
+                 f"{base['clairvoyant_warm_ms']:.1f} ms", "", "<= 100 ms",
+                 verdict(base["clairvoyant_cold_ms"], 100.0, False)))  # fmt: skip
     return rows
 
 

@@ -1,8 +1,9 @@
-"""gym-suspension: quarter-car active suspension as a Gymnasium benchmark.
+"""gym-suspension: active suspension, from a quarter car to a tracked vehicle, for Gymnasium.
 
-Importing the package registers ``gym_suspension/QuarterCar-v0`` and the vehicle family's
+Importing the package registers the vehicle family's ``gym_suspension/QuarterCar-v1``,
 ``gym_suspension/HalfCar-v0``, ``gym_suspension/FullCar-v0`` and
-``gym_suspension/TrackedVehicle-v0``.
+``gym_suspension/TrackedVehicle-v0``, ``QuarterCar-v0`` (the quarter car's previous surface,
+kept for one release) and the JAX ids (``gym_suspension/QuarterCarJax-v0``, ...).
 """
 
 from __future__ import annotations
@@ -22,10 +23,13 @@ from gym_suspension.vehicles.tracked import TrackedVehicleParams
 
 __version__ = "0.1.0"
 
-ENV_ID = VEHICLES["quarter"].env_id
+ENV_ID = "gym_suspension/QuarterCar-v0"
+"""``QuarterCar-v0``: the quarter car's own env (float info keys, ``RoadProfile`` roads), the
+default of the quarter car's evaluation and of ``train.py``."""
 
-VEHICLE_ENV_IDS = {name: spec.env_id for name, spec in VEHICLES.items() if name != "quarter"}
-"""The family's ids beside the quarter car's :data:`ENV_ID` (from the vehicles' table)."""
+VEHICLE_ENV_IDS = {name: spec.env_id for name, spec in VEHICLES.items()}
+"""Every vehicle's env id in the family (``QuarterCar-v1`` for the quarter car), from the
+vehicles' table."""
 
 # Gymnasium's defaults (the passive env checker and order enforcing) stay on: tools that
 # inspect the made env expect them (skrl's wrap_env picks its wrapper from the classes). No

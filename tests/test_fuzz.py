@@ -42,7 +42,7 @@ import gym_suspension  # noqa: F401  (registers the envs)
 from gym_suspension.envs.config import ACTUATOR_MODELS, TRACK_COHERENCES, VehicleConfig
 from gym_suspension.envs.quarter_config import OBS_MODES
 from gym_suspension.envs.quarter_env import QuarterCarEnv
-from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.road.random_phase import ROAD_STANDARDS, RoadProfile, road_classes
 from gym_suspension.vehicles.elements import TIRE_CONTACTS
@@ -57,7 +57,7 @@ REGISTERED_VECTOR = {
 }
 # Every vector env of each vehicle: the registered one, and the quarter car's family twin.
 VECTOR: dict[str, tuple[Any, ...]] = {name: (cls,) for name, cls in REGISTERED_VECTOR.items()}
-VECTOR["quarter"] = (*VECTOR["quarter"], QuarterCarFamilyVectorEnv)
+VECTOR["quarter"] = (*VECTOR["quarter"], QuarterCarV1VectorEnv)
 SHAPES = {}  # vehicle -> (actuators m, states n, tracks)
 for _name, _spec in VEHICLES.items():
     _vehicle = _spec.build(_spec.params())
@@ -402,7 +402,7 @@ def supported(cls: Any, kw: dict[str, Any]) -> bool:
     try:
         make_vector(cls, 1, kw).close()
     except ValueError as e:
-        if "does not take" in str(e) and "QuarterCarFamilyVectorEnv" in str(e):
+        if "does not take" in str(e) and "QuarterCar-v1" in str(e):
             return False
         raise
     return True
@@ -416,7 +416,7 @@ def test_one_car_vector_env_equals_the_single_env(
     vehicle, kw = config
     cls = data.draw(vector_classes(vehicle, kw), label="vector class")
     if not supported(cls, kw):
-        cls = QuarterCarFamilyVectorEnv
+        cls = QuarterCarV1VectorEnv
     single = make_single(vehicle, kw)
     vector = make_vector(cls, 1, kw)
     T = single.unwrapped.config.n_episode_steps
@@ -462,7 +462,7 @@ def test_vector_autoreset_keeps_each_car_equal_to_a_single_env(
 ) -> None:
     vehicle, kw, cls, mode, n, x0, road_seeds = case
     if not supported(cls, kw):
-        cls = QuarterCarFamilyVectorEnv
+        cls = QuarterCarV1VectorEnv
     vector = make_vector(cls, n, kw, autoreset_mode=mode)
     cars = [make_single(vehicle, kw) for _ in range(n)]
     T = cars[0].unwrapped.config.n_episode_steps
@@ -704,7 +704,7 @@ def test_bad_keyword_values_are_refused_by_name(keyword: str, data: Any) -> None
     kw = {"road_length": 2.0, "n_harmonics": 4, **context, keyword: value}
     cls = data.draw(st.sampled_from((SINGLE[vehicle], *VECTOR[vehicle])), label="class")
     if cls is not SINGLE[vehicle] and not supported(cls, {"road_length": 2.0, **context}):
-        cls = QuarterCarFamilyVectorEnv
+        cls = QuarterCarV1VectorEnv
 
     def build() -> Any:
         return cls(**kw) if cls is SINGLE[vehicle] else cls(2, **kw)
@@ -761,7 +761,7 @@ def test_options_outside_their_context_are_refused(case: tuple, vector: bool) ->
         try:
             cls(2, **kw) if vector else cls(**kw)
         except (ValueError, TypeError, UserWarning) as e:  # warnings are errors in the suite
-            if "does not take" in str(e) and "QuarterCarFamilyVectorEnv" in str(e):
+            if "does not take" in str(e) and "QuarterCar-v1" in str(e):
                 continue  # QuarterCarVectorEnv's own refusal; the family env is tried too
             assert name in str(e), f"{cls.__name__}: the error does not name {name!r}: {e}"
             continue
@@ -776,7 +776,7 @@ def test_family_vector_env_draws_param_ranges_per_car_or_refuses_them(
     if vehicle != "quarter":
         return
     kw = {"road_length": 2.0, "n_harmonics": 4, "param_ranges": {"ms": (300.0, 3000.0)}}
-    vector = expect_refusal(lambda: QuarterCarFamilyVectorEnv(3, **kw), "param_ranges", True)
+    vector = expect_refusal(lambda: QuarterCarV1VectorEnv(3, **kw), "param_ranges", True)
     if vector is None:
         return
     vector.reset(seed=seed)

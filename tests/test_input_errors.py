@@ -22,9 +22,9 @@ from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
-    QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 from gym_suspension.physics.quarter_dynamics import WEIGHT_LIMIT, CostWeights
 from gym_suspension.vehicles.actuators import TIME_CONSTANT_RANGE
 from gym_suspension.vehicles.elements import BUMP_STOP_STIFFNESS_LIMIT
@@ -38,7 +38,7 @@ SHORT = {"road_length": 4.0}  # 20 steps
 VEHICLES = ("quarter", "half", "full", "tracked")
 SINGLE = {"quarter": QuarterCarEnv, "half": HalfCarEnv, "full": FullCarEnv,
           "tracked": TrackedVehicleEnv}  # fmt: skip
-FAMILY_VECTOR = {"quarter": QuarterCarFamilyVectorEnv, "half": HalfCarVectorEnv,
+FAMILY_VECTOR = {"quarter": QuarterCarV1VectorEnv, "half": HalfCarVectorEnv,
                  "full": FullCarVectorEnv, "tracked": TrackedVehicleVectorEnv}  # fmt: skip
 N_STATES = {"quarter": 4, "half": 8, "full": 14, "tracked": 16}
 ZERO_TYRE_DAMPING = {
@@ -106,9 +106,9 @@ def test_an_undamped_vehicle_is_still_refused_with_semi_active_dampers() -> None
     [
         lambda **kw: QuarterCarEnv(**SHORT, **kw),
         lambda **kw: gym.make("gym_suspension/QuarterCar-v0", **SHORT, **kw),
-        lambda **kw: QuarterCarFamilyVectorEnv(2, **SHORT, **kw),
+        lambda **kw: QuarterCarV1VectorEnv(2, **SHORT, **kw),
     ],
-    ids=["QuarterCarEnv", "QuarterCar-v0", "QuarterCarFamilyVectorEnv"],
+    ids=["QuarterCarEnv", "QuarterCar-v0", "QuarterCarV1VectorEnv"],
 )
 @pytest.mark.parametrize("ranges", [{"bs": (800.0, 1200.0)}, {"ms": (900, 1000), "bs": (1, 2)}])
 def test_semi_active_refuses_param_ranges_on_the_replaced_damping(

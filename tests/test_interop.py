@@ -203,3 +203,47 @@ def test_skrl_wraps_the_made_env_and_ppo_trains_past_an_episode(
     assert env.unwrapped.step_index == 48  # reset once, at the end of the road
     after = list(models["policy"].parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_tianshou_collects_whole_episodes_and_ppo_updates(env_id: str) -> None:
+    """Tianshou 2's DummyVectorEnv, Collector and PPO on two made envs: four whole
+    episodes of 50 steps, two updates that change the actor."""
+    pytest.importorskip("tianshou")
+    import torch
+    from tianshou.algorithm import PPO
+    from tianshou.algorithm.modelfree.reinforce import ProbabilisticActorPolicy
+    from tianshou.algorithm.optim import AdamOptimizerFactory
+    from tianshou.data import Collector, VectorReplayBuffer
+    from tianshou.env import DummyVectorEnv
+    from tianshou.trainer import OnPolicyTrainerParams
+    from tianshou.utils.net.common import Net
+    from tianshou.utils.net.continuous import ContinuousActorProbabilistic, ContinuousCritic
+    from torch.distributions import Independent, Normal
+
+    def make() -> gym.Env:
+        return gym.make(env_id, road_length=10.0)  # 50 steps
+
+    envs = DummyVectorEnv([make, make])
+    env = make()
+    obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
+    torch.manual_seed(0)
+    actor = ContinuousActorProbabilistic(
+        preprocess_net=Net(state_shape=obs_shape, hidden_sizes=(16,)), action_shape=act_shape,
+        unbounded=True,
+    )  # fmt: skip
+    critic = ContinuousCritic(preprocess_net=Net(state_shape=obs_shape, hidden_sizes=(16,)))
+    policy = ProbabilisticActorPolicy(
+        actor=actor, dist_fn=lambda loc_scale: Independent(Normal(*loc_scale), 1),
+        action_space=env.action_space, action_scaling=False,  # the env clips to [-1, 1]
+    )  # fmt: skip
+    algorithm = PPO(policy=policy, critic=critic, optim=AdamOptimizerFactory(lr=1e-3))
+    collector = Collector(algorithm, envs, VectorReplayBuffer(200, 2))
+    before = [p.detach().clone() for p in actor.parameters()]
+    stats = algorithm.run_training(OnPolicyTrainerParams(
+        training_collector=collector, max_epochs=1, epoch_num_steps=200,
+        collection_step_num_env_steps=100, batch_size=50, show_progress=False, verbose=False,
+    ))  # fmt: skip
+    envs.close()
+    assert stats.train_step == 200 and stats.train_episode == 4 and stats.update_step == 2
+    assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters(), strict=True))

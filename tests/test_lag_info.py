@@ -125,7 +125,7 @@ def test_single_and_one_vehicle_vector_env_agree_bit_for_bit(env_id: str) -> Non
     single = gym.make(env_id, **LAG)
     single.reset(seed=5)
     if env_id == gym_suspension.ENV_ID:
-        vector: Any = vehicle_vector.QuarterCarFamilyVectorEnv(1, **LAG)
+        vector: Any = vehicle_vector.QuarterCarVectorEnv(1, **LAG)
     else:
         vector = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **LAG)
     vector.reset(seed=5)
@@ -162,7 +162,7 @@ def test_vector_env_reports_the_applied_force(env_id: str, path: str,
     env = vector_env(env_id, 3)
     if path == "compiled_general" and isinstance(env.unwrapped, QuarterCarVectorEnv):
         # One compiled path there: the family's quarter vector env has both.
-        env = vehicle_vector.QuarterCarFamilyVectorEnv(3, **LAG)
+        env = vehicle_vector.QuarterCarVectorEnv(3, **LAG)
         env.reset(seed=0, options={"x0": np.zeros(env.vehicle.n_states)})
     u = env.unwrapped
     m, dt = u.single_action_space.shape[0], u.config.dt

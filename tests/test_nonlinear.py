@@ -386,9 +386,9 @@ def test_evaluation_labels_the_linear_optimum_a_reference(tmp_path) -> None:
 )
 def test_the_quarter_cars_own_vector_env_refuses_what_it_cannot_step(kwargs: dict) -> None:
     from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
-    from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
+    from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 
-    wanted = "QuarterCarVectorEnv does not take .*use .*envs.vector.QuarterCarFamilyVectorEnv"
+    wanted = r"QuarterCarVectorEnv does not take .*use gym.make_vec\('gym_suspension/QuarterCar-v1'"
     with pytest.raises(ValueError, match=wanted):
         QuarterCarVectorEnv(2, **kwargs)
-    QuarterCarFamilyVectorEnv(2, **kwargs).reset(seed=0)  # the family's vector env takes it
+    QuarterCarV1VectorEnv(2, **kwargs).reset(seed=0)  # the family's vector env takes it

@@ -19,9 +19,9 @@ from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
-    QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 from gym_suspension.road.random_phase import direct_series, harmonic_frequencies
 
 ROADS = {
@@ -74,7 +74,7 @@ def test_quarter_car_tables_alone_partial_full(road: str, obs_mode: str) -> None
 
 
 @pytest.mark.parametrize(
-    "cls", [QuarterCarFamilyVectorEnv, HalfCarVectorEnv, FullCarVectorEnv, TrackedVehicleVectorEnv]
+    "cls", [QuarterCarV1VectorEnv, HalfCarVectorEnv, FullCarVectorEnv, TrackedVehicleVectorEnv]
 )
 @pytest.mark.parametrize("road", sorted(ROADS))
 def test_family_tables_alone_partial_full(cls: Any, road: str) -> None:

@@ -166,6 +166,52 @@ def test_quarter_car_values_and_info_keys_are_v0s(env_id: str) -> None:
         assert "body_acc" in info and isinstance(env.last_force, float)
 
 
+FAMILY_IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
+
+
+@pytest.mark.parametrize("env_id", FAMILY_IDS)
+def test_the_family_shares_one_info_layout(env_id: str) -> None:
+    """Every family id (QuarterCar-v1 included): time and cost, the applied force per
+    actuator, one float per named output, the road under every contact, the limit flags;
+    the same keys and types in the vector env, one row per vehicle."""
+    env = make(env_id)
+    v = env.vehicle
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    expected = ["time", "cost", "force", *v.outputs, "road_height", "road_velocity",
+                "bump_stop", "tire_liftoff"]  # fmt: skip
+    assert list(info) == expected
+    assert info["force"].shape == (v.n_inputs,) and info["force"].dtype == np.float64
+    for key in ("road_height", "road_velocity"):
+        assert info[key].shape == (v.n_contacts,), key
+    for key in ("time", "cost", *v.outputs):
+        assert type(info[key]) is float, key
+    assert isinstance(env.road, TrackRoads)
+    envs = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", **SHORT)
+    envs.reset(seed=0)
+    _, _, _, _, vinfo = envs.step(np.zeros(envs.action_space.shape, np.float32))
+    assert [k for k in vinfo if not k.startswith("_")] == expected
+    assert vinfo["force"].shape == (3, v.n_inputs)
+    envs.close()
+
+
+def test_quarter_car_v1_is_the_family_quarter_vehicle_and_v0_points_to_it() -> None:
+    """QuarterCar-v1 and v0 step the same physics: on the same road their costs agree; v0's
+    gym.make tells that v1 exists (Gymnasium's notice)."""
+    with pytest.warns(DeprecationWarning, match="QuarterCar-v0 is out of date.*v1"):
+        old = gym.make(gym_suspension.ENV_ID, **SHORT)
+    new = gym.make(gym_suspension.VEHICLE_ENV_IDS["quarter"], **SHORT)
+    assert type(new.unwrapped).__module__ == "gym_suspension.envs.env"
+    old.reset(seed=3)
+    new.reset(seed=3)
+    for _ in range(50):
+        a = np.array([0.3], np.float32)
+        _, r_old, _, _, i_old = old.step(a)
+        _, r_new, _, _, i_new = new.step(a)
+        assert r_new == r_old and i_new["body_acc"] == i_old["body_acc"]
+        assert i_new["force"][0] == i_old["force"]
+
+
 def recomputed_cost(env: Any, x: np.ndarray, u: np.ndarray, r: np.ndarray) -> float:
     """``x'Qx + 2x'Nu + u'Ru`` plus the road terms, from the env's matrices."""
     Q, N, R = env.cost_matrices()
@@ -228,9 +274,9 @@ def test_vector_envs_configuration_is_read_only(env_id: str) -> None:
     """The same mechanism on the vector envs (the quarter car's and the family's)."""
     envs = [gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **SHORT)]
     if env_id == gym_suspension.ENV_ID:
-        from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
+        from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 
-        envs.append(QuarterCarFamilyVectorEnv(2, **SHORT))
+        envs.append(QuarterCarV1VectorEnv(2, **SHORT))
     for env in envs:
         env = env.unwrapped
         for name in CONFIG_FIELDS:

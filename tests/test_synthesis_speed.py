@@ -20,9 +20,9 @@ from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
-    QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 from gym_suspension.physics.discrete import VehicleInputs, vehicle_inputs
 from gym_suspension.road.random_phase import (
     direct_series,
@@ -364,7 +364,7 @@ def _compare_quarter(env: QuarterCarVectorEnv, what: str) -> None:
 
 
 @pytest.mark.parametrize(
-    "cls", [QuarterCarFamilyVectorEnv, HalfCarVectorEnv, FullCarVectorEnv, TrackedVehicleVectorEnv]
+    "cls", [QuarterCarV1VectorEnv, HalfCarVectorEnv, FullCarVectorEnv, TrackedVehicleVectorEnv]
 )
 @pytest.mark.parametrize("obs_mode", ["state", "preview"])
 def test_family_vector_tables_bits(cls, obs_mode: str) -> None:

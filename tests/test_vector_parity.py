@@ -24,13 +24,13 @@ from gym_suspension.envs.road_tables import RoadTables
 from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
-    QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 from gym_suspension.road.tracks import TrackRoads
 
 PAIRS = {
-    "quarter": (QuarterCarFamilyVectorEnv, QuarterCarEnv),
+    "quarter": (QuarterCarV1VectorEnv, QuarterCarEnv),
     "half": (HalfCarVectorEnv, HalfCarEnv),
     "full": (FullCarVectorEnv, FullCarEnv),
     "tracked": (TrackedVehicleVectorEnv, TrackedVehicleEnv),
@@ -170,7 +170,7 @@ def test_float32_tables_keep_4096_quarter_cars_under_400_mb() -> None:
         return sum(a.nbytes for a in (t.disturbance, t.height, t.velocity)) / 2**20
 
     assert size("float32") < 314 and size("float64") - size("float32") > 62
-    env = QuarterCarFamilyVectorEnv(2, road_dtype="float32", road_length=2.0)
+    env = QuarterCarV1VectorEnv(2, road_dtype="float32", road_length=2.0)
     env.reset(seed=0)
     assert env._tables.height.dtype == np.float32 and env.road_dtype == np.float32
 

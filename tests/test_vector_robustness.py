@@ -25,9 +25,9 @@ from gym_suspension.envs.quarter_vector import INFO_KEYS, QuarterCarVectorEnv
 from gym_suspension.envs.vector import (
     FullCarVectorEnv,
     HalfCarVectorEnv,
-    QuarterCarFamilyVectorEnv,
     TrackedVehicleVectorEnv,
 )
+from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 
 TRAIN = Path(__file__).resolve().parents[1] / "train.py"
 FLOAT_INFO = [k for k in INFO_KEYS if k not in ("bump_stop", "tire_liftoff")]
@@ -157,7 +157,7 @@ RANDOMISED = {"param_ranges": {"ms": (300.0, 3000.0), "kt": (9e4, 1.1e5)}, "road
 @pytest.mark.parametrize("actuator", ["semi_active", "lag"])
 def test_family_vector_env_randomises_like_the_single_env(actuator: str) -> None:
     kwargs = {**RANDOMISED, "actuator": actuator}
-    venv = QuarterCarFamilyVectorEnv(1, **kwargs)
+    venv = QuarterCarV1VectorEnv(1, **kwargs)
     env = QuarterCarEnv(**kwargs)
     v_obs, _ = venv.reset(seed=3)
     obs, _ = env.reset(seed=3)
@@ -178,7 +178,7 @@ def test_family_vector_env_randomises_like_the_single_env(actuator: str) -> None
 
 def test_family_vector_env_cars_draw_their_own_parameters() -> None:
     n = 3
-    venv = QuarterCarFamilyVectorEnv(n, actuator="semi_active", **RANDOMISED)
+    venv = QuarterCarV1VectorEnv(n, actuator="semi_active", **RANDOMISED)
     venv.reset(seed=0, options={"road_seed": 5})  # one road: only the parameters differ
     masses = [p.ms for p in venv.episode_params]
     assert len(set(masses)) == n and all(300.0 <= m <= 3000.0 for m in masses)
@@ -221,7 +221,7 @@ def test_family_quarter_run_trains_on_randomised_cars(
         inner = venv
         while not isinstance(inner, SuspensionVecEnv):  # under VecMonitor / VecNormalize
             inner = inner.venv
-        assert isinstance(inner.venv, QuarterCarFamilyVectorEnv)
+        assert isinstance(inner.venv, QuarterCarV1VectorEnv)
         venv.reset()
         masses = {p.ms for p in inner.venv.episode_params}
         assert len(masses) == 3 and all(300.0 <= m <= 3000.0 for m in masses)
@@ -249,11 +249,11 @@ PICKLED = {
     ),
     "quarter-disabled": (QuarterCarVectorEnv, {**SHORT, "autoreset_mode": "Disabled"}),
     "quarter-family-semi-active-randomised": (
-        QuarterCarFamilyVectorEnv,
+        QuarterCarV1VectorEnv,
         {**SHORT, **RANDOM_MASS, "actuator": "semi_active"},
     ),
     "quarter-family-bump-stops": (
-        QuarterCarFamilyVectorEnv,
+        QuarterCarV1VectorEnv,
         {**SHORT, "bump_stops": True, "rattle_space": 0.01},
     ),
     "half-preview": (HalfCarVectorEnv, {**SHORT, "obs_mode": "preview"}),

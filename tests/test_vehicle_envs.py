@@ -13,6 +13,8 @@ import gym_suspension
 from gym_suspension.envs.vector import VehicleVectorEnv
 
 IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
+ABSOLUTE_IDS = [i for i in IDS if i != gym_suspension.VEHICLE_ENV_IDS["quarter"]]
+"""The vehicles whose states are displacements from rest (the quarter car's are deflections)."""
 MODES = ["state", "preview", "full", "sensors"]
 SHORT = {"road_length": 30.0}  # 150 steps
 
@@ -146,7 +148,8 @@ def test_one_vehicle_vector_env_reproduces_the_single_env(env_id: str, mode: str
         b, rb, *_, ib = venv.step(action[None])
         np.testing.assert_allclose(b[0], a, rtol=1e-5, atol=1e-5)
         assert rb[0] == pytest.approx(ra, rel=1e-10)
-        assert ib["heave_acc"][0] == pytest.approx(ia["heave_acc"], rel=1e-10, abs=1e-14)
+        acc = single.unwrapped.vehicle.outputs[0]  # the vertical body acceleration
+        assert ib[acc][0] == pytest.approx(ia[acc], rel=1e-10, abs=1e-14)
 
 
 def test_vector_env_autoresets_next_step_and_same_step() -> None:
@@ -171,7 +174,7 @@ def test_vector_env_autoresets_next_step_and_same_step() -> None:
         assert isinstance(venv.unwrapped, VehicleVectorEnv)
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", ABSOLUTE_IDS)
 def test_state_observation_holds_the_road_under_the_contacts(env_id: str) -> None:
     """In absolute coordinates the state alone does not say where the road is."""
     env = gym.make(env_id, **SHORT)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import pickle
 import sys
+from types import SimpleNamespace
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -18,8 +19,8 @@ from gymnasium.wrappers.common import PassiveEnvChecker
 
 import gym_suspension
 from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.envs.quarter_render import BODY, HEIGHT, PULL_DOWN, PUSH_UP, WIDTH
-from gym_suspension.envs.render import PANEL_X, VehicleRenderer
+from gym_suspension.envs.quarter_render import BODY, HEIGHT, PULL_DOWN, PUSH_UP, V_SCALE, WIDTH
+from gym_suspension.envs.render import PANEL_X, VehicleGeometry
 
 pytest.importorskip("pygame")
 
@@ -130,7 +131,10 @@ def body_edge_tops(frame: np.ndarray, width: int) -> tuple[int, int]:
     return int(np.flatnonzero(body[:, left]).min()), int(np.flatnonzero(body[:, right]).min())
 
 
-@pytest.mark.parametrize("env_id", IDS)
+PITCHED = [i for i in IDS if i != gym_suspension.VEHICLE_ENV_IDS["quarter"]]
+
+
+@pytest.mark.parametrize("env_id", PITCHED)
 def test_body_is_drawn_pitched(env_id: str) -> None:
     env = make(env_id)
     env.reset(seed=0)
@@ -284,10 +288,37 @@ def test_extreme_state_is_drawable(env_id: str) -> None:
     env.close()
 
 
-def test_the_quarter_car_description_is_refused_clearly() -> None:
-    env = gym.make("gym_suspension/QuarterCar-v0")
-    with pytest.raises(ValueError, match="absolute coordinates"):
-        VehicleRenderer(env.unwrapped.config, env.unwrapped.vehicle, "rgb_array")
+def test_the_quarter_cars_deflections_place_its_body_and_wheel() -> None:
+    """QuarterCar-v1's states are deflections: a suspension deflection lifts the body alone,
+    a tyre deflection the wheel and the body, each by V_SCALE px per metre."""
+    env = make(gym_suspension.VEHICLE_ENV_IDS["quarter"])
+    env.reset(seed=0)
+    w = side_width(env)
+    tops = {}
+    for name, x0 in (
+        ("rest", [0.0, 0, 0, 0]),
+        ("susp", [0.01, 0, 0, 0]),
+        ("tire", [0, 0.01, 0, 0]),
+    ):
+        env.reset(seed=0, options={"x0": np.array(x0)})
+        frame = env.render()
+        renderer = env.unwrapped._renderer
+        tops[name] = body_edge_tops(frame, w)
+        wheel = renderer.wheel_heights(
+            env.unwrapped.state, renderer.road_under(env.unwrapped.road, 0.0)
+        )
+        assert wheel[0] == pytest.approx(x0[1] + env.unwrapped.road.height(0.0, 0))
+    lift = 0.01 * V_SCALE
+    for name in ("susp", "tire"):
+        for rest, moved in zip(tops["rest"], tops[name], strict=True):
+            assert rest - moved == pytest.approx(lift, abs=2)  # up on screen: smaller rows
+    env.close()
+
+
+def test_a_vehicle_it_cannot_place_is_refused_clearly() -> None:
+    stub = SimpleNamespace(name="stub", states=("a", "a_vel"), n_inputs=2)
+    with pytest.raises(ValueError, match="cannot place it"):
+        VehicleGeometry(stub)  # type: ignore[arg-type]
 
 
 def test_missing_pygame_raises_dependency_not_installed(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,8 +1,9 @@
 """The training side: SB3 agents and runs (train.py), and the benchmark protocol.
 
 - :mod:`training.agents`, :mod:`training.presets`, :mod:`training.runs`,
-  :mod:`training.figures`: what ``train.py`` runs (agents as policies, hyperparameter
-  presets, planning, training, the final comparison and its report and plots);
+  :mod:`training.run_report`, :mod:`training.figures`: what ``train.py`` runs (agents as
+  policies, hyperparameter presets, planning and training, the final comparison and its
+  report, plots);
   :mod:`training.evaluate`: ``python -m baselines.evaluate`` with trained agents.
 
 - :mod:`training.tasks`: the named task suite (:data:`~training.tasks.SUITE`, versioned by

@@ -193,7 +193,7 @@ def _same_but_seed(plans: Sequence[Any]) -> None:
 
 def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
     """Train the plans' seeds in one call (what :func:`train_runs` scores and reports)."""
-    from training.runs import vehicle_of
+    from training.run_report import vehicle_of
 
     _same_but_seed(plans)
     plan = plans[0]
@@ -301,7 +301,7 @@ def _jax_device() -> str:
 def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_seeds: int) -> Path:
     """Seed ``index``'s run folder: validation, models, run_config, the exact final report."""
     from baselines.evaluate import EVAL_SEED_BASE
-    from training import runs
+    from training import run_report, runs
 
     start = time.perf_counter()
     activation = {**POLICY_KWARGS, **plan.hyperparams.get("policy_kwargs", {})}["activation_fn"]
@@ -321,12 +321,12 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
         training["timesteps_note"] = runs.collection_step(plan)[1]
     runs.write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
-    document = runs.evaluate_run(
+    document = run_report.evaluate_run(
         plan.run_dir, episodes=plan.final_episodes, seed_base=EVAL_SEED_BASE,
         out_dir=plan.run_dir, progress=plan.progress, training=training,
     )  # fmt: skip
     document["training"]["evaluation_time_s"] = time.perf_counter() - start
-    runs.write_run_report(document, plan.run_dir)
+    run_report.write_run_report(document, plan.run_dir)
     return plan.run_dir
 
 

@@ -543,28 +543,10 @@ def write_leaderboard(out: str | Path, *, reps: int = DEFAULT_REPS) -> dict[str,
     require("rliable")
     out = Path(out)
     spec, parts = read_sweeps(out)
-    results = []
-    for part in parts:
-        for row in collect_results(part):
-            if part != out:
-                row["sweep"] = part.name
-                if row.get("run_dir"):
-                    row["run_dir"] = f"{part.name}/{row['run_dir']}"
-            results.append(row)
+    results = _sweep_results(out, parts)
     rows = leaderboard_rows(results, spec, reps)
     poi = probability_of_improvement(results, spec, reps)
-    figures_dir = out / FIGURES
-    figures_dir.mkdir(exist_ok=True)
-    figures = []
-    for task in spec.tasks:
-        made = performance_profile(
-            results, spec, task, figures_dir / f"performance_profile_{task}.png", reps
-        )
-        if made:
-            figures.append(str(Path(made).relative_to(out)))
-    made = improvement_matrix(poi, spec.algos, figures_dir / "probability_of_improvement.png")
-    if made:
-        figures.append(str(Path(made).relative_to(out)))
+    figures = _draw_figures(out, results, spec, poi, reps)
     counts = {
         s: sum(r["status"] == s for r in results)
         for s in ("finished", "failed", "unfinished", "pending")
@@ -585,3 +567,39 @@ def write_leaderboard(out: str | Path, *, reps: int = DEFAULT_REPS) -> dict[str,
     (out / "leaderboard.json").write_text(json.dumps(board, indent=2))
     (out / "leaderboard.md").write_text(markdown({**board, "results": _clean(results)}))
     return {**board, "results": _clean(results)}
+
+
+def _sweep_results(out: Path, parts: Sequence[Path]) -> list[dict[str, Any]]:
+    """Every trial's row of the sweeps in ``parts``, run folders relative to ``out``."""
+    results = []
+    for part in parts:
+        for row in collect_results(part):
+            if part != out:
+                row["sweep"] = part.name
+                if row.get("run_dir"):
+                    row["run_dir"] = f"{part.name}/{row['run_dir']}"
+            results.append(row)
+    return results
+
+
+def _draw_figures(
+    out: Path,
+    results: Sequence[Mapping[str, Any]],
+    spec: SweepSpec,
+    poi: Mapping[str, Any],
+    reps: int,
+) -> list[str]:
+    """Draw the performance profiles and the improvement matrix; their paths within ``out``."""
+    figures_dir = out / FIGURES
+    figures_dir.mkdir(exist_ok=True)
+    figures = []
+    for task in spec.tasks:
+        made = performance_profile(
+            results, spec, task, figures_dir / f"performance_profile_{task}.png", reps
+        )
+        if made:
+            figures.append(str(Path(made).relative_to(out)))
+    made = improvement_matrix(poi, spec.algos, figures_dir / "probability_of_improvement.png")
+    if made:
+        figures.append(str(Path(made).relative_to(out)))
+    return figures

@@ -1,4 +1,7 @@
-"""The work behind train.py: plan a run, train with SB3, evaluate against the baselines.
+"""The work behind train.py: plan a run, train it with SB3, re-evaluate a saved one.
+
+The final comparison against the baselines, and the report it writes, are
+:mod:`training.run_report`'s.
 
 Roads: the training cars draw their roads from their own generators (seeded by the run
 seed); periodic validation uses road seeds from ``VALIDATION_SEED_BASE`` and the final
@@ -13,7 +16,6 @@ touches the run's own report and figures.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
 import json
 import math
@@ -25,22 +27,12 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from baselines.evaluate import (
-    EVAL_SEED_BASE,
-    baseline_controllers,
-    limited_controllers,
-    markdown_table,
-    road_kwargs,
-    run_evaluation,
-    write_report,
-)
+from baselines.evaluate import EVAL_SEED_BASE, road_kwargs
 from baselines.rollout import ControllerSpec, evaluate_controllers, summarize
 from baselines.vehicle_evaluate import parse_env_items
-from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
-from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
-from gym_suspension.envs.quarter_config import EnvConfig, make_config
+from gym_suspension import ENV_ID
+from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.envs.quarter_config import make_config
 from training.agents import AgentPolicy, algorithm_class
 from training.presets import (
     TRAINABLE_ALGORITHMS,
@@ -51,12 +43,19 @@ from training.presets import (
     resolve_preset,
     sb3_kwargs,
 )
+from training.run_report import (
+    DEFAULT_FINAL_EPISODES,
+    REEVALUATION_DIR,
+    evaluate_run,
+    final_evaluation_settings,
+    read_run_file,
+    require_model,
+    vehicle_of,
+    write_run_report,
+)
 
 VALIDATION_SEED_BASE = 2_000_000
-DEFAULT_FINAL_EPISODES = 10
 DEFAULT_TORCH_THREADS = 1
-REEVALUATION_DIR = "reevaluation"
-"""Sub-folder of a run that receives the output of :func:`reevaluate_run`."""
 
 
 @dataclass
@@ -105,55 +104,22 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> int:
 
 def plan_run(args: Any) -> RunPlan:
     """Validate the command line and resolve presets; raises before any training."""
-    algo = str(args.algo).lower()
-    if algo not in TRAINABLE_ALGORITHMS:
-        raise ValueError(
-            f"--algo must be one of {TRAINABLE_ALGORITHMS} (the algorithms with presets), "
-            f"got {args.algo!r}"
-        )
-    if args.obs_mode not in TRAINABLE_OBS_MODES:
-        raise ValueError(
-            f"--obs-mode must be one of {TRAINABLE_OBS_MODES} (modes with an analytic "
-            f"baseline to compare against), got {args.obs_mode!r}"
-        )
-    env_id = str(getattr(args, "env_id", ENV_ID))
-    if env_id not in TRAINABLE_ENV_IDS:
-        raise ValueError(f"--env-id must be one of {TRAINABLE_ENV_IDS}, got {env_id!r}")
+    algo, env_id = _checked_choices(args)
     env_kwargs = {**road_kwargs(args), **parse_env_items(args.env)}
     if "obs_mode" in env_kwargs:
         raise ValueError("give the observation mode with --obs-mode, not --env obs_mode=...")
     vehicle = vehicle_of(env_id, env_kwargs)
-    preset = resolve_preset(algo, args.obs_mode, args.preset, vehicle)
-    # --hyperparams: a JSON object over the preset's (nested dicts merged), names checked.
-    overrides = parse_hyperparams(getattr(args, "hyperparams", None), algo)
-    preset["hyperparams"] = merge_hyperparams(preset["hyperparams"], overrides)
-    preset["hyperparams_overrides"] = overrides
+    preset = _preset_with_overrides(args, algo, vehicle)
     # Every env option checked now, by the env's own configuration.
     if vehicle is None:
         make_config({**env_kwargs, "obs_mode": args.obs_mode})
     else:
         make_vehicle_config({**env_kwargs, "obs_mode": args.obs_mode}, "--env", vehicle)
-    total = args.total_timesteps if args.total_timesteps is not None else preset["total_timesteps"]
-    n_envs = args.n_envs if args.n_envs is not None else preset["n_envs"]
-    threads = DEFAULT_TORCH_THREADS if args.torch_threads is None else args.torch_threads
-    final = DEFAULT_FINAL_EPISODES if args.final_episodes is None else args.final_episodes
-    _positive("--total-timesteps", total)
-    _positive("--n-envs", n_envs)
-    _positive("--torch-threads", threads)
-    _positive("--eval-freq", args.eval_freq, allow_zero=True)
-    _positive("--eval-episodes", args.eval_episodes)
-    _positive("--final-episodes", final)
-    _positive("--checkpoint-freq", args.checkpoint_freq, allow_zero=True)
+    total, n_envs, threads, final = _checked_counts(args, preset)
     backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, vehicle, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
-    name = args.run_name or (
-        f"{env_id.split('/')[-1]}-{args.obs_mode}__{algo}__{args.seed}__"
-        f"{datetime.now():%Y%m%d-%H%M%S}"
-    )
-    run_dir = Path(args.out) / name
-    if run_dir.exists() and any(run_dir.iterdir()):
-        raise ValueError(f"run folder {run_dir} exists and is not empty; pick another --run-name")
+    run_dir = _new_run_dir(args, env_id, algo)
     return RunPlan(
         algo=algo,
         obs_mode=args.obs_mode,
@@ -178,6 +144,63 @@ def plan_run(args: Any) -> RunPlan:
         tensorboard=bool(args.tensorboard),
         backend=backend,
     )
+
+
+def _checked_choices(args: Any) -> tuple[str, str]:
+    """``--algo``, ``--obs-mode`` and ``--env-id`` checked; the algorithm and the env id."""
+    algo = str(args.algo).lower()
+    if algo not in TRAINABLE_ALGORITHMS:
+        raise ValueError(
+            f"--algo must be one of {TRAINABLE_ALGORITHMS} (the algorithms with presets), "
+            f"got {args.algo!r}"
+        )
+    if args.obs_mode not in TRAINABLE_OBS_MODES:
+        raise ValueError(
+            f"--obs-mode must be one of {TRAINABLE_OBS_MODES} (modes with an analytic "
+            f"baseline to compare against), got {args.obs_mode!r}"
+        )
+    env_id = str(getattr(args, "env_id", ENV_ID))
+    if env_id not in TRAINABLE_ENV_IDS:
+        raise ValueError(f"--env-id must be one of {TRAINABLE_ENV_IDS}, got {env_id!r}")
+    return algo, env_id
+
+
+def _preset_with_overrides(args: Any, algo: str, vehicle: str | None) -> dict[str, Any]:
+    """The run's preset, with the ``--hyperparams`` overrides merged into its hyperparams."""
+    preset = resolve_preset(algo, args.obs_mode, args.preset, vehicle)
+    # --hyperparams: a JSON object over the preset's (nested dicts merged), names checked.
+    overrides = parse_hyperparams(getattr(args, "hyperparams", None), algo)
+    preset["hyperparams"] = merge_hyperparams(preset["hyperparams"], overrides)
+    preset["hyperparams_overrides"] = overrides
+    return preset
+
+
+def _checked_counts(args: Any, preset: Mapping[str, Any]) -> tuple[int, int, int, int]:
+    """Every count option checked; the budget, cars, torch threads and test roads."""
+    total = args.total_timesteps if args.total_timesteps is not None else preset["total_timesteps"]
+    n_envs = args.n_envs if args.n_envs is not None else preset["n_envs"]
+    threads = DEFAULT_TORCH_THREADS if args.torch_threads is None else args.torch_threads
+    final = DEFAULT_FINAL_EPISODES if args.final_episodes is None else args.final_episodes
+    _positive("--total-timesteps", total)
+    _positive("--n-envs", n_envs)
+    _positive("--torch-threads", threads)
+    _positive("--eval-freq", args.eval_freq, allow_zero=True)
+    _positive("--eval-episodes", args.eval_episodes)
+    _positive("--final-episodes", final)
+    _positive("--checkpoint-freq", args.checkpoint_freq, allow_zero=True)
+    return total, n_envs, threads, final
+
+
+def _new_run_dir(args: Any, env_id: str, algo: str) -> Path:
+    """The run folder (``--run-name``, else a name with the time); refuses a non-empty one."""
+    name = args.run_name or (
+        f"{env_id.split('/')[-1]}-{args.obs_mode}__{algo}__{args.seed}__"
+        f"{datetime.now():%Y%m%d-%H%M%S}"
+    )
+    run_dir = Path(args.out) / name
+    if run_dir.exists() and any(run_dir.iterdir()):
+        raise ValueError(f"run folder {run_dir} exists and is not empty; pick another --run-name")
+    return run_dir
 
 
 BACKENDS = ("sb3", "jax")
@@ -424,6 +447,48 @@ def _callbacks(plan: RunPlan, curve: list[dict[str, Any]]) -> list[Any]:
 
 def train(plan: RunPlan) -> Path:
     """Train, save, evaluate against every baseline; returns the run folder."""
+    _start_run(plan)
+    venv = make_training_env(plan)
+    model = _new_model(plan, venv)
+    write_run_config(plan)
+    curve: list[dict[str, Any]] = []
+    callbacks = _callbacks(plan, curve)
+    validator = callbacks[0]
+    start = time.perf_counter()
+    interrupted = _learn(model, plan, callbacks)
+    _ignore_stop_requests()
+    train_time = time.perf_counter() - start
+    done = int(model.num_timesteps)
+    n_updates = _n_updates(model)
+    _save_final_model(model, plan.run_dir)
+    last = curve[-1] if curve else None
+    if not interrupted and plan.eval_freq and (last is None or last["n_updates"] != n_updates):
+        # Score the final policy too, so "best" covers it: the last scheduled point may
+        # have come before the last update (PPO validates while it collects a rollout).
+        validator.validate()
+    chosen = _choose_model(plan.run_dir)
+    model_point = validator.best or {"timesteps": done, "n_updates": n_updates}
+    training = _training_section(
+        plan, done, n_updates, train_time, interrupted, chosen, model_point
+    )
+    write_run_config(plan, trained=training)
+    (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
+    document = evaluate_run(
+        plan.run_dir,
+        episodes=plan.final_episodes,
+        seed_base=EVAL_SEED_BASE,
+        out_dir=plan.run_dir,
+        progress=plan.progress,
+        training=training,
+    )
+    document["training"]["wall_time_s"] = time.perf_counter() - start
+    write_run_report(document, plan.run_dir)
+    venv.close()
+    return plan.run_dir
+
+
+def _start_run(plan: RunPlan) -> None:
+    """Set torch's threads and every seed, make the run folder, print the plan's notes."""
     import torch
 
     torch.set_num_threads(plan.torch_threads)
@@ -433,11 +498,14 @@ def train(plan: RunPlan) -> Path:
     plan.run_dir.mkdir(parents=True, exist_ok=True)
     for note in plan_notes(plan):
         print(f"note: {note}", flush=True)
-    venv = make_training_env(plan)
+
+
+def _new_model(plan: RunPlan, venv: Any) -> Any:
+    """The plan's untrained SB3 model on ``venv``."""
     cls = algorithm_class(plan.algo)
     tb = str(plan.run_dir / "tensorboard") if plan.tensorboard else None
     # SB3 edits policy_kwargs in place; the plan keeps the preset as configured.
-    model = cls(
+    return cls(
         "MlpPolicy",
         venv,
         seed=plan.seed,
@@ -446,34 +514,38 @@ def train(plan: RunPlan) -> Path:
         tensorboard_log=tb,
         **sb3_kwargs(plan.hyperparams, int(venv.action_space.shape[0])),
     )
-    write_run_config(plan)
-    curve: list[dict[str, Any]] = []
-    callbacks = _callbacks(plan, curve)
-    validator = callbacks[0]
-    interrupted = False
-    start = time.perf_counter()
+
+
+def _learn(model: Any, plan: RunPlan, callbacks: list[Any]) -> bool:
+    """Train the plan's budget; whether an interruption (Ctrl-C, SIGTERM) cut it short."""
     try:
         model.learn(
             plan.total_timesteps, callback=callbacks, progress_bar=plan.progress, tb_log_name="run"
         )
     except KeyboardInterrupt:
-        interrupted = True
         print("\ninterrupted: saving what was trained so far")
-    _ignore_stop_requests()
-    train_time = time.perf_counter() - start
-    done = int(model.num_timesteps)
-    n_updates = _n_updates(model)
-    model.save(plan.run_dir / "final_model.zip")
+        return True
+    return False
+
+
+def _save_final_model(model: Any, run_dir: Path) -> None:
+    """final_model.zip, and final_vecnormalize.pkl when the env is normalised."""
+    model.save(run_dir / "final_model.zip")
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        normalizer.save(str(plan.run_dir / "final_vecnormalize.pkl"))
-    last = curve[-1] if curve else None
-    if not interrupted and plan.eval_freq and (last is None or last["n_updates"] != n_updates):
-        # Score the final policy too, so "best" covers it: the last scheduled point may
-        # have come before the last update (PPO validates while it collects a rollout).
-        validator.validate()
-    chosen = _choose_model(plan.run_dir)
-    model_point = validator.best or {"timesteps": done, "n_updates": n_updates}
+        normalizer.save(str(run_dir / "final_vecnormalize.pkl"))
+
+
+def _training_section(
+    plan: RunPlan,
+    done: int,
+    n_updates: int,
+    train_time: float,
+    interrupted: bool,
+    chosen: str,
+    model_point: Mapping[str, Any],
+) -> dict[str, Any]:
+    """The report's ``training`` section of an SB3 run."""
     training = {
         "algo": plan.algo,
         "obs_mode": plan.obs_mode,
@@ -500,20 +572,7 @@ def train(plan: RunPlan) -> Path:
     }
     if done != plan.total_timesteps:
         training["timesteps_note"] = collection_step(plan)[1]
-    write_run_config(plan, trained=training)
-    (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
-    document = evaluate_run(
-        plan.run_dir,
-        episodes=plan.final_episodes,
-        seed_base=EVAL_SEED_BASE,
-        out_dir=plan.run_dir,
-        progress=plan.progress,
-        training=training,
-    )
-    document["training"]["wall_time_s"] = time.perf_counter() - start
-    write_run_report(document, plan.run_dir)
-    venv.close()
-    return plan.run_dir
+    return training
 
 
 def _ignore_stop_requests() -> None:
@@ -617,132 +676,6 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
     (plan.run_dir / "run_config.json").write_text(json.dumps(config, indent=2))
 
 
-def _read_json(path: Path) -> dict[str, Any]:
-    return json.loads(path.read_text()) if path.exists() else {}
-
-
-def _require_model(run_dir: Path) -> None:
-    # model.npz: the exported policy of a --backend jax run.
-    if not (run_dir / "model.zip").exists() and not (run_dir / "model.npz").exists():
-        raise FileNotFoundError(f"{run_dir} holds no model.zip (not a train.py run folder?)")
-
-
-def evaluate_run(
-    run_dir: Path,
-    *,
-    episodes: int = DEFAULT_FINAL_EPISODES,
-    seed_base: int = EVAL_SEED_BASE,
-    out_dir: Path | None = None,
-    progress: bool = True,
-    training: Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Agent of ``run_dir`` vs every baseline and the optimum on unseen roads; writes files.
-
-    Parameters
-    ----------
-    run_dir
-        A train.py run folder (``model.zip``, ``run_config.json``).
-    episodes, seed_base
-        The test roads: seeds ``seed_base`` .. ``seed_base + episodes - 1``.
-    out_dir
-        Receives ``report.json``, ``report.md``, ``learning_curve.png`` and
-        ``time_history.png`` (replacing earlier ones there); default
-        ``run_dir / "reevaluation"``, so the run's own report is only rewritten when
-        asked for explicitly.
-    progress
-        Show a progress bar.
-    training
-        The report's ``training`` section; default the one of ``run_dir/report.json``.
-
-    Returns
-    -------
-    dict
-        The report document (as in ``report.json``).
-    """
-    run_dir = Path(run_dir)
-    out = run_dir / REEVALUATION_DIR if out_dir is None else Path(out_dir)
-    _require_model(run_dir)
-    agent = AgentPolicy.load(run_dir)
-    agent_spec = ControllerSpec(
-        agent.obs_mode, lambda env: agent.bind(env), f"agent ({agent.algo}, {agent.obs_mode})"
-    )
-    env_id = _read_json(run_dir / "run_config.json").get("env_id", ENV_ID)
-    if vehicle_of(env_id, agent.env_kwargs) is not None:
-        return _evaluate_vehicle_run(
-            run_dir, env_id, agent, agent_spec, episodes, seed_base, out, training
-        )
-    controllers = dict(baseline_controllers())
-    controllers["agent"] = agent_spec
-    document = run_evaluation(
-        controllers,
-        agent.env_kwargs,
-        episodes=episodes,
-        seed_base=seed_base,
-        progress=progress,
-        keep_trajectories=True,
-        limited=limited_controllers(),  # MPC and J/J*_c join when max_force binds
-    )
-    trajectories = document.pop("_trajectories")
-    document["per_road"] = per_road_costs(trajectories, document["config"]["road_seeds"])
-    _attach_training(document, run_dir, training)
-    write_run_report(document, out)
-    from training import figures as training_figures
-
-    training_figures.learning_curve(document, out / "learning_curve.png")
-    training_figures.time_history(document, trajectories, out / "time_history.png")
-    print(markdown_table(document))
-    _print_standing(document)
-    return document
-
-
-def per_road_costs(trajectories: Mapping[str, Any], road_seeds: list[int]) -> dict[str, Any]:
-    """Every controller's mean cost J and J/J* on each test road (the report's ``per_road``).
-
-    ``trajectories[name]`` holds one rollout per seed of ``road_seeds``, in that order.
-    """
-    controllers = {}
-    for name, runs in trajectories.items():
-        costs = [float(np.mean(t.cost)) for t in runs]
-        controllers[name] = {
-            "mean_cost": costs,
-            "optimality_ratio": [c / t.optimal_mean_cost for c, t in zip(costs, runs, strict=True)],
-        }
-    return {"road_seeds": [int(s) for s in road_seeds], "controllers": controllers}
-
-
-def _attach_training(
-    document: dict[str, Any], run_dir: Path, training: Mapping[str, Any] | None
-) -> None:
-    """The report's training section (default: the run's report.json) and learning curve."""
-    if training is None:
-        training = _read_json(run_dir / "report.json").get("training", {})
-    document["training"] = dict(training)
-    curve_path = run_dir / "learning_curve.json"
-    document["learning_curve"] = json.loads(curve_path.read_text()) if curve_path.exists() else []
-
-
-FAMILY_ONLY_OPTIONS = frozenset(f.name for f in dataclasses.fields(VehicleConfig)) - frozenset(
-    f.name for f in dataclasses.fields(EnvConfig)
-)
-"""Env options that only the family's code takes (actuator variants, nonlinear elements)."""
-
-
-def vehicle_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
-    """The family vehicle a run trains and is evaluated on, None for the quarter car's own path.
-
-    ``"half"``, ``"full"``, ``"tracked"`` for their env ids; ``"quarter"`` for the quarter
-    car with an option of :data:`FAMILY_ONLY_OPTIONS` (e.g. ``actuator="semi_active"``),
-    whose baselines and references come from the family's evaluation; None for the
-    quarter car otherwise (its own evaluation and table).
-    """
-    for vehicle, vehicle_id in VEHICLE_ENV_IDS.items():
-        if env_id == vehicle_id:
-            return vehicle
-    if env_id == ENV_ID and env_kwargs and FAMILY_ONLY_OPTIONS & set(env_kwargs):
-        return "quarter"
-    return None
-
-
 def validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
     """The agent's metrics (mean over the validation roads) on the plan's env."""
     if vehicle_of(plan.env_id, plan.env_kwargs) is None:
@@ -761,63 +694,6 @@ def validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
         references=False,  # no clairvoyant semi-active search at every validation
     )
     return document["controllers"]["agent"]
-
-
-def _evaluate_vehicle_run(
-    run_dir: Path,
-    env_id: str,
-    agent: AgentPolicy,
-    agent_spec: ControllerSpec,
-    episodes: int,
-    seed_base: int,
-    out: Path,
-    training: Mapping[str, Any] | None,
-) -> dict[str, Any]:
-    """:func:`evaluate_run` for the vehicle family: every vehicle baseline and the agent."""
-    from baselines import vehicle_evaluate
-
-    controllers = {**vehicle_evaluate.vehicle_controllers(), "agent": agent_spec}
-    limited = vehicle_evaluate.limited_controllers()  # MPC, J*_c replay: when max_force binds
-    if vehicle_evaluate.is_semi_active(agent.env_kwargs):  # its laws and both references
-        controllers = {**vehicle_evaluate.semi_active_evaluation_controllers(), "agent": agent_spec}
-        limited = {}  # MPC commands forces, not dampings
-    document = vehicle_evaluate.run_evaluation(
-        env_id, controllers, agent.env_kwargs, episodes=episodes, seed_base=seed_base,
-        progress=False, limited=limited,
-    )  # fmt: skip
-    document.pop("_policies", None)
-    _attach_training(document, run_dir, training)
-    write_run_report(document, out)
-    from training import figures as training_figures
-
-    training_figures.learning_curve(document, out / "learning_curve.png")
-    print(vehicle_evaluate.markdown_table(document))
-    _print_standing(document)
-    return document
-
-
-def final_evaluation_settings(run_dir: Path) -> dict[str, Any]:
-    """Test roads of a run's final comparison: ``{"episodes", "seed_base", "source"}``.
-
-    From ``run_config.json``; runs from before it recorded them fall back to the road
-    seeds of ``report.json``, then to the default 10 roads.
-    """
-    run_dir = Path(run_dir)
-    recorded = _read_json(run_dir / "run_config.json").get("final_evaluation")
-    if recorded:
-        seeds, source = recorded["road_seeds"], "run_config.json"
-    else:
-        seeds = _read_json(run_dir / "report.json").get("config", {}).get("road_seeds")
-        source = "report.json"
-    if not seeds:
-        seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + DEFAULT_FINAL_EPISODES))
-        source = "the default (the run records none)"
-    seeds = [int(s) for s in seeds]
-    if seeds != list(range(seeds[0], seeds[0] + len(seeds))):
-        raise ValueError(
-            f"{run_dir / source} lists road seeds {seeds}; the evaluation takes consecutive seeds"
-        )
-    return {"episodes": len(seeds), "seed_base": seeds[0], "source": source}
 
 
 def reevaluate_run(
@@ -846,12 +722,33 @@ def reevaluate_run(
         The re-evaluation document (as in ``RUN/reevaluation/report.json``).
     """
     run_dir = Path(run_dir)
-    _require_model(run_dir)
-    config = _read_json(run_dir / "run_config.json")
+    require_model(run_dir)
+    config = read_run_file(run_dir / "run_config.json")
     settings = final_evaluation_settings(run_dir)
     n = settings["episodes"] if episodes is None else _positive("--final-episodes", episodes)
     threads = config.get("torch_threads", DEFAULT_TORCH_THREADS)
     threads = _positive("--torch-threads", threads if torch_threads is None else torch_threads)
+    _print_reevaluation_notes(run_dir, config, settings, n)
+    import torch
+
+    torch.set_num_threads(threads)
+    out = run_dir / REEVALUATION_DIR
+    document = evaluate_run(
+        run_dir,
+        episodes=n,
+        seed_base=settings["seed_base"],
+        out_dir=out,
+        progress=progress,
+        training=None,
+    )
+    _print_reproduction(run_dir, out, document)
+    return document
+
+
+def _print_reevaluation_notes(
+    run_dir: Path, config: Mapping[str, Any], settings: Mapping[str, Any], n: int
+) -> None:
+    """Which test roads the re-evaluation scores, and why its numbers may not reproduce."""
     first = settings["seed_base"]
     print(
         f"re-evaluating {run_dir} on {n} test roads (seeds {first}-{first + n - 1}; the run's "
@@ -871,86 +768,15 @@ def reevaluate_run(
     ]
     if changed:
         print(f"note: not the run's software ({', '.join(changed)}): numbers may differ slightly")
-    import torch
 
-    torch.set_num_threads(threads)
-    out = run_dir / REEVALUATION_DIR
-    document = evaluate_run(
-        run_dir, episodes=n, seed_base=first, out_dir=out, progress=progress, training=None
-    )
+
+def _print_reproduction(run_dir: Path, out: Path, document: Mapping[str, Any]) -> None:
+    """Where the re-evaluation was written, and whether it reproduced the agent's cost."""
     names = ", ".join(sorted(p.name for p in out.iterdir() if p.is_file()))
     print(f"\nre-evaluation written to {out}/ ({names}); the run's own files are unchanged")
-    original = _read_json(run_dir / "report.json").get("controllers", {}).get("agent")
+    original = read_run_file(run_dir / "report.json").get("controllers", {}).get("agent")
     if original is not None:
         before = original["mean_cost"]["mean"]
         now = document["controllers"]["agent"]["mean_cost"]["mean"]
         verdict = "reproduced" if now == before else f"differs by {now - before:+.3g}"
         print(f"agent mean cost {now:.6f}, report.json {before:.6f}: {verdict}")
-    return document
-
-
-def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
-    """report.json / report.md, the Markdown with a section on the training."""
-    env_id = document.get("config", {}).get("env_id", ENV_ID)
-    if "vehicle" not in document.get("config", {}):  # the quarter car's own evaluation
-        write_report(document, out_dir, stem="report")
-    else:
-        from baselines import vehicle_evaluate
-
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        public = {k: v for k, v in document.items() if not k.startswith("_")}
-        (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
-        title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + vehicle_evaluate.markdown_table(document))
-    with (Path(out_dir) / "report.md").open("a") as f:
-        f.write(training_markdown(document.get("training", {})))
-
-
-def training_markdown(training: Mapping[str, Any]) -> str:
-    """The "Training" section of report.md: budget, updates, which model, warnings."""
-    if not training:
-        return ""
-    lines = [
-        "\n## Training\n",
-        f"- {training.get('algo', '?')} on `{training.get('obs_mode', '?')}`, "
-        f"{training.get('n_envs', '?')} cars, seed {training.get('seed', '?')}",
-    ]
-    trained = training.get("total_timesteps_trained", training.get("timesteps"))
-    budget = f"- timesteps: {training.get('total_timesteps_requested', '?')} requested, "
-    budget += f"{trained} trained"
-    if "timesteps_note" in training:
-        budget += f" ({training['timesteps_note']})"
-    lines.append(budget)
-    jax = training.get("backend") == "jax"
-    if jax:
-        lines.append(
-            f"- backend: jax ({training.get('library')}), {training.get('seeds_in_call')} "
-            f"seed(s) in one call: {training.get('train_time_s', 0):.1f} s of training, "
-            f"{training.get('compile_time_s', 0):.1f} s of compiling"
-        )
-    if "n_updates" in training:
-        kind = "PPO epochs" if jax else "SB3 updates (train/n_updates)"
-        lines.append(f"- {kind}: {training['n_updates']}")
-    if "model" in training:
-        where = ""
-        if "model_timesteps" in training:
-            where = (
-                f" (at {training['model_timesteps']} steps, {training['model_n_updates']} updates)"
-            )
-        lines.append(f"- {'model.npz' if jax else 'model.zip'}: {training['model']}{where}")
-    lines += [f"- **warning:** {w}" for w in training.get("warnings", [])]
-    return "\n".join(lines) + "\n"
-
-
-def _print_standing(document: Mapping[str, Any]) -> None:
-    c = document["controllers"]
-    agent = c["agent"]["mean_cost"]["mean"]
-    lines = [f"\nagent mean cost {agent:.4f}, J/J* {c['agent']['optimality_ratio']['mean']:.3f}"]
-    for name in ("lqr", "preview_lq", "optimal_alpha0", "sensor_lqg", "passive"):
-        if name in c:
-            lines.append(f"  vs {name}: cost ratio {agent / c[name]['mean_cost']['mean']:.3f}")
-    for name in ("clipped_lqr", "skyhook_continuous", "active_lqr", "semi_active_best"):
-        if name in c:  # semi-active dampers: the laws and both references
-            lines.append(f"  vs {name}: cost ratio {agent / c[name]['mean_cost']['mean']:.3f}")
-    print("\n".join(lines))

@@ -107,55 +107,37 @@ def plan_sweep(
     anything that is not a sweep, is refused (nothing in it is touched). With ``resume``
     the sweep in ``out`` is continued as stored; options given must agree with it.
 
+    Parameters
+    ----------
+    out : Path
+        The sweep folder (see the module docstring for its layout).
+    tasks, algos : sequence of str, optional
+        Task names of ``suite`` (default all) and ``train.py`` algorithms (default all).
+    seeds : int, optional
+        Seeds per task and algorithm, ``0 .. seeds - 1`` (default 5).
+    total_timesteps : int, optional
+        Budget of every trial instead of each task's.
+    torch_threads : int, optional
+        ``train.py --torch-threads`` (default 1).
+    resume : bool
+        Continue the sweep stored in ``out`` as it is.
+    suite : mapping of str to Task
+        Where task names are looked up.
+
     Raises
     ------
     SweepError
         Naming the option, the value and what is allowed or stored.
     """
-    from training.presets import TRAINABLE_ALGORITHMS
-
     out = Path(out)
-    stored = read_spec(out) if (out / SPEC_FILE).is_file() else None
-    if stored is None and out.exists() and any(out.iterdir()):
-        raise SweepError(
-            f"--out {out} is not empty and holds no {SPEC_FILE}: not a sweep folder; "
-            "choose an empty or new folder"
-        )
-    if resume and stored is None:
-        raise SweepError(f"--resume: {out} holds no sweep to resume ({SPEC_FILE} not found)")
-    if seeds is not None:
-        _check_count("--seeds", seeds)
-    if total_timesteps is not None:
-        _check_count("--total-timesteps", total_timesteps)
-    if torch_threads is not None:
-        _check_count("--torch-threads", torch_threads)
+    stored = _stored_sweep(out, resume)
+    _check_counts(seeds, total_timesteps, torch_threads)
     if resume:
         assert stored is not None
-        wanted = {}
-        if tasks is not None:
-            wanted["tasks"] = {t.name: t.to_dict() for t in select_tasks(tasks, suite)}
-        if algos is not None:
-            wanted["algos"] = _check_algos(algos)
-        if seeds is not None:
-            wanted["seeds"] = list(range(seeds))
-        if total_timesteps is not None:
-            wanted["total_timesteps"] = total_timesteps
-        if torch_threads is not None:
-            wanted["torch_threads"] = torch_threads
-        diffs = _differences(stored.identity(), wanted)
-        if diffs:
-            raise SweepError(
-                f"--resume: the sweep in {out} is not what the options ask for: "
-                f"{'; '.join(diffs)}; drop those options to resume it as it is"
-            )
+        wanted = _given_options(tasks, algos, seeds, total_timesteps, torch_threads, suite)
+        _check_resumable(stored, out, wanted)
         return stored, True
-    spec = SweepSpec(
-        tasks={t.name: t for t in select_tasks(tasks, suite)},
-        algos=_check_algos(TRAINABLE_ALGORITHMS if algos is None else algos),
-        seeds=list(range(DEFAULT_SEEDS if seeds is None else seeds)),
-        total_timesteps=total_timesteps,
-        torch_threads=1 if torch_threads is None else torch_threads,
-    )
+    spec = _new_spec(tasks, algos, seeds, total_timesteps, torch_threads, suite)
     if stored is None:
         return spec, False
     diffs = _differences(stored.identity(), spec.identity())
@@ -166,6 +148,82 @@ def plan_sweep(
         )
     spec.created = stored.created
     return spec, True
+
+
+def _stored_sweep(out: Path, resume: bool) -> SweepSpec | None:
+    """The sweep stored in ``out`` (None in an empty or new folder); refuses other folders."""
+    stored = read_spec(out) if (out / SPEC_FILE).is_file() else None
+    if stored is None and out.exists() and any(out.iterdir()):
+        raise SweepError(
+            f"--out {out} is not empty and holds no {SPEC_FILE}: not a sweep folder; "
+            "choose an empty or new folder"
+        )
+    if resume and stored is None:
+        raise SweepError(f"--resume: {out} holds no sweep to resume ({SPEC_FILE} not found)")
+    return stored
+
+
+def _check_counts(seeds: Any, total_timesteps: Any, torch_threads: Any) -> None:
+    """Refuse a count option that is given but not an integer >= 1."""
+    if seeds is not None:
+        _check_count("--seeds", seeds)
+    if total_timesteps is not None:
+        _check_count("--total-timesteps", total_timesteps)
+    if torch_threads is not None:
+        _check_count("--torch-threads", torch_threads)
+
+
+def _given_options(
+    tasks: Sequence[str] | None,
+    algos: Sequence[str] | None,
+    seeds: int | None,
+    total_timesteps: int | None,
+    torch_threads: int | None,
+    suite: Mapping[str, Task],
+) -> dict[str, Any]:
+    """The identity fields of a sweep that the options given ask for (the others: any)."""
+    wanted: dict[str, Any] = {}
+    if tasks is not None:
+        wanted["tasks"] = {t.name: t.to_dict() for t in select_tasks(tasks, suite)}
+    if algos is not None:
+        wanted["algos"] = _check_algos(algos)
+    if seeds is not None:
+        wanted["seeds"] = list(range(seeds))
+    if total_timesteps is not None:
+        wanted["total_timesteps"] = total_timesteps
+    if torch_threads is not None:
+        wanted["torch_threads"] = torch_threads
+    return wanted
+
+
+def _check_resumable(stored: SweepSpec, out: Path, wanted: Mapping[str, Any]) -> None:
+    """Refuse to resume the sweep stored in ``out`` when the options given ask for another."""
+    diffs = _differences(stored.identity(), wanted)
+    if diffs:
+        raise SweepError(
+            f"--resume: the sweep in {out} is not what the options ask for: "
+            f"{'; '.join(diffs)}; drop those options to resume it as it is"
+        )
+
+
+def _new_spec(
+    tasks: Sequence[str] | None,
+    algos: Sequence[str] | None,
+    seeds: int | None,
+    total_timesteps: int | None,
+    torch_threads: int | None,
+    suite: Mapping[str, Task],
+) -> SweepSpec:
+    """The sweep the options ask for, with the defaults for those left out."""
+    from training.presets import TRAINABLE_ALGORITHMS
+
+    return SweepSpec(
+        tasks={t.name: t for t in select_tasks(tasks, suite)},
+        algos=_check_algos(TRAINABLE_ALGORITHMS if algos is None else algos),
+        seeds=list(range(DEFAULT_SEEDS if seeds is None else seeds)),
+        total_timesteps=total_timesteps,
+        torch_threads=1 if torch_threads is None else torch_threads,
+    )
 
 
 def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any) -> dict:
@@ -397,16 +455,8 @@ def run_sweep(
 
     Parameters
     ----------
-    out : str or Path
-        The sweep folder (see the module docstring for its layout).
-    tasks, algos : sequence of str, optional
-        Task names of ``suite`` (default all) and ``train.py`` algorithms (default all).
-    seeds : int, optional
-        Seeds per task and algorithm, ``0 .. seeds - 1`` (default 5).
-    total_timesteps : int, optional
-        Budget of every trial instead of each task's.
-    torch_threads : int, optional
-        ``train.py --torch-threads`` (default 1).
+    out, tasks, algos, seeds, total_timesteps, torch_threads, resume, suite
+        The sweep and its folder, as in :func:`plan_sweep`.
     address : str, optional
         Ray cluster to join (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``); default a
         local instance with every CPU of the machine.
@@ -418,16 +468,12 @@ def run_sweep(
         Retries of a failing trial before it is reported as failed.
     retry_failed : bool
         On a resumed sweep, run the trials that failed again.
-    resume : bool
-        Continue the sweep stored in ``out`` as it is.
     stop_after : int, optional
         Stop (as Ctrl-C would) after this many trials ended in this call.
     bootstrap_reps : int, optional
         Bootstrap replications of the leaderboard's CIs.
     verbose : int
         Tune's verbosity (0 silent, 1 a status table, 2 every result).
-    suite : mapping of str to Task
-        Where task names are looked up.
 
     Returns
     -------
@@ -437,15 +483,31 @@ def run_sweep(
     out = Path(out).resolve()
     _check_run_options(max_failures, max_concurrent, stop_after, cpus_per_trial)
     spec, resuming = plan_sweep(
-        out,
-        tasks=tasks,
-        algos=algos,
-        seeds=seeds,
-        total_timesteps=total_timesteps,
-        torch_threads=torch_threads,
-        resume=resume,
-        suite=suite,
-    )
+        out, tasks=tasks, algos=algos, seeds=seeds, total_timesteps=total_timesteps,
+        torch_threads=torch_threads, resume=resume, suite=suite,
+    )  # fmt: skip
+    _run_trials(spec, out, resuming, address=address, cpus_per_trial=cpus_per_trial,
+                max_concurrent=max_concurrent, max_failures=max_failures,
+                retry_failed=retry_failed, stop_after=stop_after, verbose=verbose)  # fmt: skip
+    board = write_leaderboard(out, **({} if bootstrap_reps is None else {"reps": bootstrap_reps}))
+    return SweepOutcome(out=out, spec=spec, resumed=resuming, rows=board["results"],
+                        leaderboard=board, seconds=time.perf_counter() - start)  # fmt: skip
+
+
+def _run_trials(
+    spec: SweepSpec,
+    out: Path,
+    resuming: bool,
+    *,
+    address: str | None,
+    cpus_per_trial: float,
+    max_concurrent: int | None,
+    max_failures: int,
+    retry_failed: bool,
+    stop_after: int | None,
+    verbose: int,
+) -> None:
+    """Run the sweep's trials on Ray Tune (``sweep.json`` first), recording Tune's errors."""
     require("ray.tune", "rliable")
     from ray import tune
 
@@ -459,15 +521,6 @@ def run_sweep(
                        stop_after=stop_after, verbose=verbose)  # fmt: skip
         grid = tuner.fit()
         _record_errors(grid, out)
-    board = write_leaderboard(out, **({} if bootstrap_reps is None else {"reps": bootstrap_reps}))
-    return SweepOutcome(
-        out=out,
-        spec=spec,
-        resumed=resuming,
-        rows=board["results"],
-        leaderboard=board,
-        seconds=time.perf_counter() - start,
-    )
 
 
 def _check_run_options(

@@ -320,9 +320,26 @@ def check_task(task: Task) -> Task:
     ValueError
         Naming the task, the field, the value and what is allowed.
     """
+    where = f"task {task.name!r}:"
+    _check_env_and_reference(task, where)
+    for name in ("total_timesteps", "test_episodes", "eval_episodes"):
+        _positive_int(f"{where} {name}", getattr(task, name))
+    if task.n_envs is not None:
+        _positive_int(f"{where} n_envs", task.n_envs)
+    _check_yardstick(task, where)
+    for algo, steps in task.algo_budgets.items():
+        _positive_int(f"{where} algo_budgets[{algo!r}]", steps)
+    freq = task.eval_freq
+    if isinstance(freq, bool) or not isinstance(freq, int) or freq < 0:
+        raise ValueError(f"{where} eval_freq must be an integer >= 0, got {task.eval_freq!r}")
+    json.dumps(task.env_kwargs)  # JSON values only: they travel on train.py's command line
+    return task
+
+
+def _check_env_and_reference(task: Task, where: str) -> None:
+    """Refuse an env id or obs mode train.py cannot train, or a reference of another obs mode."""
     from training.presets import TRAINABLE_ENV_IDS, TRAINABLE_OBS_MODES
 
-    where = f"task {task.name!r}:"
     if task.env_id not in TRAINABLE_ENV_IDS:
         raise ValueError(
             f"{where} env_id must be one of {TRAINABLE_ENV_IDS} (envs with analytic "
@@ -341,10 +358,10 @@ def check_task(task: Task) -> Task:
             f"{where} reference must be an analytic controller with obs mode "
             f"{task.obs_mode!r}, one of {same_obs}; got {task.reference!r}"
         )
-    for name in ("total_timesteps", "test_episodes", "eval_episodes"):
-        _positive_int(f"{where} {name}", getattr(task, name))
-    if task.n_envs is not None:
-        _positive_int(f"{where} n_envs", task.n_envs)
+
+
+def _check_yardstick(task: Task, where: str) -> None:
+    """Refuse an unknown yardstick, and one that does not fit the actuator (semi-active)."""
     if task.yardstick not in YARDSTICKS:
         raise ValueError(f"{where} yardstick must be one of {YARDSTICKS}, got {task.yardstick!r}")
     semi = task.env_kwargs.get("actuator") == "semi_active"
@@ -354,13 +371,6 @@ def check_task(task: Task) -> Task:
             f"and only with it (a semi-active report has no clairvoyant force plan); got "
             f"yardstick {task.yardstick!r} with actuator {task.env_kwargs.get('actuator')!r}"
         )
-    for algo, steps in task.algo_budgets.items():
-        _positive_int(f"{where} algo_budgets[{algo!r}]", steps)
-    freq = task.eval_freq
-    if isinstance(freq, bool) or not isinstance(freq, int) or freq < 0:
-        raise ValueError(f"{where} eval_freq must be an integer >= 0, got {task.eval_freq!r}")
-    json.dumps(task.env_kwargs)  # JSON values only: they travel on train.py's command line
-    return task
 
 
 def select_tasks(names: Iterable[str] | None, suite: Mapping[str, Task] = SUITE) -> list[Task]:

@@ -180,15 +180,43 @@ def execute_train_py(
     folder.mkdir(parents=True, exist_ok=True)
     command = list(command)
     state = read_json(folder / TRIAL_FILE)
-    run_dir = folder / RUN_NAME
+    finished = _finished_report(folder, state, command)
+    if finished is not None:
+        return state, finished
+    state, attempt = _new_attempt(folder, state, command, identity)
+    returncode, err_offset = _run_attempt(command, folder, state, attempt, report)
+    error, document = _outcome(folder, returncode, err_offset)
+    if error is not None:
+        attempt["error"] = error
+        state.update(status="failed", error=error)
+        write_json(folder / TRIAL_FILE, state)
+        raise RuntimeError(f"trial {folder.name} failed: {error}")
+    return state, document
+
+
+def _finished_report(
+    folder: Path, state: Mapping[str, Any], command: list[str]
+) -> dict[str, Any] | None:
+    """The report.json of a run that finished with this command (None: run it)."""
+    report_path = folder / RUN_NAME / "report.json"
     if (
         state.get("status") == "finished"
         and same_run(state.get("command"), command)
-        and (run_dir / "report.json").is_file()
+        and report_path.is_file()
     ):
         # finished before the sweep was interrupted: not run again
-        return state, json.loads((run_dir / "report.json").read_text())
-    state, attempt = _new_attempt(folder, state, command, identity)
+        return json.loads(report_path.read_text())
+    return None
+
+
+def _run_attempt(
+    command: list[str],
+    folder: Path,
+    state: dict[str, Any],
+    attempt: dict[str, Any],
+    report: Any,
+) -> tuple[int, int]:
+    """Run and record ``attempt`` until train.py exits; its return code and train.err offset."""
     start = time.perf_counter()
     proc, log_offset, err_offset = _launch(command, folder, attempt)
     attempt["pid"] = proc.pid
@@ -205,13 +233,7 @@ def execute_train_py(
     seconds = time.perf_counter() - start
     attempt.update(ended=now(), returncode=returncode, seconds=seconds)
     state["seconds"] = seconds
-    error, document = _outcome(folder, returncode, err_offset)
-    if error is not None:
-        attempt["error"] = error
-        state.update(status="failed", error=error)
-        write_json(folder / TRIAL_FILE, state)
-        raise RuntimeError(f"trial {folder.name} failed: {error}")
-    return state, document
+    return returncode, err_offset
 
 
 def _new_attempt(

@@ -130,6 +130,27 @@ def plan_search(
 ) -> tuple[SearchSpec, bool]:
     """Check the request against ``out``; the spec and whether it resumes a search there.
 
+    Parameters
+    ----------
+    out : Path
+        The search folder (see the module docstring).
+    task, algo : str
+        A task of ``suite`` and an algorithm of :data:`SEARCH_SPACES`.
+    trials : int
+        Configurations to try (the first is the algorithm's preset).
+    max_steps : int, optional
+        Training steps per trial; default the task's budget for ``algo``.
+    grace_steps : int
+        ASHA's first rung: no trial is stopped before it trained this many steps.
+    eval_freq, eval_episodes : int
+        Validation every ``eval_freq`` steps on ``eval_episodes`` held-out roads.
+    seed : int
+        Seed of the TPE sampler and ``train.py --seed`` of every trial.
+    resume : bool
+        Continue the search stored in ``out``.
+    suite : mapping of str to Task
+        Where the task name is looked up.
+
     Raises
     ------
     SweepError
@@ -137,6 +158,24 @@ def plan_search(
         period beyond the budget, a folder that holds something else (another search, a
         sweep, other files), ``resume`` without a search.
     """
+    spec = _new_spec(
+        task, algo, trials, max_steps, grace_steps, eval_freq, eval_episodes, seed, suite
+    )
+    return _match_folder(Path(out), spec, resume)
+
+
+def _new_spec(
+    task: str,
+    algo: str,
+    trials: int,
+    max_steps: int | None,
+    grace_steps: int,
+    eval_freq: int,
+    eval_episodes: int,
+    seed: int,
+    suite: Mapping[str, Task],
+) -> SearchSpec:
+    """The search the options ask for, each option checked."""
     if algo not in SEARCH_SPACES:
         raise SweepError(
             f"--algo: no search space for {algo!r}; tune.py searches: {', '.join(SEARCH_SPACES)}"
@@ -153,7 +192,7 @@ def plan_search(
     _count("--seed", seed, minimum=0)
     if grace_steps > steps:
         raise SweepError(f"--grace-steps {grace_steps} exceeds --max-steps {steps}")
-    spec = SearchSpec(
+    return SearchSpec(
         task=chosen,
         algo=algo,
         trials=trials,
@@ -163,7 +202,10 @@ def plan_search(
         eval_episodes=eval_episodes,
         seed=seed,
     )
-    out = Path(out)
+
+
+def _match_folder(out: Path, spec: SearchSpec, resume: bool) -> tuple[SearchSpec, bool]:
+    """``spec`` and whether it resumes the search in ``out``; refuses anything else there."""
     path = out / SEARCH_FILE
     if not path.is_file():
         if out.exists() and any(out.iterdir()):
@@ -250,32 +292,16 @@ def run_search(
 
     Parameters
     ----------
-    out : str or Path
-        The search folder (see the module docstring).
-    task, algo : str
-        A task of ``suite`` and an algorithm of :data:`SEARCH_SPACES`.
-    trials : int
-        Configurations to try (the first is the algorithm's preset).
-    max_steps : int, optional
-        Training steps per trial; default the task's budget for ``algo``.
-    grace_steps : int
-        ASHA's first rung: no trial is stopped before it trained this many steps.
-    eval_freq, eval_episodes : int
-        Validation every ``eval_freq`` steps on ``eval_episodes`` held-out roads.
-    seed : int
-        Seed of the TPE sampler and ``train.py --seed`` of every trial.
+    out, task, algo, trials, max_steps, grace_steps, eval_freq, eval_episodes, seed, resume, suite
+        The search and its folder, as in :func:`plan_search`.
     max_concurrent : int
         Trials at once.
     address : str, optional
         Ray cluster to join; default a local instance.
-    resume : bool
-        Continue the search stored in ``out``.
     time_budget_s : float, optional
         Stop the search (running trials included) after this many seconds.
     verbose : int
         Tune's verbosity.
-    suite : mapping of str to Task
-        Where the task name is looked up.
 
     Returns
     -------
@@ -288,18 +314,25 @@ def run_search(
     if time_budget_s is not None and not time_budget_s > 0:
         raise SweepError(f"--time-budget must be > 0 seconds, got {time_budget_s!r}")
     spec, resuming = plan_search(
-        out,
-        task=task,
-        algo=algo,
-        trials=trials,
-        max_steps=max_steps,
-        grace_steps=grace_steps,
-        eval_freq=eval_freq,
-        eval_episodes=eval_episodes,
-        seed=seed,
-        resume=resume,
-        suite=suite,
-    )
+        out, task=task, algo=algo, trials=trials, max_steps=max_steps, grace_steps=grace_steps,
+        eval_freq=eval_freq, eval_episodes=eval_episodes, seed=seed, resume=resume, suite=suite,
+    )  # fmt: skip
+    tune_rows = _fit(spec, out, resuming, address, max_concurrent, time_budget_s, verbose)
+    seconds = time.perf_counter() - start
+    hit = time_budget_s is not None and seconds >= time_budget_s
+    return write_record(out, spec, tune_rows, seconds=seconds, time_budget_hit=hit)
+
+
+def _fit(
+    spec: SearchSpec,
+    out: Path,
+    resuming: bool,
+    address: str | None,
+    max_concurrent: int,
+    time_budget_s: float | None,
+    verbose: int,
+) -> dict[str, Any]:
+    """Run the search's trials on Ray Tune (``search.json`` first); Tune's result per trial id."""
     require("ray.tune", "optuna")
     from ray import tune
 
@@ -318,10 +351,7 @@ def run_search(
         else:
             tuner = _new_tuner(trainable, spec, out, max_concurrent, time_budget_s, verbose)
         grid = tuner.fit()
-        tune_rows = {r.metrics.get("trial_id"): r for r in grid if r.metrics}
-    seconds = time.perf_counter() - start
-    hit = time_budget_s is not None and seconds >= time_budget_s
-    return write_record(out, spec, tune_rows, seconds=seconds, time_budget_hit=hit)
+        return {r.metrics.get("trial_id"): r for r in grid if r.metrics}
 
 
 def _new_tuner(

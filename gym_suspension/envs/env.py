@@ -1,4 +1,4 @@
-"""Environments of the half car, the full car and the tracked vehicle.
+"""Environments of the vehicle family: quarter car, half car, full car, tracked vehicle.
 
 Every vehicle is a :class:`~gym_suspension.vehicles.LinearVehicle`; this one env class
 serves them all through the exact discrete model (:mod:`gym_suspension.physics.discrete`)
@@ -45,8 +45,8 @@ when opted in (``terminate_on_bump_stop``, ``terminate_on_liftoff``).
 
 ## Arguments
 
-Those of ``QuarterCar-v0`` (see :class:`gym_suspension.envs.quarter_env.QuarterCarEnv`) with the
-vehicle's own ``params``, ``max_force`` as one limit or one per actuator, and, for the full
+Those of ``QuarterCar-v0`` (see :class:`gym_suspension.envs.quarter_env.QuarterCarEnv`) with
+the vehicle's own ``params``, ``max_force`` as one limit or one per actuator, and, for the full
 car, ``track_coherence`` (0: independent tracks, 1: identical tracks).
 """
 
@@ -438,23 +438,86 @@ class VehicleEnv(gym.Env):
             self._renderer = None
 
 
+class QuarterCarEnv(VehicleEnv):
+    """The quarter car (body on one suspension, one wheel on its tyre): ``QuarterCar-v1``.
+
+    ## Description
+
+    The paper's quarter car (Table 2) as one vehicle of the family: states
+    ``[xs - xu, xu - xr, dxs/dt, dxu/dt]``, one actuator between body and wheel, one road
+    contact. The module docstring gives the spaces, reward and episode end every vehicle
+    shares; ``info`` has ``force`` (1,), ``body_acc``, ``susp_defl``, ``tire_defl``,
+    ``road_height`` (1,) and ``road_velocity`` (1,), and the ``road`` reset option is a
+    :class:`~gym_suspension.road.tracks.TrackRoads` of one track, as for every vehicle.
+
+    ## Version History
+
+    * v1: the quarter car as one vehicle of the family, with every vehicle's surface: forces
+      and the road under the contacts as arrays in ``info``, ``TrackRoads`` roads, the
+      family's renderer; every option of the family (``actuator``, ``bump_stops``,
+      ``param_ranges`` applied per car in the vector env, ...).
+    * v0: :class:`gym_suspension.envs.quarter_env.QuarterCarEnv` (float ``force``,
+      ``road_height`` and ``road_velocity``, ``RoadProfile`` roads), kept unchanged.
+    """
+
+    VEHICLE = "quarter"
+
+
 class HalfCarEnv(VehicleEnv):
-    """The half car (pitch plane: body heave and pitch, front and rear wheel)."""
+    """The half car (pitch plane: body heave and pitch, front and rear wheel): ``HalfCar-v0``.
+
+    ## Description
+
+    A rigid body in heave and pitch on a front and a rear suspension, each wheel on its tyre;
+    the rear wheel rides the front wheel's road ``wheelbase / speed`` later. Two actuators,
+    two contacts on one track; ``info`` has ``heave_acc``, ``pitch_acc`` and the front and
+    rear suspension and tyre deflections.
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
     VEHICLE = "half"
 
 
 class FullCarEnv(VehicleEnv):
-    """The 7-DOF full car (heave, pitch, roll, four wheels on two tracks)."""
+    """The 7-DOF full car (heave, pitch, roll, four wheels on two tracks): ``FullCar-v0``.
+
+    ## Description
+
+    A rigid body in heave, pitch and roll on four suspensions; the left wheels ride the left
+    track, the right wheels the right one (``track_coherence`` sets how alike the two are),
+    each rear wheel its front wheel's road delayed by the wheelbase. Four actuators, four
+    contacts; ``info`` has ``heave_acc``, ``pitch_acc``, ``roll_acc`` and every suspension
+    and tyre deflection.
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
     VEHICLE = "full"
 
 
 class TrackedVehicleEnv(VehicleEnv):
-    """The tracked vehicle in the pitch plane (hull heave and pitch on N road-wheel stations)."""
+    """The tracked vehicle in the pitch plane (hull heave and pitch on N road-wheel
+    stations): ``TrackedVehicle-v0``.
+
+    ## Description
+
+    The paper's tracked vehicle: a hull in heave and pitch on road-wheel stations along one
+    track, each station's road the first one's delayed by its offset. One actuator and one
+    contact per station; ``info`` has ``heave_acc``, ``pitch_acc`` and every station's
+    suspension and tyre deflection.
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
     VEHICLE = "tracked"
 
 
-__all__ = ["CONFIG_FIELDS", "ConfigField", "FullCarEnv", "HalfCarEnv", "TrackedVehicleEnv",
-           "VehicleEnv", "expose_configuration"]  # fmt: skip
+__all__ = ["CONFIG_FIELDS", "ConfigField", "FullCarEnv", "HalfCarEnv", "QuarterCarEnv",
+           "TrackedVehicleEnv", "VehicleEnv", "expose_configuration"]  # fmt: skip

@@ -131,6 +131,23 @@ class EnvConfig:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         self._check_params()
+        self._check_road_options()
+        self._check_episode_length()
+        self._check_max_force()
+        if self.obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
+        self._check_cost_options()
+        self._check_preview_options()
+        self._check_sensor_noise()
+        self._check_obs_mode_options()
+        set_(self, "param_ranges", self._checked_ranges(self.param_ranges))
+        set_(self, "rattle_space", real_number("rattle_space", self.rattle_space, low=0.0))
+        for name in ("terminate_on_bump_stop", "terminate_on_liftoff"):
+            set_(self, name, _flag(name, getattr(self, name)))
+
+    def _check_road_options(self) -> None:
+        """Check the road (standard, class, harmonics), the speed and the time step."""
+        set_ = object.__setattr__
         if self.road_standard not in ROAD_STANDARDS:
             raise ValueError(
                 f"road_standard must be one of {ROAD_STANDARDS}, got {self.road_standard!r}"
@@ -152,10 +169,10 @@ class EnvConfig:
         set_(self, "dt", real_number("dt", self.dt, low=0.0))
         if self.dt > 0.1:
             raise ValueError(f"dt must be <= 0.1 s, got {self.dt!r}")
-        self._check_episode_length()
-        self._check_max_force()
-        if self.obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
+
+    def _check_cost_options(self) -> None:
+        """Check the cost weights (a CostWeights or a dict of its fields) and the reward scale."""
+        set_ = object.__setattr__
         weights = self.cost_weights
         if isinstance(weights, Mapping):
             allowed = [f.name for f in dataclasses.fields(CostWeights)]
@@ -172,6 +189,10 @@ class EnvConfig:
                 f"reward_scale must be <= 1e4 (the bound keeps the reward finite), got "
                 f"{self.reward_scale!r}"
             )
+
+    def _check_preview_options(self) -> None:
+        """Check the preview distance and number of preview intervals."""
+        set_ = object.__setattr__
         set_(
             self,
             "preview_distance",
@@ -182,6 +203,9 @@ class EnvConfig:
         points = _integer("preview_points", self.preview_points, low=1,
                           high=SIZE_LIMITS["preview_points"])  # fmt: skip
         set_(self, "preview_points", points)
+
+    def _check_sensor_noise(self) -> None:
+        """Check the sensor noise: one std for both readings or a pair, each >= 0."""
         noise = self.sensor_noise
         if isinstance(noise, (int, float)) and not isinstance(noise, bool):
             noise = (noise, noise)
@@ -191,12 +215,7 @@ class EnvConfig:
                 f"got {self.sensor_noise!r}"
             )
         noise = tuple(real_number("sensor_noise", v, low=0.0, strict=False) for v in noise)
-        set_(self, "sensor_noise", noise)
-        self._check_obs_mode_options()
-        set_(self, "param_ranges", self._checked_ranges(self.param_ranges))
-        set_(self, "rattle_space", real_number("rattle_space", self.rattle_space, low=0.0))
-        for name in ("terminate_on_bump_stop", "terminate_on_liftoff"):
-            set_(self, name, _flag(name, getattr(self, name)))
+        object.__setattr__(self, "sensor_noise", noise)
 
     def _check_episode_length(self) -> None:
         """One pass over the road, ``road_length / (speed dt)``, is 1 to 1e7 steps."""

@@ -1,7 +1,7 @@
 """QuarterCarVectorEnv: ``QuarterCar-v0``'s vector env, v0's interface over the family's.
 
 The cars are the family's quarter vector env,
-:class:`~gym_suspension.envs.vector.QuarterCarFamilyVectorEnv` (its episodes, road
+:class:`gym_suspension.envs.vector.QuarterCarVectorEnv`, ``QuarterCar-v1``'s (its episodes, road
 tables, three autoreset modes, partial resets, compiled step); this module keeps only what
 v0 promises on top of it: the single quarter car env's keyword arguments (the ideal or lag
 actuator, no nonlinear elements), roads as :class:`~gym_suspension.road.random_phase.RoadProfile`,
@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
+from gym_suspension.envs import vector
 from gym_suspension.envs.checks import (
     INFO_KEYS,
     check_actions,
@@ -25,7 +26,6 @@ from gym_suspension.envs.checks import (
 )
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_env import check_road, random_road
-from gym_suspension.envs.vector import QuarterCarFamilyVectorEnv
 from gym_suspension.envs.vector_options import ResetRequest
 from gym_suspension.physics.kernel import compiled  # noqa: F401  (tests switch it off here too)
 from gym_suspension.road.random_phase import RoadProfile
@@ -34,7 +34,7 @@ from gym_suspension.vehicles.quarter_params import QuarterCarParams
 FloatArray = npt.NDArray[np.float64]
 
 
-class QuarterCarVectorEnv(QuarterCarFamilyVectorEnv):
+class QuarterCarVectorEnv(vector.QuarterCarVectorEnv):
     """``num_envs`` independent quarter cars, the batched twin of :class:`QuarterCarEnv`.
 
     Takes the single env's keyword arguments. Car i behaves exactly like a single env
@@ -68,7 +68,7 @@ class QuarterCarVectorEnv(QuarterCarFamilyVectorEnv):
     those cars). The env pickles and deep-copies (the copy resumes bit for bit); the
     compiled step is rebuilt from the configuration.
 
-    This is :class:`QuarterCarFamilyVectorEnv` (the family's vector env of the quarter car,
+    This is :class:`gym_suspension.envs.vector.QuarterCarVectorEnv` (``QuarterCar-v1``'s,
     which takes every option of the family) with v0's options, info and float32 road tables.
     """
 
@@ -84,7 +84,7 @@ class QuarterCarVectorEnv(QuarterCarFamilyVectorEnv):
         if "road_dtype" in kwargs:  # v0's tables are float32, not a keyword argument
             raise TypeError(
                 "QuarterCarVectorEnv.__init__() got an unexpected keyword argument "
-                "'road_dtype'; its road tables are float32 (QuarterCarFamilyVectorEnv takes it)"
+                "'road_dtype'; its road tables are float32 (QuarterCar-v1's vector env takes it)"
             )
         super().__init__(num_envs, render_mode, autoreset_mode, road_dtype="float32", **kwargs)
         self.model = self._config.model  # v1's DiscreteModel of the nominal parameters
@@ -100,8 +100,8 @@ class QuarterCarVectorEnv(QuarterCarFamilyVectorEnv):
         if unsupported:
             raise ValueError(
                 f"QuarterCarVectorEnv does not take {', '.join(unsupported)}; use "
-                "gym_suspension.envs.vector.QuarterCarFamilyVectorEnv (the family's vector "
-                "env of the quarter car), which does"
+                "gym.make_vec('gym_suspension/QuarterCar-v1', ...) "
+                "(gym_suspension.envs.vector.QuarterCarVectorEnv), which does"
             )
 
     # ----- v0's read-only views ------------------------------------------------------------

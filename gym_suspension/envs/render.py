@@ -35,6 +35,7 @@ the window at the car's scale and are not marked. Time and forces are printed wh
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -86,13 +87,17 @@ class VehicleGeometry:
 
     def __init__(self, vehicle: LinearVehicle) -> None:
         states = vehicle.states
-        for name in ("heave", "pitch"):
-            if name not in states:
-                raise ValueError(
-                    f"the {vehicle.name} vehicle has no {name!r} state: the vehicle renderer "
-                    "draws vehicles in absolute coordinates (the quarter car has "
-                    "gym_suspension.envs.quarter_render)"
-                )
+        self.relative = "heave" not in states
+        """The states are deflections (the quarter car's ``susp_defl``, ``tire_defl``), not
+        displacements: body and wheel heights add the road under the contact."""
+        if self.relative:
+            self._read_deflections(vehicle)
+            return
+        if "pitch" not in states:
+            raise ValueError(
+                f"the {vehicle.name} vehicle has no 'pitch' state: the vehicle renderer draws "
+                "a body in heave and pitch (and roll), or one station in deflections"
+            )
         self.heave = states.index("heave")
         self.pitch = states.index("pitch")
         self.roll = states.index("roll") if "roll" in states else None
@@ -110,6 +115,23 @@ class VehicleGeometry:
             (wheel_vel,) = np.flatnonzero(np.isclose(V[i], -1.0))
             self.wheel[i] = states.index(states[wheel_vel].removesuffix("_vel"))
             self.contact[i] = contact_names.index(name) if name in contact_names else i
+        self.track = vehicle.tracks[self.contact]
+        self.offset = vehicle.offsets[self.contact]
+        self.n_tracks = vehicle.n_tracks
+
+    def _read_deflections(self, vehicle: LinearVehicle) -> None:
+        """One station whose states hold the suspension and tyre deflections."""
+        states = vehicle.states
+        if vehicle.n_inputs != 1 or not {"susp_defl", "tire_defl"} <= set(states):
+            raise ValueError(
+                f"the {vehicle.name} vehicle has no 'heave' state and is not one station with "
+                "'susp_defl' and 'tire_defl' states: the vehicle renderer cannot place it"
+            )
+        self.susp = states.index("susp_defl")
+        self.tire = states.index("tire_defl")
+        self.heave = self.pitch = self.roll = None
+        self.lever_x, self.lever_y = np.zeros(1), np.zeros(1)
+        self.contact = np.zeros(1, dtype=np.intp)
         self.track = vehicle.tracks[self.contact]
         self.offset = vehicle.offsets[self.contact]
         self.n_tracks = vehicle.n_tracks
@@ -169,14 +191,31 @@ class VehicleRenderer(Canvas):
         self.small_font: Any = None
 
     # ----- geometry --------------------------------------------------------------------------
-    def body_heights(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """(m,) heights (m) of the body points above the actuators: ``z + x_i theta + y_i phi``."""
+    def body_heights(self, x: npt.ArrayLike, under: Any = 0.0) -> npt.NDArray[np.float64]:
+        """(m,) heights (m) of the body points above the actuators: ``z + x_i theta + y_i phi``
+        (for deflection states, ``susp_defl + tire_defl`` plus the road ``under`` the wheel)."""
         g = self.geometry
         x = np.asarray(x, dtype=float)
+        if g.relative:
+            return np.atleast_1d(x[g.susp] + x[g.tire] + np.asarray(under, dtype=float))
         h = x[g.heave] + g.lever_x * x[g.pitch]
         if g.roll is not None:
             h = h + g.lever_y * x[g.roll]
         return h
+
+    def wheel_heights(self, x: npt.ArrayLike, under: Any = 0.0) -> npt.NDArray[np.float64]:
+        """(m,) heights (m) of the wheel centres' rest positions, as :meth:`body_heights`."""
+        g = self.geometry
+        x = np.asarray(x, dtype=float)
+        if g.relative:
+            return np.atleast_1d(x[g.tire] + np.asarray(under, dtype=float))
+        return x[g.wheel]
+
+    def road_under(self, road: Any, t: float) -> npt.NDArray[np.float64]:
+        """(m,) road heights (m) under each actuator's contact at time ``t``."""
+        g = self.geometry
+        return np.array([float(road.height(t - g.offset[i] / self.speed, int(g.track[i])))
+                         for i in range(g.offset.size)])  # fmt: skip
 
     # ----- drawing -------------------------------------------------------------------------
     def draw(self, env: Any) -> npt.NDArray[np.uint8] | None:
@@ -199,8 +238,9 @@ class VehicleRenderer(Canvas):
 
         # Body bottom at column X: the line through the side's attachment points.
         side = self.side
-        body = self.body_heights(x)
-        wheel_y = to_y(x[g.wheel]) - self.wheel_r  # wheel centres
+        under = self.road_under(road, t) if g.relative else 0.0
+        body = self.body_heights(x, under)
+        wheel_y = to_y(self.wheel_heights(x, under)) - self.wheel_r  # wheel centres
         bottom = np.clip(to_y(body) - self.wheel_r - self.gap, -CLIP_PX, CLIP_PX)
         sx = self.station_x[side]
         if side.size > 1:
@@ -263,20 +303,42 @@ class VehicleRenderer(Canvas):
             return np.clip(level - INSET_V_SCALE * (np.asarray(h) - ref), -CLIP_PX, CLIP_PX)
 
         lat = cx - g.lever_y[members] * self.inset_px_per_m  # left (y > 0) on screen left
-        # Road: level beyond each wheel, straight between them.
         order = np.argsort(lat)
-        lx, ry = lat[order], to_y(r[order])
-        road_pts = [(panel.left, ry[0]), *zip(lx.tolist(), ry.tolist(), strict=True),
-                    (panel.right, ry[-1])]  # fmt: skip
-        pg.draw.polygon(surf, GROUND, [*road_pts, (panel.right, panel.bottom),
-                                       (panel.left, panel.bottom)])  # fmt: skip
-        pg.draw.lines(surf, ROAD, False, road_pts, 3)
-        ww, wh = INSET_WHEEL
+        self._draw_axle_road(surf, panel, lat[order], to_y(r[order]))
+        _, wh = INSET_WHEEL
         bottoms = to_y(body[members]) - wh / 2 - INSET_GAP
         if members.size > 1:
             slope, intercept = np.polyfit(lat, bottoms, 1)
         else:
             slope, intercept = 0.0, float(bottoms[0])
+        self._draw_axle_wheels(surf, members, lat, bottoms, x, to_y)
+        self._draw_axle_body(surf, cx, members, lat, slope, intercept, ratios)
+        self._draw_axle_label(surf, panel, level, members)
+        surf.set_clip(old_clip)
+        pg.draw.rect(surf, PANEL_EDGE, panel, 1)
+
+    def _draw_axle_road(self, surf: Any, panel: Any, lx: Any, ry: Any) -> None:
+        """The panel's road: level beyond each wheel, straight between them (left to right)."""
+        pg = self._pg
+        road_pts = [(panel.left, ry[0]), *zip(lx.tolist(), ry.tolist(), strict=True),
+                    (panel.right, ry[-1])]  # fmt: skip
+        pg.draw.polygon(surf, GROUND, [*road_pts, (panel.right, panel.bottom),
+                                       (panel.left, panel.bottom)])  # fmt: skip
+        pg.draw.lines(surf, ROAD, False, road_pts, 3)
+
+    def _draw_axle_wheels(
+        self,
+        surf: Any,
+        members: npt.NDArray[np.intp],
+        lat: Any,
+        bottoms: Any,
+        x: npt.NDArray[np.float64],
+        to_y: Callable[[Any], Any],
+    ) -> None:
+        """The axle's wheels seen from behind and their springs up to the body bottom."""
+        pg = self._pg
+        g = self.geometry
+        ww, wh = INSET_WHEEL
         for j, i in enumerate(members):
             wx = float(lat[j])
             wy = float(to_y(x[g.wheel[i]])) - wh / 2
@@ -284,6 +346,19 @@ class VehicleRenderer(Canvas):
             wheel = pg.Rect(0, 0, ww, wh)
             wheel.center = (int(round(wx)), int(round(wy)))
             pg.draw.rect(surf, TYRE, wheel, border_radius=4)
+
+    def _draw_axle_body(
+        self,
+        surf: Any,
+        cx: float,
+        members: npt.NDArray[np.intp],
+        lat: Any,
+        slope: float,
+        intercept: float,
+        ratios: npt.NDArray[np.float64],
+    ) -> None:
+        """The body section rolled along the line ``slope * x + intercept``, and its arrows."""
+        pg = self._pg
         half_w = (float(np.ptp(lat)) if members.size > 1 else 60.0) / 2 + 22
         xl, xr = cx - half_w, cx + half_w
         outline = [
@@ -298,6 +373,13 @@ class VehicleRenderer(Canvas):
             wx = float(lat[j])
             y_mid = slope * wx + intercept - INSET_BODY_H / 2
             draw_arrow(pg, surf, wx, y_mid, float(ratios[i]), INSET_ARROW, width=4)
+
+    def _draw_axle_label(
+        self, surf: Any, panel: Any, level: float, members: npt.NDArray[np.intp]
+    ) -> None:
+        """The panel's title (front or rear axle) and its L and R marks, when fonts work."""
+        pg = self._pg
+        g = self.geometry
         if self.small_font is not None:
             label = "front" if g.offset[members[0]] == g.offset.min() else "rear"
             try:
@@ -307,8 +389,6 @@ class VehicleRenderer(Canvas):
                 surf.blit(self.small_font.render("R", True, TEXT), (panel.right - 12, level - 14))
             except pg.error:
                 self.small_font = None
-        surf.set_clip(old_clip)
-        pg.draw.rect(surf, PANEL_EDGE, panel, 1)
 
     def _draw_readout(self, surf: Any, t: float, forces: npt.NDArray[np.float64]) -> None:
         if self.font is None:

@@ -193,14 +193,12 @@ class QuarterCarVecEnv(SuspensionVecEnv):
 
 
 class VehicleVecEnv(SuspensionVecEnv):
-    """SB3 ``VecEnv`` of ``num_envs`` vehicles of ``vehicle`` ("half", "full", "tracked", or
-    "quarter" for the quarter car with the family's options)."""
+    """SB3 ``VecEnv`` of ``num_envs`` vehicles of ``vehicle`` ("quarter" (``QuarterCar-v1``),
+    "half", "full", "tracked")."""
 
     def __init__(self, vehicle: str, num_envs: int = 1, **kwargs: Any) -> None:
         from gym_suspension.envs import vector as vehicle_vector
         from gym_suspension.vehicles.registry import vehicle_spec
 
-        # the quarter car with the family's options: the family's quarter vector env
-        prefix = vehicle_spec(vehicle).class_name.replace("QuarterCar", "QuarterCarFamily")
-        cls = getattr(vehicle_vector, f"{prefix}VectorEnv")
+        cls = getattr(vehicle_vector, f"{vehicle_spec(vehicle).class_name}VectorEnv")
         super().__init__(cls(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))

@@ -332,15 +332,13 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
         return obs if mode == "state" else np.ascontiguousarray(obs)
 
 
-class QuarterCarFamilyVectorEnv(VehicleVectorEnv):
-    """The quarter car's :class:`VehicleVectorEnv` (every option of the family).
+class QuarterCarVectorEnv(VehicleVectorEnv):
+    """``QuarterCar-v1``'s vector env: the quarter car's :class:`VehicleVectorEnv`.
 
-    The family's vector env of the quarter car, as :class:`HalfCarVectorEnv` is the half
-    car's; the name is kept for the code that uses it.
-    :class:`~gym_suspension.envs.quarter_vector.QuarterCarVectorEnv` (``QuarterCar-v0``'s vector
-    entry
-    point) is this env behind v0's interface: float info per car, ``RoadProfile`` roads,
-    float32 road tables, the ideal or lag actuator without nonlinear elements.
+    :class:`gym_suspension.envs.quarter_vector.QuarterCarVectorEnv` (``QuarterCar-v0``'s
+    vector entry point) is this env behind v0's interface: float info per car,
+    ``RoadProfile`` roads, float32 road tables, the ideal or lag actuator without nonlinear
+    elements.
     """
 
     VEHICLE = "quarter"
@@ -361,7 +359,7 @@ class TrackedVehicleVectorEnv(VehicleVectorEnv):
 __all__ = [
     "FullCarVectorEnv",
     "HalfCarVectorEnv",
-    "QuarterCarFamilyVectorEnv",
+    "QuarterCarVectorEnv",
     "TrackedVehicleVectorEnv",
     "VehicleVectorEnv",
 ]

@@ -240,24 +240,14 @@ def vehicle_inputs(
     ``preview_unit`` (m) before it is stored (``preview / preview_unit`` in float64).
     """
     v = model.vehicle
-    phases = np.asarray(phases, dtype=float)
-    if phases.ndim < 2 or phases.shape[:2] != (v.n_tracks, model.frequencies.size):
-        raise ValueError(
-            f"phases must have shape ({v.n_tracks}, {model.frequencies.size}, ...) "
-            f"(tracks, harmonics, ...), got {phases.shape}"
-        )
+    phases = _checked_phases(model, phases)
     batch = phases.shape[2:]
-    h, q, n, n_tracks = model.frequencies.size, v.n_contacts, v.n_states, v.n_tracks
+    q, n, n_tracks = v.n_contacts, v.n_states, v.n_tracks
     n_preview = 0 if preview_offsets is None else np.size(preview_offsets)
     if out is not None:
         _check_destinations(out, n_steps, q, n, n_preview, n_tracks, batch)
-    flat = phases.reshape(n_tracks, h, -1)
-    vel = np.stack([velocity_coefficients(amplitudes, model.frequencies, flat[t])
-                    for t in range(n_tracks)])  # (tracks, h, B)  # fmt: skip
+    vel, contact_vel = _velocity_coefficients(model, amplitudes, phases)
     inv_iw = (-1j / model.frequencies)[:, None, None]
-    contact_vel = vel[v.tracks].transpose(1, 0, 2)  # (h, q, B)
-    if np.any(model.delays):
-        contact_vel = contact_vel * model.contact_phase[:, :, None]
     series = _SeriesMaker(model, n_steps, out is not None, workers, work)
     # Two transforms, grouped as v1 grouped them, so the quarter car's sequences keep
     # their bits: the road under the contacts, then the disturbance (and the preview).
@@ -280,6 +270,33 @@ def vehicle_inputs(
         disturbance=_split(by_time[:, :n], n, batch),
         preview=_split(by_time[:, n:], n_preview, n_tracks, batch) if n_preview else None,
     )
+
+
+def _checked_phases(model: VehicleModel, phases: FloatArray) -> FloatArray:
+    """``phases`` as a float array, checked to be (n_tracks, h, ...)."""
+    v = model.vehicle
+    phases = np.asarray(phases, dtype=float)
+    if phases.ndim < 2 or phases.shape[:2] != (v.n_tracks, model.frequencies.size):
+        raise ValueError(
+            f"phases must have shape ({v.n_tracks}, {model.frequencies.size}, ...) "
+            f"(tracks, harmonics, ...), got {phases.shape}"
+        )
+    return phases
+
+
+def _velocity_coefficients(
+    model: VehicleModel, amplitudes: FloatArray, phases: FloatArray
+) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128]]:
+    """Road-velocity harmonics: per track (tracks, h, B), and under each contact (h, q, B)."""
+    v = model.vehicle
+    h, n_tracks = model.frequencies.size, v.n_tracks
+    flat = phases.reshape(n_tracks, h, -1)
+    vel = np.stack([velocity_coefficients(amplitudes, model.frequencies, flat[t])
+                    for t in range(n_tracks)])  # (tracks, h, B)  # fmt: skip
+    contact_vel = vel[v.tracks].transpose(1, 0, 2)  # (h, q, B)
+    if np.any(model.delays):
+        contact_vel = contact_vel * model.contact_phase[:, :, None]
+    return vel, contact_vel
 
 
 def _input_coefficients(

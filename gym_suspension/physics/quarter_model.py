@@ -118,6 +118,56 @@ class EpisodeInputs:
     preview: FloatArray | None
 
 
+def _flat_roads(
+    model: DiscreteModel, phases: FloatArray, gains: npt.NDArray[np.complex128] | None
+) -> tuple[FloatArray, npt.NDArray[np.complex128], tuple[int, ...]]:
+    """``(phases (m, roads), gains (m, 4, roads), batch shape)``: the roads on one flat axis."""
+    phases = np.asarray(phases, dtype=float)
+    batch = phases.shape[1:]
+    m = phases.shape[0]
+    flat = phases.reshape(m, -1)
+    g = model.gains if gains is None else np.asarray(gains)
+    g = g.reshape(m, 4, -1)
+    return flat, g, batch
+
+
+def _road_coefficients(
+    model: DiscreteModel, amplitudes: FloatArray, flat: FloatArray
+) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128]]:
+    """``(velocity, height)`` complex coefficients per harmonic and road."""
+    vel = velocity_coefficients(amplitudes, model.frequencies, flat)
+    # The height's coefficients are the velocity's divided by i w (a sin = Re(-i a e^{i.})).
+    hgt = vel * (-1j / model.frequencies)[:, None]
+    return vel, hgt
+
+
+def _input_coefficients(
+    model: DiscreteModel,
+    vel: npt.NDArray[np.complex128],
+    hgt: npt.NDArray[np.complex128],
+    g: npt.NDArray[np.complex128],
+    preview_offsets: FloatArray | None,
+) -> tuple[npt.NDArray[np.complex128], int]:
+    """``(coefficients (m, 4 + P, roads), P)``: per harmonic, the disturbance's and previews'.
+
+    The disturbance's are the road velocity's times the gains, the preview's the height's
+    shifted by each offset ahead.
+    """
+    tau = None if preview_offsets is None else np.asarray(preview_offsets, dtype=float)
+    n_preview = 0 if tau is None else tau.size
+    shift = None if tau is None else np.exp(1j * np.multiply.outer(model.frequencies, tau))
+    parts = [vel[:, None] * g]
+    if n_preview:
+        parts.append(hgt[:, None] * shift[:, :, None])
+    coefficients = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+    return coefficients, n_preview
+
+
+def _unflatten(a: npt.NDArray[Any], batch: tuple[int, ...]) -> npt.NDArray[Any]:
+    """``a`` with its flat trailing road axis restored to the phases' batch shape."""
+    return a.reshape(a.shape[:-1] + batch)
+
+
 def episode_inputs(
     model: DiscreteModel,
     amplitudes: FloatArray,
@@ -157,18 +207,8 @@ def episode_inputs(
     FFTs when the harmonics sit on the bins of a time grid (a road period is a whole
     number of steps), the exact direct sum otherwise. The arrays are time-first views.
     """
-    phases = np.asarray(phases, dtype=float)
-    batch = phases.shape[1:]
-    m = phases.shape[0]
-    flat = phases.reshape(m, -1)
-    g = model.gains if gains is None else np.asarray(gains)
-    g = g.reshape(m, 4, -1)
-    vel = velocity_coefficients(amplitudes, model.frequencies, flat)
-    # The height's coefficients are the velocity's divided by i w (a sin = Re(-i a e^{i.})).
-    hgt = vel * (-1j / model.frequencies)[:, None]
-    tau = None if preview_offsets is None else np.asarray(preview_offsets, dtype=float)
-    n_preview = 0 if tau is None else tau.size
-    shift = None if tau is None else np.exp(1j * np.multiply.outer(model.frequencies, tau))
+    flat, g, batch = _flat_roads(model, phases, gains)
+    vel, hgt = _road_coefficients(model, amplitudes, flat)
     common: dict[str, Any] = {"workers": workers, "work": work}
     road_by_time = harmonic_series(
         np.stack([hgt, vel], axis=1),
@@ -178,18 +218,11 @@ def episode_inputs(
         single_precision=single_precision_road,
         **common,
     )
-    parts = [vel[:, None] * g]
-    if n_preview:
-        parts.append(hgt[:, None] * shift[:, :, None])
-    coefficients = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+    coefficients, n_preview = _input_coefficients(model, vel, hgt, g, preview_offsets)
     by_time = harmonic_series(coefficients, model.frequencies, model.dt, n_steps, **common)
-
-    def unflatten(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
-        return a.reshape(a.shape[:-1] + batch)
-
     return EpisodeInputs(
-        height=unflatten(road_by_time[:, 0]),
-        velocity=unflatten(road_by_time[:, 1]),
-        disturbance=unflatten(by_time[:, :4]),
-        preview=unflatten(by_time[:, 4:]) if n_preview else None,
+        height=_unflatten(road_by_time[:, 0], batch),
+        velocity=_unflatten(road_by_time[:, 1], batch),
+        disturbance=_unflatten(by_time[:, :4], batch),
+        preview=_unflatten(by_time[:, 4:], batch) if n_preview else None,
     )

@@ -336,6 +336,31 @@ def fft_series_period(
     return period.T.reshape((grid.n_period,) + c.shape[1:])
 
 
+def _fft_series(
+    c: npt.NDArray[np.complex128],
+    grid: _Grid,
+    n_steps: int,
+    out: FloatArray | None,
+    single_precision: bool,
+    workers: int | None,
+    work: dict[Any, npt.NDArray[Any]] | None,
+) -> FloatArray:
+    """:func:`harmonic_series` on the FFT path: one period by inverse FFT, then repeated."""
+    batch = c.shape[1:]
+    n_period = grid.n_period
+    period = _one_period(c, grid, single_precision, workers, work, keep_output=out is not None)
+    if out is not None:
+        periodic_fill(out, period.T.reshape((n_period,) + batch))
+        return out
+    # The series repeats with period P: tile it over the requested length (the same
+    # time-last buffer as a gather of columns k % P would give).
+    if n_steps <= n_period:
+        return period[:, :n_steps].T.reshape((n_steps,) + batch)
+    tiled = np.empty((period.shape[0], n_steps), dtype=period.dtype)
+    periodic_fill(tiled.T, period.T)
+    return tiled.T.reshape((n_steps,) + batch)
+
+
 def harmonic_series(
     coefficients: npt.NDArray[np.complex128],
     frequencies: FloatArray,
@@ -381,18 +406,7 @@ def harmonic_series(
     if out is not None and out.shape != (n_steps,) + batch:
         raise ValueError(f"out must have shape {(n_steps,) + batch}, got {out.shape}")
     if grid is not None:
-        n_period = grid.n_period
-        period = _one_period(c, grid, single_precision, workers, work, keep_output=out is not None)
-        if out is not None:
-            periodic_fill(out, period.T.reshape((n_period,) + batch))
-            return out
-        # The series repeats with period P: tile it over the requested length (the same
-        # time-last buffer as a gather of columns k % P would give).
-        if n_steps <= n_period:
-            return period[:, :n_steps].T.reshape((n_steps,) + batch)
-        tiled = np.empty((period.shape[0], n_steps), dtype=period.dtype)
-        periodic_fill(tiled.T, period.T)
-        return tiled.T.reshape((n_steps,) + batch)
+        return _fft_series(c, grid, n_steps, out, single_precision, workers, work)
     series = direct_series(c.reshape(c.shape[0], -1), w, dt, n_steps)
     if out is None:
         return series.reshape((n_steps,) + batch)

@@ -88,6 +88,37 @@ def lag_state_names(vehicle: LinearVehicle) -> tuple[str, ...]:
     return tuple(lag_state_name(name) for name in vehicle.inputs)
 
 
+def _check_new_state_names(vehicle: LinearVehicle, force_states: tuple[str, ...]) -> None:
+    """Raise when a lag force state's name is already one of ``vehicle``'s states."""
+    taken = sorted(set(force_states) & set(vehicle.states))
+    if taken:
+        raise ValueError(
+            f"the {vehicle.name} vehicle already has state(s) {taken}: the lag's force states "
+            f"{force_states} must be new names"
+        )
+
+
+def _lagged_dynamics(vehicle: LinearVehicle, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A', B')``: the vehicle's dynamics with the force states and their lag appended."""
+    v = vehicle
+    n, m = v.n_states, v.n_inputs
+    identity = np.eye(m)
+    A = np.block([[v.A, v.B], [np.zeros((m, n)), -identity / tau]])
+    B = np.vstack([np.zeros((n, m)), identity / tau])
+    return A, B
+
+
+def _pad_columns(matrix: np.ndarray, m: int, extra: np.ndarray | None = None) -> np.ndarray:
+    """``[matrix, extra]`` (``extra`` m zero columns by default): rows over the new state."""
+    rows = matrix.shape[0]
+    return np.hstack([matrix, np.zeros((rows, m)) if extra is None else extra])
+
+
+def _pad_rows(matrix: np.ndarray, m: int) -> np.ndarray:
+    """``[[matrix], [0]]``: m zero rows for the force states, which the road does not drive."""
+    return np.vstack([matrix, np.zeros((m, matrix.shape[1]))])
+
+
 def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     """The vehicle with a first-order lag ``df/dt = (u - f) / tau`` on every actuator.
 
@@ -123,34 +154,18 @@ def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
     """
     tau = check_time_constant(tau)
     v = vehicle
-    n, m = v.n_states, v.n_inputs
+    m = v.n_inputs
     force_states = lag_state_names(v)
-    taken = sorted(set(force_states) & set(v.states))
-    if taken:
-        raise ValueError(
-            f"the {v.name} vehicle already has state(s) {taken}: the lag's force states "
-            f"{force_states} must be new names"
-        )
-    identity = np.eye(m)
-    A = np.block([[v.A, v.B], [np.zeros((m, n)), -identity / tau]])
-    B = np.vstack([np.zeros((n, m)), identity / tau])
-
-    def pad_columns(matrix: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-        """``[matrix, extra]`` (``extra`` zeros by default): rows over the new state."""
-        rows = matrix.shape[0]
-        return np.hstack([matrix, np.zeros((rows, m)) if extra is None else extra])
-
-    def pad_rows(matrix: np.ndarray) -> np.ndarray:
-        return np.vstack([matrix, np.zeros((m, matrix.shape[1]))])
-
+    _check_new_state_names(v, force_states)
+    A, B = _lagged_dynamics(v, tau)
     Ca, Da = v.body_acc_at_actuators
     return LinearVehicle(
         name=v.name,
         A=A,
         B=B,
-        E=pad_rows(v.E),
-        Eh=pad_rows(v.Eh),
-        C=pad_columns(v.C, v.Du),
+        E=_pad_rows(v.E, m),
+        Eh=_pad_rows(v.Eh, m),
+        C=_pad_columns(v.C, m, v.Du),
         Du=np.zeros((v.n_outputs, m)),
         Dr=v.Dr,
         states=(*v.states, *force_states),
@@ -158,9 +173,9 @@ def with_actuator_lag(vehicle: LinearVehicle, tau: float) -> LinearVehicle:
         outputs=v.outputs,
         output_kinds=v.output_kinds,
         contacts=v.contacts,
-        actuator_velocity=pad_columns(v.actuator_velocity),
-        body_velocity=pad_columns(v.body_velocity),
-        body_acc_at_actuators=(pad_columns(Ca, Da), np.zeros((m, m))),
-        tire=TireForce(pad_columns(v.tire.Tx), v.tire.Th, v.tire.Tv, v.tire.static_load),
+        actuator_velocity=_pad_columns(v.actuator_velocity, m),
+        body_velocity=_pad_columns(v.body_velocity, m),
+        body_acc_at_actuators=(_pad_columns(Ca, m, Da), np.zeros((m, m))),
+        tire=TireForce(_pad_columns(v.tire.Tx, m), v.tire.Th, v.tire.Tv, v.tire.static_load),
         params=v.params,
     )

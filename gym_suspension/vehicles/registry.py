@@ -42,7 +42,7 @@ class VehicleSpec:
 
 VEHICLES: dict[str, VehicleSpec] = {
     "quarter": VehicleSpec(
-        "quarter", "gym_suspension/QuarterCar-v0", "gym_suspension.vehicles.quarter",
+        "quarter", "gym_suspension/QuarterCar-v1", "gym_suspension.vehicles.quarter",
         "QuarterCarParams", "quarter_car", "QuarterCar",
     ),
     "half": VehicleSpec(

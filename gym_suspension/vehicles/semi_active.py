@@ -159,6 +159,47 @@ def semi_active_forces(
     return c, np.minimum(np.maximum(-c * v, -limit), limit)
 
 
+def _check_station_velocities(vehicle: str, nominal: LinearVehicle) -> None:
+    """Raise when some station has no relative velocity across it (a zero velocity row)."""
+    V = nominal.actuator_velocity
+    for i, name in enumerate(nominal.inputs):
+        if not np.any(V[i]):
+            raise ValueError(
+                f"actuator='semi_active' needs a damper across every station; the "
+                f"{vehicle} vehicle's station {name!r} has no relative velocity (its "
+                "actuator_velocity row is zero)"
+            )
+
+
+def _station_damping(vehicle: str, nominal: LinearVehicle, stripped: LinearVehicle) -> FloatArray:
+    """The damping ``b`` (m,) with ``A_nominal - A_0 = -B diag(b) V``; rounding-level entries 0."""
+    m = nominal.n_inputs
+    V, B = nominal.actuator_velocity, nominal.B
+    # A_nominal - A_0 = -sum_i b_i B_i V_i: least squares for b, then an exact check.
+    basis = np.stack([-np.outer(B[:, i], V[i]).ravel() for i in range(m)], axis=1)
+    diff = (nominal.A - stripped.A).ravel()
+    b = np.linalg.lstsq(basis, diff, rcond=None)[0]
+    scale = max(float(np.max(np.abs(nominal.A))), 1.0)
+    if np.max(np.abs(basis @ b - diff), initial=0.0) > _RESIDUAL_TOL * scale:
+        raise ValueError(
+            f"the {vehicle} vehicle's passive damping {DAMPER_FIELDS[vehicle]} is not a "
+            "damper across its actuators: actuator='semi_active' cannot replace it"
+        )
+    return np.where(np.abs(b) < _RESIDUAL_TOL * np.max(np.abs(b), initial=1.0), 0.0, b)
+
+
+def _check_every_station_damped(vehicle: str, nominal: LinearVehicle, b: FloatArray) -> None:
+    """Raise when some station has no passive damping (``b_i <= 0``) to replace."""
+    for i, name in enumerate(nominal.inputs):
+        if b[i] <= 0.0:
+            raise ValueError(
+                f"actuator='semi_active' replaces the passive damper of every station; the "
+                f"{vehicle} vehicle has none at station {name!r} (its passive damping "
+                f"{DAMPER_FIELDS[vehicle]} is {b[i]:g} N s/m there); give params with "
+                "damping > 0 at every station"
+            )
+
+
 def semi_active_vehicle(vehicle: str, params: Any) -> tuple[LinearVehicle, FloatArray]:
     """``vehicle`` of ``params`` with every station's passive damper removed.
 
@@ -202,34 +243,9 @@ def semi_active_vehicle(vehicle: str, params: Any) -> tuple[LinearVehicle, Float
     # (the observation units, the passive references) uses the nominal one.
     with undamped_allowed():
         stripped = spec.build(stripped_params)
-    m = nominal.n_inputs
-    V, B = nominal.actuator_velocity, nominal.B
-    for i, name in enumerate(nominal.inputs):
-        if not np.any(V[i]):
-            raise ValueError(
-                f"actuator='semi_active' needs a damper across every station; the "
-                f"{vehicle} vehicle's station {name!r} has no relative velocity (its "
-                "actuator_velocity row is zero)"
-            )
-    # A_nominal - A_0 = -sum_i b_i B_i V_i: least squares for b, then an exact check.
-    basis = np.stack([-np.outer(B[:, i], V[i]).ravel() for i in range(m)], axis=1)
-    diff = (nominal.A - stripped.A).ravel()
-    b = np.linalg.lstsq(basis, diff, rcond=None)[0]
-    scale = max(float(np.max(np.abs(nominal.A))), 1.0)
-    if np.max(np.abs(basis @ b - diff), initial=0.0) > _RESIDUAL_TOL * scale:
-        raise ValueError(
-            f"the {vehicle} vehicle's passive damping {DAMPER_FIELDS[vehicle]} is not a "
-            "damper across its actuators: actuator='semi_active' cannot replace it"
-        )
-    b = np.where(np.abs(b) < _RESIDUAL_TOL * np.max(np.abs(b), initial=1.0), 0.0, b)
-    for i, name in enumerate(nominal.inputs):
-        if b[i] <= 0.0:
-            raise ValueError(
-                f"actuator='semi_active' replaces the passive damper of every station; the "
-                f"{vehicle} vehicle has none at station {name!r} (its passive damping "
-                f"{DAMPER_FIELDS[vehicle]} is {b[i]:g} N s/m there); give params with "
-                "damping > 0 at every station"
-            )
+    _check_station_velocities(vehicle, nominal)
+    b = _station_damping(vehicle, nominal, stripped)
+    _check_every_station_damped(vehicle, nominal, b)
     return stripped, b
 
 
