@@ -22,7 +22,6 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import gym_suspension
 from gym_suspension import QuarterCarEnv
 from gym_suspension.envs.quarter_config import EnvConfig
-from gym_suspension.envs.quarter_observations import unscale_full
 from gym_suspension.physics.quarter_dynamics import CostWeights, cost_matrices
 from gym_suspension.road.random_phase import ISO8608_CLASSES, PAPER_GRADES, RoadProfile
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
@@ -711,6 +710,17 @@ def test_observations_kept_by_caller_do_not_change():
         copies.append(obs.copy())
     for a, b in zip(kept, copies, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def unscale_full(obs: np.ndarray, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The ``full`` observation decoded by its documented layout: x (n, 4) in SI, then the
+    exosystem's heights and velocities (n, 2h) in m and m/s."""
+    o = np.atleast_2d(np.asarray(obs, dtype=float))
+    h = config.n_harmonics
+    x = o[:, :4] * config.passive_rms[:4]
+    xi = o[:, 4 : 4 + h] * config.amplitudes
+    dxi = o[:, 4 + h :] * (config.amplitudes * config.frequencies)
+    return x, np.concatenate([xi, dxi], axis=1)
 
 
 def test_full_observation_decodes_to_state_and_exosystem():

@@ -28,7 +28,6 @@ from baselines.policies import (
 )
 from baselines.rollout import Trajectory, episode_metrics, make_env, rollout
 from gym_suspension.envs.quarter_config import OBS_MODES, make_config
-from gym_suspension.envs.quarter_observations import observation_size
 
 ROAD_SEEDS = (101, 102)
 """Paired roads of the default env on which every baseline is compared."""
@@ -164,7 +163,7 @@ def test_predict_batch_shapes_and_clipping(policy_case: tuple[Any, Any]) -> None
 def test_predict_wrong_shape_is_a_value_error(shape: tuple[int, ...]) -> None:
     for mode, build in (("state", LQRPolicy), ("full", FullInformationPolicy)):
         policy = build(make_config({"obs_mode": mode}))
-        dim = observation_size(policy.config)
+        dim = 4 if mode == "state" else 4 + 2 * policy.config.n_harmonics  # the layouts
         if shape and shape[-1] == dim and len(shape) <= 2:
             continue
         with pytest.raises(ValueError, match="shape"):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import gym_suspension  # noqa: F401  (registers the env)
-from gym_suspension.envs.quarter_render import HEIGHT, WIDTH
+from gym_suspension.envs.canvas import HEIGHT, WIDTH
 
 pytest.importorskip("pygame")
 

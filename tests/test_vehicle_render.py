@@ -18,8 +18,8 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from gymnasium.wrappers.common import PassiveEnvChecker
 
 import gym_suspension
+from gym_suspension.envs.canvas import BODY, HEIGHT, PULL_DOWN, PUSH_UP, V_SCALE, WIDTH
 from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.envs.quarter_render import BODY, HEIGHT, PULL_DOWN, PUSH_UP, V_SCALE, WIDTH
 from gym_suspension.envs.render import PANEL_X, VehicleGeometry
 
 pytest.importorskip("pygame")

@@ -1,9 +1,10 @@
-"""Pygame rendering of the vehicle family (half car, full car, tracked vehicle).
+"""Pygame rendering of the vehicle family (quarter car, half car, full car, tracked vehicle).
 
 Everything is read from the vehicle's :class:`~gym_suspension.vehicles.LinearVehicle`
 description, for any vehicle in absolute coordinates (states ``heave``, ``pitch``, and
-``roll`` when it has two tracks; the quarter car, in deflection coordinates, is drawn by
-:mod:`gym_suspension.envs.quarter_render`):
+``roll`` when it has two tracks) or, like the quarter car, one station in deflection
+coordinates (``susp_defl``, ``tire_defl``: the body and the wheel add the road under the
+contact):
 
 - each actuator's lever arms ``x_i`` (pitch) and ``y_i`` (roll) and its wheel state are the
   coefficients of ``actuator_velocity`` (the body point's velocity minus the wheel's);
@@ -14,7 +15,7 @@ The frame is ``WIDTH x HEIGHT = 600 x 400`` pixels, a side view driving to the r
 body is drawn to scale horizontally (it spans the stations plus an overhang of
 ``max(0.5 m, 0.2 x station span)`` at each end, fitted to the view) and every vertical
 displacement (road, wheel, body point ``z + x_i theta + y_i phi``) ``VERTICAL_EXAGGERATION
-= 10`` times larger, as :mod:`gym_suspension.envs.quarter_render` does: 1 cm = 10 px. The
+= 10`` times larger (:mod:`gym_suspension.envs.canvas`): 1 cm = 10 px. The
 pitch is thus exaggerated too: the body is the parallelogram through its attachment points. The road
 under the view is the vehicle's own track at the same horizontal scale, moving left as the
 vehicle drives; the view follows the mean road height of the window. Each station shows its
@@ -41,8 +42,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.envs.config import VehicleConfig
-from gym_suspension.envs.quarter_render import (
+from gym_suspension.envs.canvas import (
     BODY,
     CLIP_PX,
     GROUND,
@@ -61,6 +61,7 @@ from gym_suspension.envs.quarter_render import (
     draw_arrow,
     draw_spring,
 )
+from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.vehicles.description import LinearVehicle
 
 WHEEL_RADIUS_M = 0.3  # m
@@ -139,7 +140,7 @@ class VehicleGeometry:
 
 class VehicleRenderer(Canvas):
     """Draws a :class:`~gym_suspension.envs.env.VehicleEnv` with pygame (see
-    :class:`~gym_suspension.envs.quarter_render.Canvas` for the two render modes)."""
+    :class:`~gym_suspension.envs.canvas.Canvas` for the two render modes)."""
 
     def __init__(
         self, config: VehicleConfig, vehicle: LinearVehicle, render_mode: str | None
@@ -164,8 +165,7 @@ class VehicleRenderer(Canvas):
         gaps = np.diff(np.unique(g.lever_x[self.side])) * self.px_per_m
         min_gap = float(gaps.min()) if gaps.size else np.inf
         self.wheel_r = int(min(WHEEL_RADIUS_M * self.px_per_m, 0.45 * min_gap, MAX_WHEEL_PX))
-        # The body bottom meets the tyre top at the bump stop, as in
-        # gym_suspension.envs.quarter_render.
+        # The body bottom meets the tyre top at the bump stop.
         self.gap = float(np.clip(self.wheel_r + 8 + V_SCALE * config.rattle_space, *GAP_RANGE))
         self.station_x = self.cg_x + g.lever_x * self.px_per_m  # screen column per actuator
         # Road samples: screen columns and their time offsets from the front contact (s).
