@@ -21,6 +21,7 @@ from gym_suspension.envs.checks import short_repr
 from gym_suspension.envs.quarter_config import EnvConfig, force_limit, make_config
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.piecewise import PiecewiseVehicle
+from gym_suspension.road.spec import parse_road
 from gym_suspension.vehicles.actuators import (
     ACTUATORS,
     DEFAULT_TIME_CONSTANT,
@@ -117,11 +118,35 @@ class VehicleConfig(EnvConfig):
     bump_stops: bool = False
     bump_stop_stiffness: Any = None
     tire_contact: str = "bilateral"
+    road: Any = None
 
     def __post_init__(self) -> None:
+        self._check_road_scenario()  # first: a random road it names sets the road's class
         super().__post_init__()
         self._check_nonlinear()
         self._check_semi_active_ranges()
+
+    def _check_road_scenario(self) -> None:
+        """``road`` (:mod:`gym_suspension.road.spec`): ``scenario`` holds each track's
+        scenario (None without one), ``random_road`` whether the random road is driven too."""
+        scenario, random_road = None, True
+        if self.road is not None:
+            spec = vehicle_spec(self.vehicle)
+            choice = parse_road(self.road, spec.build(spec.params()).n_tracks)
+            scenario = choice.tracks
+            random_road = choice.standard is not None or scenario is None
+            if choice.standard is not None:
+                given = (self.road_standard, self.road_class)
+                if given not in (("paper", "D"), (choice.standard, choice.road_class)):
+                    raise ValueError(
+                        f"road {self.road!r} names the random road {choice.standard}:"
+                        f"{choice.road_class}; give it once (road_standard={given[0]!r}, "
+                        f"road_class={given[1]!r} differ)"
+                    )
+                object.__setattr__(self, "road_standard", choice.standard)
+                object.__setattr__(self, "road_class", choice.road_class)
+        object.__setattr__(self, "scenario", scenario)
+        object.__setattr__(self, "random_road", random_road)
 
     def _check_nonlinear(self) -> None:
         """Bump stops and tyre contact (see :mod:`gym_suspension.vehicles.elements`)."""

@@ -72,9 +72,9 @@ from gym_suspension.physics.discrete import (
     VehicleInputs,
     VehicleModel,
     draw_track_phases,
-    vehicle_inputs,
 )
 from gym_suspension.physics.kernel import coerce_action, make_scalar_step
+from gym_suspension.physics.profile_inputs import road_inputs
 from gym_suspension.road.tracks import TrackRoads
 from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.semi_active import semi_active_forces
@@ -122,10 +122,14 @@ class ConfigField:
         raise fixed_configuration_error(env, self.name)
 
 
-CONFIG_FIELDS = tuple(name for name in VehicleConfig.__dataclass_fields__ if name != "vehicle")
+CONFIG_FIELDS = tuple(
+    name for name in VehicleConfig.__dataclass_fields__ if name not in ("vehicle", "road")
+)
 """The configuration fields every env exposes as read-only attributes: all but
 ``vehicle``, the vehicle's name, which the env id fixes (``env.vehicle`` is its
-description, ``env.config.vehicle`` the name)."""
+description, ``env.config.vehicle`` the name), and the ``road`` option (``env.road`` is
+the episode's random road, ``env.config.road`` the option, ``env.config.scenario`` its
+scenario per track)."""
 
 EnvClass = TypeVar("EnvClass", bound=type)
 
@@ -317,8 +321,9 @@ class VehicleEnv(gym.Env):
             road = self._draw_road(self.np_random)
         c = self._config
         offsets = c.preview_offsets if c.obs_mode == "preview" else None
-        self._inputs = vehicle_inputs(self.vehicle_model, c.amplitudes, self._track_phases(road),
-                                      c.n_episode_steps + 1, offsets)  # fmt: skip
+        self._inputs = road_inputs(self.vehicle_model, c.amplitudes, self._track_phases(road),
+                                   c.n_episode_steps + 1, offsets, c.scenario,
+                                   c.random_road)  # fmt: skip
         if self._inputs.preview is not None:
             P = self._inputs.preview
             self._preview = (P.reshape(P.shape[0], -1) / c.road_rms).astype(np.float32)

@@ -22,7 +22,11 @@ def observation_space(config: VehicleConfig) -> spaces.Box:
     """Box with finite bounds for ``config.obs_mode``: +-OBS_LIMIT, the road bound, [-1, 1]."""
     v = config.description
     n, h, tracks = v.n_states, config.n_harmonics, v.n_tracks
-    road_bound = np.sum(config.amplitudes) / config.road_rms * (1 + 1e-6)  # |x_r| <= sum a_j
+    random = np.sum(config.amplitudes) if config.random_road else 0.0  # |x_r| <= sum a_j
+    events = (
+        max((road.bound() for road in config.scenario), default=0.0) if config.scenario else 0.0
+    )
+    road_bound = (random + events) / config.road_rms * (1 + 1e-6)
     if config.obs_mode == "sensors":
         high = np.full(2 * v.n_inputs, OBS_LIMIT)
     elif config.obs_mode == "full":

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.physics.discrete import VehicleInputs, VehicleModel, vehicle_inputs
 from gym_suspension.physics.kernel import aligned_empty
+from gym_suspension.physics.profile_inputs import scenario_inputs
 
 FloatArray = npt.NDArray[np.float64]
 Cars = slice | npt.NDArray[np.intp]
@@ -152,7 +153,8 @@ class RoadTables:
         # Consecutive cars (every block of a full reset): straight into the tables' columns;
         # scattered ones into block arrays, then gathered in.
         dest = self._block_arrays(block.size) if cars is None else self._columns(cars)
-        vehicle_inputs(model, config.amplitudes, phases, config.n_episode_steps + 1,
+        amplitudes = config.amplitudes if config.random_road else np.zeros_like(config.amplitudes)
+        vehicle_inputs(model, amplitudes, phases, config.n_episode_steps + 1,
                        self.offsets, workers=workers, work=work,
                        single_precision_road=self.single, out=dest,
                        preview_unit=config.road_rms)  # fmt: skip
@@ -162,6 +164,19 @@ class RoadTables:
             self.velocity[:, :, block] = dest.velocity
             if self.preview is not None and dest.preview is not None:
                 self.preview[:, :, block] = dest.preview.reshape(self.preview.shape[:2] + (-1,))
+        if config.scenario is not None:
+            self._add_scenario(block if cars is None else cars, model)
+
+    def _add_scenario(self, cars: Any, model: VehicleModel) -> None:
+        """Add the scenario's inputs (the same for every car of one model) to ``cars``."""
+        config = self.config
+        extra = scenario_inputs(model, config.scenario, config.n_episode_steps + 1, self.offsets)
+        self.disturbance[:, :, cars] += extra.disturbance[:, :, None]
+        self.height[:, :, cars] += extra.height[:, :, None].astype(self.height.dtype)
+        self.velocity[:, :, cars] += extra.velocity[:, :, None].astype(self.velocity.dtype)
+        if self.preview is not None and extra.preview is not None:
+            scaled = extra.preview.reshape(extra.preview.shape[0], -1) / config.road_rms
+            self.preview[:, :, cars] += scaled[:, :, None].astype(np.float32)
 
     def _columns(self, cars: slice) -> VehicleInputs:
         """The tables' (time-first) views of the columns ``cars``."""

@@ -6,6 +6,7 @@
 - :mod:`~gym_suspension.physics.step`: the numpy reference step, batched over vehicles;
 - :mod:`~gym_suspension.physics.piecewise`: exact event-driven steps with bump stops and
   tyre lift-off;
+- :mod:`~gym_suspension.physics.profile_inputs`: the exact per-step inputs of a road scenario;
 - :mod:`~gym_suspension.physics.kernel`: the compiled step (``_kernel.c``) behind the same
   interface as the numpy one;
 - :mod:`~gym_suspension.physics.quarter_dynamics` and
