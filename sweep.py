@@ -86,7 +86,8 @@ class SweepArgs:
     aggregate: str | None = option(
         None,
         "only rebuild the leaderboard of the finished trials in DIR: a sweep folder, or a "
-        "folder of sweep folders for one leaderboard of them all (no Ray needed)",
+        "folder of sweep folders for one leaderboard of them all and each one's own (no Ray "
+        "needed)",
         default_help="run the sweep",
         metavar="DIR",
     )

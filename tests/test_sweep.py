@@ -262,7 +262,7 @@ def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
 
     _synthetic_sweep(tmp_path / "board" / "ppo", ["ppo"], {"ppo": [0.2, 0.2]})
     _synthetic_sweep(tmp_path / "board" / "off", ["sac", "td3"],
-                     {"sac": [0.25, 0.25], "td3": [0.3, 0.3]})  # fmt: skip
+                     {"sac": [0.24, 0.26], "td3": [0.3, 0.3]})  # fmt: skip
     board = write_leaderboard(tmp_path / "board", reps=REPS)
     assert [(r["algo"], r["seeds"], r["iqm"]) for r in board["rows"]] == [
         ("ppo", 2, pytest.approx(2.0)), ("sac", 2, pytest.approx(2.5)),
@@ -272,6 +272,14 @@ def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
     assert {r["run_dir"] for r in board["results"]} == {"off/trials/x/run", "ppo/trials/x/run"}
     md = (tmp_path / "board" / "leaderboard.md").read_text()
     assert f"| tiny-state | sac | 2 | {TINY.budget('sac')} |" in md
+    # Each sweep's own leaderboard is rebuilt with it, with the same bootstrap: same rows.
+    rows = {(r["task"], r["algo"]): r for r in board["rows"]}
+    for part, algos in (("ppo", ["ppo"]), ("off", ["sac", "td3"])):
+        own = json.loads((tmp_path / "board" / part / "leaderboard.json").read_text())
+        assert own["bootstrap_reps"] == REPS and own["sweeps"] == ["."]
+        assert [r["algo"] for r in own["rows"]] == algos
+        assert all(r == rows[r["task"], r["algo"]] for r in own["rows"])
+        assert (tmp_path / "board" / part / "leaderboard.md").is_file()
     _synthetic_sweep(tmp_path / "board" / "again", ["ppo"], {"ppo": [0.2]})
     with pytest.raises(SweepError, match=r"task 'tiny-state' with algo 'ppo' is in sweeps again "
                                          r"and ppo: keep one"):  # fmt: skip
@@ -557,22 +565,22 @@ def test_leaderboard_rows_of_a_semi_active_task_show_both_references(tmp_path: P
 
 
 def test_bootstrap_intervals_do_not_depend_on_numpys_global_generator() -> None:
-    """rliable's stratified bootstrap draws from numpy's global generator: the leaderboard
-    seeds it for each interval (the same data, the same CI) and leaves it as it was."""
-    pytest.importorskip("rliable")
-    from rliable import metrics
+    """rliable's stratified bootstrap draws from numpy's global generator; the leaderboard's
+    draws the same stream from its own seeded one: the same data give the same CI whatever
+    the global generator holds, and it is left as it was."""
+    from scipy import stats
 
-    from training.leaderboard import interval_estimates
+    from training import bootstrap
 
     scores = np.array([[1.09], [1.10], [1.08], [1.12], [1.095]])
     intervals = []
     for seed in (1, 2):
         np.random.seed(seed)  # noqa: NPY002 (the global generator is the point)
         before = np.random.get_state()[1].copy()  # noqa: NPY002
-        intervals.append(interval_estimates(scores, metrics.aggregate_iqm, 500))
+        intervals.append(bootstrap.interval([scores], bootstrap.iqm_and_mean, 500))
         assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
     np.testing.assert_array_equal(intervals[0], intervals[1])
-    assert intervals[0][0] <= metrics.aggregate_iqm(scores) <= intervals[0][1]
+    assert intervals[0][0, 0] <= stats.trim_mean(scores, 0.25, axis=None) <= intervals[0][1, 0]
 
 
 def test_importing_the_env_package_stays_light() -> None:

@@ -2,8 +2,10 @@
 
 Per task and algorithm, over the finished seeds: the IQM and mean of J/J* (lower is
 better, 1 optimal) and of the normalised score (higher is better, 1 optimal, 0 passive),
-each with a 95 % stratified bootstrap CI (:func:`rliable.library.get_interval_estimates`,
-percentile method, a fixed random state so that a rebuilt leaderboard is identical).
+each with a 95 % stratified bootstrap CI (rliable's estimator: percentile method, a fixed
+random state so that a rebuilt leaderboard is identical; computed for all replications at
+once by :mod:`training.bootstrap`, to the same numbers as
+:func:`rliable.library.get_interval_estimates`).
 With fewer than two seeds a CI is undefined: the row says so (``ci_note``) and its CIs
 are null. Between algorithms: the probability of improvement ``P(X > Y)`` of the
 normalised score, averaged over the tasks both ran (rliable's definition), with CI.
@@ -17,20 +19,22 @@ Everything is rebuilt from the sweep folder alone (``sweep.json`` and each trial
 may also hold several sweeps as subfolders (e.g. one per algorithm family, run at
 different times): their union is one leaderboard, provided they agree on the shared
 tasks' definitions and the budget override, and no task and algorithm pair is in two of
-them.
+them; each subfolder's own leaderboard is then rebuilt too, with the same bootstrap.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import warnings
-from collections.abc import Callable, Mapping, Sequence
+import shutil
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from training import bootstrap
+from training.bootstrap import CONFIDENCE
 from training.trial_files import (
     SPEC_FILE,
     TRIAL_FILE,
@@ -44,9 +48,8 @@ from training.trial_files import (
 
 DEFAULT_REPS = 10_000
 """Bootstrap replications of every CI (rliable's own default is 50 000)."""
-CONFIDENCE = 0.95
-SEED = 0
-"""Random state of the bootstrap: a leaderboard rebuilt from the same trials is identical."""
+PROFILE_REPS = 2000
+"""At most this many for a performance profile's CI band (rliable's default there)."""
 CI_UNDEFINED = "CI undefined with fewer than 2 finished seeds"
 FIGURES = "figures"
 
@@ -166,48 +169,14 @@ def collect_results(out: Path, spec: SweepSpec | None = None) -> list[dict[str, 
     return rows
 
 
-def interval_estimates(scores: Any, func: Callable[..., np.ndarray], reps: int) -> np.ndarray:
-    """rliable's stratified bootstrap CI of ``func`` over ``scores``, the same on every call.
-
-    rliable hands ``random_state`` to arch, but its stratified bootstrap draws the resampled
-    runs from numpy's *global* generator, so the same data gave CIs that differed in the
-    third decimal from one aggregation to the next. The global generator is seeded with
-    :data:`SEED` for the call and restored afterwards.
-    """
-    from rliable import library as rly
-
-    state = np.random.get_state()  # noqa: NPY002 (rliable draws from the global generator)
-    np.random.seed(SEED)  # noqa: NPY002
-    try:
-        with warnings.catch_warnings():
-            # rliable passes arch a RandomState as ``random_state``, which arch deprecates.
-            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-            _, intervals = rly.get_interval_estimates(
-                {"x": scores},
-                func,
-                reps=reps,
-                confidence_interval_size=CONFIDENCE,
-                random_state=np.random.RandomState(SEED),
-            )
-    finally:
-        np.random.set_state(state)  # noqa: NPY002
-    return np.asarray(intervals["x"], dtype=float)
-
-
-def _estimates(
-    scores: np.ndarray, func: Callable[[np.ndarray], np.ndarray], reps: int
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """Point estimates of ``func`` and their CIs (None with fewer than 2 runs)."""
-    points = np.asarray(func(scores), dtype=float)
-    if scores.shape[0] < 2:
-        return points, None
-    return points, interval_estimates(scores, func, reps)
-
-
-def _iqm_and_mean(scores: np.ndarray) -> np.ndarray:
+def _estimates(scores: np.ndarray, reps: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """rliable's IQM and mean of ``scores`` (runs x tasks) and their CIs (None below 2 runs)."""
     from rliable import metrics
 
-    return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
+    points = np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
+    if scores.shape[0] < 2:
+        return points, None
+    return points, bootstrap.interval([scores], bootstrap.iqm_and_mean, reps)
 
 
 def _interval(ci: np.ndarray | None, i: int) -> list[float] | None:
@@ -291,8 +260,8 @@ def _aggregates(done: Sequence[Mapping[str, Any]], reps: int) -> dict[str, Any]:
     """IQM, mean and their bootstrap CIs of J/J* and of the normalised score."""
     ratios = np.array([[r["optimality_ratio"]] for r in done], dtype=float)
     normalised = np.array([[r["normalised_score"]] for r in done], dtype=float)
-    points, ci = _estimates(ratios, _iqm_and_mean, reps)
-    n_points, n_ci = _estimates(normalised, _iqm_and_mean, reps)
+    points, ci = _estimates(ratios, reps)
+    n_points, n_ci = _estimates(normalised, reps)
     return {
         "iqm": float(points[0]),
         "ci": _interval(ci, 0),
@@ -344,8 +313,8 @@ def probability_of_improvement(
                 entry["runs"] = [kx, ky]
                 entry["p"] = float(metrics.probability_of_improvement(sx, sy))
                 if kx >= 2 and ky >= 2:
-                    ci = interval_estimates([sx, sy], metrics.probability_of_improvement, reps)
-                    low, high = np.ravel(ci)  # rliable returns shape (2, 1)
+                    ci = bootstrap.interval([sx, sy], bootstrap.probability_of_improvement, reps)
+                    low, high = np.ravel(ci)  # shape (2, 1)
                     entry["ci"] = [float(low), float(high)]
                 else:
                     entry["ci_note"] = CI_UNDEFINED
@@ -370,9 +339,13 @@ def performance_profile(
     task: str,
     path: Path,
     reps: int = DEFAULT_REPS,
+    drawn: dict[tuple, Path] | None = None,
 ) -> str | None:
-    """Fraction of runs with ``J/J* <= tau`` per algorithm (rliable), with CI bands."""
+    """Fraction of runs with ``J/J* <= tau`` per algorithm (rliable), with CI bands.
 
+    ``drawn`` remembers the figures drawn so far by what they show: a figure identical to
+    one of them (a sweep's own task in a folder of sweeps) is copied, not drawn again.
+    """
     ratios = _scores_by_algo(results, spec, "optimality_ratio")
     runs = {a: np.array(ratios[a].get(task, []))[:, None] for a in spec.algos}
     runs = {a: r for a, r in runs.items() if r.size}
@@ -384,23 +357,33 @@ def performance_profile(
         if r["task"] == task and r["status"] == "finished"
     ]
     reference = float(np.mean(references))
+    name = spec.tasks[task].reference
+    key = (task, name, reference, reps, tuple((a, r.tobytes()) for a, r in runs.items()))
+    if drawn is not None and key in drawn:
+        shutil.copyfile(drawn[key], path)  # the same inputs draw the same bytes
+    else:
+        _draw_profile(task, runs, name, reference, path, reps)
+    if drawn is not None:
+        drawn.setdefault(key, path)
+    return str(path)
+
+
+def _draw_profile(
+    task: str, runs: Mapping[str, np.ndarray], name: str, reference: float, path: Path, reps: int
+) -> None:
+    """Draw the performance profile of ``runs`` (``{algo: (runs, 1) J/J*}``) into ``path``."""
     every = np.concatenate([r.ravel() for r in runs.values()] + [[reference, 1.0]])
     hi = float(every.max())
     taus = np.linspace(1.0, hi + 0.05 * (hi - 1.0) + 1e-3, 201)
-
-    def profile(scores: np.ndarray) -> np.ndarray:
-        return np.mean(scores[..., None] <= taus, axis=(0, 1))
-
+    profile = bootstrap.run_profile(taus)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     for algo, scores in runs.items():
-        (line,) = ax.step(
-            taus, profile(scores), where="post", lw=1.8, label=f"{algo} ({scores.shape[0]} runs)"
-        )
-        if scores.shape[0] >= 2:
-            ci = interval_estimates(scores, profile, min(reps, 2000))
+        label = f"{algo} ({scores.shape[0]} runs)"
+        (line,) = ax.step(taus, profile(scores[None])[0], where="post", lw=1.8, label=label)
+        if scores.shape[0] >= 2:  # a band needs runs to resample
+            ci = bootstrap.interval([scores], profile, min(reps, PROFILE_REPS))
             ax.fill_between(taus, ci[0], ci[1], step="post", alpha=0.2, color=line.get_color())
-    name = spec.tasks[task].reference
     ax.axvline(reference, color="k", ls="--", lw=1, label=f"{name} (J/J* {reference:.3f})")
     ax.set_xlabel("τ (J/J*)")
     ax.set_ylabel("fraction of runs with J/J* ≤ τ")
@@ -410,7 +393,6 @@ def performance_profile(
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return str(path)
 
 
 def improvement_matrix(poi: Mapping[str, Any], algos: Sequence[str], path: Path) -> str | None:
@@ -529,24 +511,37 @@ def write_leaderboard(out: str | Path, *, reps: int = DEFAULT_REPS) -> dict[str,
     ----------
     out : str or Path
         A sweep folder (``sweep.json`` and ``trials/``); finished trials count, failed
-        and unfinished ones are listed.
+        and unfinished ones are listed. Or a folder of sweep folders: their union's
+        leaderboard is written in ``out`` and each sweep's own in its folder, all with the
+        same seeded bootstrap, so that a (task, algo) row reads the same in both.
     reps : int
         Bootstrap replications of every CI.
 
     Returns
     -------
     dict
-        The leaderboard document (as in ``leaderboard.json``), plus ``results``.
+        The leaderboard document of ``out`` (as in ``leaderboard.json``), plus ``results``.
     """
     if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
         raise ValueError(f"--bootstrap-reps must be an integer >= 1, got {reps!r}")
     require("rliable")
     out = Path(out)
     spec, parts = read_sweeps(out)
+    drawn: dict[tuple, Path] = {}  # a figure the same in two leaderboards is drawn once
+    if parts != [out]:
+        for part in parts:
+            _write_board(part, read_spec(part), [part], reps, drawn)
+    return _write_board(out, spec, parts, reps, drawn)
+
+
+def _write_board(
+    out: Path, spec: SweepSpec, parts: Sequence[Path], reps: int, drawn: dict[tuple, Path]
+) -> dict[str, Any]:
+    """Write the leaderboard files in ``out`` of the sweeps in ``parts`` (``spec`` their union)."""
     results = _sweep_results(out, parts)
     rows = leaderboard_rows(results, spec, reps)
     poi = probability_of_improvement(results, spec, reps)
-    figures = _draw_figures(out, results, spec, poi, reps)
+    figures = _draw_figures(out, results, spec, poi, reps, drawn)
     counts = {
         s: sum(r["status"] == s for r in results)
         for s in ("finished", "failed", "unfinished", "pending")
@@ -588,15 +583,15 @@ def _draw_figures(
     spec: SweepSpec,
     poi: Mapping[str, Any],
     reps: int,
+    drawn: dict[tuple, Path] | None = None,
 ) -> list[str]:
     """Draw the performance profiles and the improvement matrix; their paths within ``out``."""
     figures_dir = out / FIGURES
     figures_dir.mkdir(exist_ok=True)
     figures = []
     for task in spec.tasks:
-        made = performance_profile(
-            results, spec, task, figures_dir / f"performance_profile_{task}.png", reps
-        )
+        path = figures_dir / f"performance_profile_{task}.png"
+        made = performance_profile(results, spec, task, path, reps, drawn)
         if made:
             figures.append(str(Path(made).relative_to(out)))
     made = improvement_matrix(poi, spec.algos, figures_dir / "probability_of_improvement.png")
