@@ -111,6 +111,39 @@ def wk_weighting_complex(frequency_hz: npt.ArrayLike) -> npt.NDArray[np.complex1
     return p["K"] * high_pass * low_pass * transition * step
 
 
+def wk_sections() -> list[tuple[FloatArray, FloatArray]]:
+    """The Wk weighting's Annex A sections as ``(numerator, denominator)`` polynomials in s
+    (highest power first): high-pass, low-pass, a-v transition, upward step; their product
+    is :func:`wk_weighting_complex`."""
+    p = WK_PARAMETERS
+    w1, w2, w3, w4, w5, w6 = (2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6"))
+    return [
+        (np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / p["Q1"], w1**2])),
+        (np.array([p["K"] * w2**2]), np.array([1.0, w2 / p["Q1"], w2**2])),
+        (np.array([w4**2 / w3, w4**2]), np.array([1.0, w4 / p["Q4"], w4**2])),
+        (np.array([1.0, w5 / p["Q5"], w5**2]), np.array([1.0, w6 / p["Q6"], w6**2])),
+    ]
+
+
+def wk_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(A, B, C, D)`` of the Wk weighting as a linear system (8 states): the sections of
+    :func:`wk_sections` in series, each in controllable canonical form, so that
+    ``dz/dt = A z + B a``, ``a_w = C z + D a`` is the weighted acceleration of ``a``."""
+    A = np.zeros((0, 0))
+    B = np.zeros((0, 1))
+    C = np.zeros((1, 0))
+    D = np.ones((1, 1))
+    for num, den in wk_sections():
+        a, b, c, d = signal.tf2ss(num, den)
+        k = A.shape[0]
+        # Series: the section's input is the output so far, C z + D u.
+        A = np.block([[A, np.zeros((k, a.shape[0]))], [b @ C, a]])
+        B = np.vstack([B, b @ D])
+        C = np.hstack([d @ C, c])
+        D = d @ D
+    return A, B, C, D
+
+
 def wk_weighting(frequency_hz: npt.ArrayLike) -> FloatArray:
     """Magnitude ``|Wk(f)|`` (dimensionless) of the ISO 2631-1 Wk weighting.
 

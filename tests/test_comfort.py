@@ -381,3 +381,71 @@ def test_tire_load_type_errors() -> None:
 def test_nperseg_validation(nperseg: object, error: type[Exception], message: str) -> None:
     with pytest.raises(error, match=re.escape(message)):
         acceleration_psd(GOOD, DT, nperseg=nperseg)  # type: ignore[arg-type]
+
+
+# --- Wk as linear states (cost_weighting="iso2631") ------------------------
+
+
+def wk_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, f: float) -> complex:
+    s = 2j * np.pi * f
+    return complex((C @ np.linalg.solve(s * np.eye(A.shape[0]) - A, B) + D)[0, 0])
+
+
+@pytest.mark.parametrize(("freq", "factor"), ISO_WK_TABLE)
+def test_wk_state_space_matches_iso_table_within_0p1_db(freq: float, factor: float) -> None:
+    from gym_suspension.comfort import wk_state_space
+
+    H = wk_response(*wk_state_space(), freq)
+    assert abs(20.0 * np.log10(abs(H) / (factor / 1000.0))) < 0.1
+    assert pytest.approx(complex(wk_weighting_complex(freq)), rel=1e-12) == H
+
+
+@pytest.mark.parametrize("vehicle", ["quarter", "half", "full", "tracked"])
+def test_weighted_description_filters_the_vertical_acceleration(vehicle: str) -> None:
+    """Road to ``<acc>_wk`` is Wk(j w) times road to ``<acc>``, for every contact; the cost
+    weighs the weighted acceleration with ``body_acc`` and the raw one with 0."""
+    import gymnasium as gym
+
+    import gym_suspension
+
+    env = gym.make(gym_suspension.VEHICLE_ENV_IDS[vehicle], cost_weighting="iso2631")
+    u = env.unwrapped
+    v = u.vehicle
+    raw = int(v.outputs_of_kind("body_acc")[0])
+    weighted = int(v.outputs_of_kind("weighted_body_acc")[0])
+    assert v.outputs[weighted] == v.outputs[raw] + "_wk"
+    for f in (0.7, 2.0, 5.0, 12.0):
+        s = 2j * np.pi * f
+        G = np.linalg.solve(s * np.eye(v.n_states) - v.A, v.E + v.Eh / s)
+        H = v.C @ G + v.Dr / s
+        assert H[weighted] == pytest.approx(wk_weighting_complex(f) * H[raw], rel=1e-9)
+    W = u.vehicle_model.W
+    assert W[raw] == 0.0 and W[weighted] == u.cost_weights.body_acc
+    assert u.cost_weighting == "iso2631"
+
+
+def test_clairvoyant_optimum_of_the_weighted_cost_bounds_the_lqr() -> None:
+    import gymnasium as gym
+
+    from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
+
+    env = gym.make("gym_suspension/HalfCar-v0", cost_weighting="iso2631", road_length=40.0)
+    u = env.unwrapped
+    env.reset(seed=1)
+    T, inputs = u.n_episode_steps, u.episode_inputs
+    best = clairvoyant_optimum(u.vehicle_model, inputs.disturbance[:T], inputs.height[:T])
+    K = vehicle_lqr(u.vehicle_model).K
+    cost = 0.0
+    for _ in range(T):
+        action = np.clip(-K @ u.state / u.max_force, -1, 1).astype(np.float32)
+        cost -= env.step(action)[1] / u.reward_scale
+    assert 0.0 < best.total_cost <= cost
+
+
+def test_unknown_cost_weighting_is_refused() -> None:
+    import gymnasium as gym
+
+    import gym_suspension  # noqa: F401
+
+    with pytest.raises(ValueError, match=r"cost_weighting must be one of \('none', 'iso2631'\)"):
+        gym.make("gym_suspension/HalfCar-v0", cost_weighting="wk")

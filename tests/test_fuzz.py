@@ -40,6 +40,7 @@ from hypothesis import strategies as st
 
 import gym_suspension  # noqa: F401  (registers the envs)
 from gym_suspension.envs.config import ACTUATOR_MODELS, TRACK_COHERENCES, VehicleConfig
+from gym_suspension.envs.env import CONFIG_FIELDS
 from gym_suspension.envs.quarter_config import OBS_MODES
 from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
@@ -543,7 +544,7 @@ def test_configuration_attributes_are_read_only(vehicle: str) -> None:
     envs = [make_single(vehicle, {"road_length": 2.0})]
     envs += [make_vector(cls, 1, {"road_length": 2.0}) for cls in VECTOR[vehicle]]
     for env in envs:
-        for name in KEYWORDS:
+        for name in CONFIG_FIELDS:  # the keywords but ``road`` (env.road: the episode's road)
             value = getattr(env.config, name)
             with pytest.raises(AttributeError):
                 setattr(env, name, value)
@@ -644,6 +645,10 @@ def _families() -> dict[str, tuple[tuple[str, ...], dict[str, Any], tuple, tuple
                          ({"ms": (1.0, 1e200)}, {"kt": (1e-300, 1.0)}, {"ms": (1e300, 1e300)},
                           {"ms": np.array([900.0, 1000.0])}))  # fmt: skip
     f["params"] = (every, {}, ("abc", 5, _Opaque(), {"ms": 1.0}, [1.0]), ())
+    f["cost_weighting"] = (every, {}, *bad_choice())
+    f["road"] = (every, {}, ("abc", "", 5, NAN, _Opaque(), "bump(height=nan)", "bump(length=0)",
+                             "hump(at=1)", "bump(", "iso8608:Z", ["bump()"] * 3, b"bump()"),
+                 ("bump(at=0.5)", "paper:C+step(height=0.01,at=1)"))  # fmt: skip
     return f
 
 

@@ -44,6 +44,7 @@ from gym_suspension.vehicles.semi_active import (
     check_damping_range,
     semi_active_vehicle,
 )
+from gym_suspension.vehicles.weighting import COST_WEIGHTINGS, with_comfort_weighting
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -119,6 +120,7 @@ class VehicleConfig(EnvConfig):
     bump_stop_stiffness: Any = None
     tire_contact: str = "bilateral"
     road: Any = None
+    cost_weighting: str = "none"
 
     def __post_init__(self) -> None:
         self._check_road_scenario()  # first: a random road it names sets the road's class
@@ -194,6 +196,12 @@ class VehicleConfig(EnvConfig):
         # (stable: e.g. a mass of 1e200 kg leaves a pole at 0 up to rounding).
         self.description_of(params)
 
+    def _check_cost_weighting(self) -> None:
+        if not isinstance(self.cost_weighting, str) or self.cost_weighting not in COST_WEIGHTINGS:
+            raise ValueError(
+                f"cost_weighting must be one of {COST_WEIGHTINGS}, got {self.cost_weighting!r}"
+            )
+
     def _check_actuator(self) -> None:
         if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_MODELS:
             raise ValueError(f"actuator must be one of {ACTUATOR_MODELS}, got {self.actuator!r}")
@@ -226,6 +234,7 @@ class VehicleConfig(EnvConfig):
 
     def _check_params(self) -> None:
         self._check_actuator()  # first: the description below depends on it
+        self._check_cost_weighting()
         spec = vehicle_spec(self.vehicle)
         if self.params is None:
             object.__setattr__(self, "params", spec.params())
@@ -293,6 +302,8 @@ class VehicleConfig(EnvConfig):
             vehicle = with_actuator_lag(vehicle, self.actuator_time_constant)
         if self.actuator == "semi_active":
             vehicle = semi_active_vehicle(self.vehicle, params)[0]
+        if self.cost_weighting == "iso2631":
+            vehicle = with_comfort_weighting(vehicle)
         return vehicle
 
     def vehicle_model_of(self, params: Any) -> VehicleModel:

@@ -41,8 +41,16 @@ ComplexArray = npt.NDArray[np.complex128]
 
 
 def output_weights(vehicle: LinearVehicle, weights: CostWeights) -> FloatArray:
-    """Diagonal of ``W`` (p,): each output's weight, by its kind."""
-    return np.array([weights.of_kind(kind) for kind in vehicle.output_kinds])
+    """Diagonal of ``W`` (p,): each output's weight, by its kind. With Wk-weighted vertical
+    accelerations (``weighted_body_acc``) those take the ``body_acc`` weight and the
+    unweighted ones 0."""
+    kinds = vehicle.output_kinds
+    weighted = "weighted_body_acc" in kinds
+    return np.array([
+        weights.body_acc if kind == "weighted_body_acc"
+        else 0.0 if (weighted and kind == "body_acc") else weights.of_kind(kind)
+        for kind in kinds
+    ])  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)

@@ -71,7 +71,7 @@ def _event(term: str) -> Scenario:
         kwargs[key.strip()] = value
     try:
         return EVENTS[name](**kwargs)
-    except TypeError as e:
+    except (TypeError, ValueError) as e:
         raise ValueError(f"road event {term!r}: {e}") from None
 
 

@@ -33,8 +33,10 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 
-OUTPUT_KINDS = ("body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl")
-"""What an output measures; the cost weights are given per kind (see CostWeights)."""
+OUTPUT_KINDS = ("body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl", "weighted_body_acc")
+"""What an output measures; the cost weights are given per kind (see CostWeights;
+``weighted_body_acc``, the Wk-weighted vertical acceleration of
+:mod:`gym_suspension.vehicles.weighting`, takes the ``body_acc`` weight)."""
 
 _UNDAMPED_ALLOWED: ContextVar[bool] = ContextVar("undamped_allowed", default=False)
 
