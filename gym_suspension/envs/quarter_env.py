@@ -48,6 +48,16 @@ def check_road(config: EnvConfig, road: Any) -> RoadProfile:
     return road
 
 
+def v1_only_options(config: Any) -> list[str]:
+    """The options given that ``QuarterCar-v1`` has and v0 does not (its surface is fixed)."""
+    given = []
+    if config.road is not None:
+        given.append(f"road={config.road!r}")
+    if config.cost_weighting != "none":
+        given.append(f"cost_weighting={config.cost_weighting!r}")
+    return given
+
+
 class QuarterCarEnv(VehicleEnv):
     r"""
     ## Description
@@ -163,6 +173,12 @@ class QuarterCarEnv(VehicleEnv):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         super().__init__(None, **kwargs)  # the keyword arguments are checked first
+        newer = v1_only_options(self._config)
+        if newer:
+            raise ValueError(
+                f"QuarterCar-v0 does not take {', '.join(newer)}; "
+                "gym.make('gym_suspension/QuarterCar-v1', ...) does"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -261,4 +277,4 @@ class QuarterCarEnv(VehicleEnv):
 
 
 __all__ = ["CostWeights", "QuarterCarEnv", "QuarterCarParams", "RoadProfile", "check_road",
-           "random_road"]  # fmt: skip
+           "random_road", "v1_only_options"]  # fmt: skip

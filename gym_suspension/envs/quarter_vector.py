@@ -25,7 +25,7 @@ from gym_suspension.envs.checks import (
     parse_reset_options,
 )
 from gym_suspension.envs.config import VehicleConfig
-from gym_suspension.envs.quarter_env import check_road, random_road
+from gym_suspension.envs.quarter_env import check_road, random_road, v1_only_options
 from gym_suspension.envs.vector_options import ResetRequest
 from gym_suspension.physics.kernel import compiled  # noqa: F401  (tests switch it off here too)
 from gym_suspension.road.random_phase import RoadProfile
@@ -97,6 +97,7 @@ class QuarterCarVectorEnv(vector.QuarterCarVectorEnv):
             unsupported.append("bump_stops=True")
         if config.tire_contact != "bilateral":
             unsupported.append(f"tire_contact={config.tire_contact!r}")
+        unsupported += v1_only_options(config)
         if unsupported:
             raise ValueError(
                 f"QuarterCarVectorEnv does not take {', '.join(unsupported)}; use "
