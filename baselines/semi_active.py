@@ -43,7 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from baselines.constrained import vehicle_constrained_plan
-from baselines.rollout import ControllerSpec
+from baselines.evaluation.common import ControllerSpec
 from baselines.semi_active_best import SemiActiveBest, closest_damping, episode_semi_active_best
 from baselines.vehicle_policies import (
     VehicleFullInformationPolicy,

@@ -33,6 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from baselines import constrained  # noqa: E402
 from baselines.constrained import constrained_plan  # noqa: E402
+from baselines.evaluation.rollout import make_env, rollout  # noqa: E402
 from baselines.lq_discrete import clairvoyant_optimum  # noqa: E402
 from baselines.mpc import MPCPolicy  # noqa: E402
 from baselines.policies import (  # noqa: E402
@@ -41,7 +42,6 @@ from baselines.policies import (  # noqa: E402
     PassivePolicy,
     PreviewPolicy,
 )
-from baselines.rollout import make_env, rollout  # noqa: E402
 
 MAX_FORCE = 150.0  # N
 TARGET_MS = 1.0  # per step at horizon 50 (the design's MPC target)

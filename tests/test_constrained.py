@@ -18,6 +18,7 @@ import scipy.optimize
 
 from baselines import constrained
 from baselines.constrained import ConstrainedSolution, constrained_clairvoyant_optimum
+from baselines.evaluation.rollout import make_env, rollout
 from baselines.lq_discrete import clairvoyant_optimum
 from baselines.policies import (
     ClairvoyantPolicy,
@@ -26,7 +27,6 @@ from baselines.policies import (
     SkyhookPolicy,
     optimal_plan,
 )
-from baselines.rollout import make_env, rollout
 from baselines.vehicle_control import VehicleClairvoyant
 
 LIMIT = 150.0
@@ -402,7 +402,7 @@ def test_vehicle_optimum_equals_J_star_when_nothing_binds() -> None:
 
 def test_vehicle_optimum_lies_below_every_clipped_controller_and_the_replay_reaches_it() -> None:
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.vehicle_evaluate import rollout as vehicle_rollout
+    from baselines.evaluation.rollout import vehicle_rollout
     from baselines.vehicle_mpc import VehicleMPCPolicy
     from baselines.vehicle_policies import (
         VehicleConstrainedClairvoyantPolicy,
@@ -455,8 +455,9 @@ def test_vehicle_rattle_space_and_bad_limits() -> None:
 
 
 def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -> None:
-    from baselines.evaluate import baseline_controllers, limited_controllers, markdown_table
-    from baselines.evaluate import run_evaluation as quarter_evaluation
+    from baselines.evaluation.controllers import baseline_controllers, limited_controllers
+    from baselines.evaluation.quarter import run_evaluation as quarter_evaluation
+    from baselines.evaluation.report import markdown_table
 
     base = baseline_controllers()
     controllers = {k: base[k] for k in ("passive", "lqr", "clairvoyant")}
@@ -483,7 +484,7 @@ def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -
 def test_vehicle_optimum_and_mpc_with_actuator_lag() -> None:
     """With actuator lag the force states are part of x; J*_c still bounds MPC and LQR."""
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.vehicle_evaluate import rollout as vehicle_rollout
+    from baselines.evaluation.rollout import vehicle_rollout
     from baselines.vehicle_mpc import VehicleMPCPolicy
     from baselines.vehicle_policies import VehicleLQRPolicy
 

@@ -11,16 +11,12 @@ from typing import Any
 
 import pytest
 
-from baselines.evaluate import (
-    CAUSAL,
-    EVAL_SEED_BASE,
-    baseline_controllers,
-    main,
-    markdown_table,
-    run_evaluation,
-    write_report,
-)
-from baselines.rollout import METRICS
+from baselines.evaluation.cli import main
+from baselines.evaluation.common import EVAL_SEED_BASE
+from baselines.evaluation.controllers import CAUSAL, baseline_controllers
+from baselines.evaluation.metrics import METRICS
+from baselines.evaluation.quarter import run_evaluation
+from baselines.evaluation.report import markdown_table, write_report
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURES = (
@@ -198,7 +194,7 @@ def test_cli_bad_arguments_exit_nonzero_with_a_message(tmp_path: Path) -> None:
 
 
 def test_theorem1_report_flags_existence_and_the_finite_horizon_limit() -> None:
-    from baselines.evaluate import theorem1_report
+    from baselines.evaluation.quarter import theorem1_report
     from gym_suspension.envs.quarter_config import make_config
 
     report = theorem1_report(make_config({}), alphas=(0.0, 1.0, 3.0))
@@ -222,7 +218,7 @@ def _make_paper_args() -> list[str]:
 
 
 def test_make_paper_arguments_parse() -> None:
-    from baselines.evaluate import parse_args
+    from baselines.evaluation.cli import parse_args
 
     args = parse_args(_make_paper_args())
     assert args.paper is True
@@ -235,8 +231,7 @@ def test_cli_paper_writes_the_section4_outputs(tmp_path: Path) -> None:
     # The cheap run: one road, the coarse robustness sweep (about 10 s).
     proc = _run(*argv, "--episodes", "1", "--quick", "--no-progress")
     assert proc.returncode == 0, proc.stderr
-    from baselines.evaluate import PAPER_SETTING
-    from baselines.figures import PAPER_SET
+    from baselines.evaluation.paper import PAPER_SET, PAPER_SETTING
 
     for name in ("metrics.json", "metrics.md", "paper.md"):
         assert (out / name).is_file(), name
@@ -301,7 +296,7 @@ def test_cli_help_shows_every_default() -> None:
         "tables only (default: False)",
     ):
         assert shown in text, shown
-    from baselines.evaluate import build_parser
+    from baselines.evaluation.cli import build_parser
 
     options = [a for a in build_parser()._actions if a.dest != "help"]
     assert text.count("(default: ") == len(options)
@@ -313,8 +308,9 @@ def test_cli_help_shows_every_default() -> None:
 def test_rollout_counts_the_liftoffs_the_env_flags() -> None:
     import numpy as np
 
+    from baselines.evaluation.metrics import episode_metrics
+    from baselines.evaluation.rollout import make_env, rollout
     from baselines.policies import PassivePolicy
-    from baselines.rollout import episode_metrics, make_env, rollout
     from gym_suspension import comfort
 
     # A very rough road at speed: the passive wheel leaves the road on about a third of

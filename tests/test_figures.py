@@ -11,9 +11,10 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.colors import to_rgba  # noqa: E402
 
-from baselines import figures  # noqa: E402
-from baselines.evaluate import EVAL_SEED_BASE, baseline_controllers  # noqa: E402
-from baselines.rollout import evaluate_controllers  # noqa: E402
+from baselines.evaluation import figures  # noqa: E402
+from baselines.evaluation.common import EVAL_SEED_BASE  # noqa: E402
+from baselines.evaluation.controllers import baseline_controllers  # noqa: E402
+from baselines.evaluation.quarter import evaluate_controllers  # noqa: E402
 from training import figures as training_figures  # noqa: E402
 
 SHORT_ROAD = {"road_length": 40.0}  # 200 steps: cheap trajectories with the real shapes

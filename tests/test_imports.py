@@ -127,8 +127,8 @@ def test_the_circle_finder_finds_circles() -> None:
 
 def test_the_graph_reads_deferred_and_relative_imports() -> None:
     graph = import_graph()
-    # baselines.evaluate imports baselines.figures inside a function.
-    assert "baselines.figures" in graph["baselines.evaluate"]
-    assert "baselines.rollout" in graph["training.agents"]
+    # The command line imports the figures inside a function.
+    assert "baselines.evaluation.figures" in graph["baselines.evaluation.cli"]
+    assert "baselines.evaluation.common" in graph["training.agents"]
     # A compiled extension is a module of its own, not its package.
     assert "gym_suspension" not in graph["gym_suspension.physics.kernel"]

@@ -10,9 +10,9 @@ import pytest
 import scipy.optimize
 
 from baselines.constrained import constrained_plan
+from baselines.evaluation.rollout import make_env, rollout
 from baselines.mpc import BoxQP, MPCPolicy
 from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
-from baselines.rollout import make_env, rollout
 from baselines.vehicle_mpc import VehicleMPC
 
 LIMIT = 150.0
@@ -259,7 +259,7 @@ def test_vehicle_mpc_is_the_stationary_law_without_binding_limit(env_id: str, mo
 @pytest.mark.parametrize("mode", ["state", "preview", "full"])
 def test_vehicle_mpc_respects_per_actuator_limits_and_beats_the_clipped_law(mode: str) -> None:
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.vehicle_evaluate import rollout as vehicle_rollout
+    from baselines.evaluation.rollout import vehicle_rollout
     from baselines.vehicle_mpc import VehicleMPCPolicy
     from baselines.vehicle_policies import (
         VehicleFullInformationPolicy,

@@ -358,12 +358,10 @@ def test_pickled_env_continues_and_semi_active_combines() -> None:
 
 
 def test_evaluation_labels_the_linear_optimum_a_reference(tmp_path) -> None:
-    from baselines.vehicle_evaluate import (
-        markdown_table,
-        run_evaluation,
-        vehicle_controllers,
-        write_report,
-    )
+    from baselines.evaluation.controllers import vehicle_controllers
+    from baselines.evaluation.report import vehicle_markdown_table as markdown_table
+    from baselines.evaluation.report import write_vehicle_report as write_report
+    from baselines.evaluation.vehicles import run_evaluation
 
     kwargs = {**ROUGH, "bump_stops": True, "tire_contact": "unilateral", "road_length": 15.0}
     picked = {k: vehicle_controllers()[k] for k in ("passive", "clairvoyant")}

@@ -27,6 +27,8 @@ import pytest
 import scipy.linalg as sla
 
 import gym_suspension  # noqa: F401  (registers the env)
+from baselines.evaluation.metrics import episode_metrics
+from baselines.evaluation.rollout import rollout
 from baselines.observer import SensorLQGPolicy, filter_riccati
 from baselines.policies import (
     ClairvoyantPolicy,
@@ -34,7 +36,6 @@ from baselines.policies import (
     LQRPolicy,
     PassivePolicy,
 )
-from baselines.rollout import episode_metrics, rollout
 from gym_suspension.envs.quarter_config import make_config
 
 ROAD_SEEDS = (101, 102)
@@ -246,7 +247,7 @@ VEHICLE_SHORT = {"road_length": 120.0, "n_harmonics": 60}  # 600 steps
 
 
 def _vehicle_costs(env_id: str, mode: str, build: Any, **kwargs: Any) -> np.ndarray:
-    from baselines.vehicle_evaluate import rollout as vehicle_rollout
+    from baselines.evaluation.rollout import vehicle_rollout
 
     env = gym.make(env_id, obs_mode=mode, **{**VEHICLE_SHORT, **kwargs})
     policy = build(env)

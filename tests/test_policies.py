@@ -13,7 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.evaluate import baseline_controllers
+from baselines.evaluation.controllers import baseline_controllers
+from baselines.evaluation.metrics import episode_metrics
+from baselines.evaluation.rollout import Trajectory, make_env, rollout
 from baselines.policies import (
     BaselinePolicy,
     ClairvoyantPolicy,
@@ -26,7 +28,6 @@ from baselines.policies import (
     optimal_plan,
     preview_velocity_map,
 )
-from baselines.rollout import Trajectory, episode_metrics, make_env, rollout
 from gym_suspension.envs.quarter_config import OBS_MODES, make_config
 from gym_suspension.envs.quarter_observations import observation_size
 
@@ -218,7 +219,7 @@ def test_published_law_restarts_its_clock_at_episode_start() -> None:
 # ----- the baselines on the default env -------------------------------------------------------
 @pytest.fixture(scope="module")
 def default_results() -> dict[str, Any]:
-    """Every baseline of baselines.evaluate on the same default roads (paired seeds)."""
+    """Every baseline of the quarter car's evaluation on the same default roads (paired seeds)."""
     metrics: dict[str, list[dict[str, float]]] = {}
     trajectories: dict[str, list[Trajectory]] = {}
     max_force = None

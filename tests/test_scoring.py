@@ -18,8 +18,12 @@ import pytest
 
 import baselines
 import gym_suspension
-from baselines.controllers import available_controllers, baseline_controllers, vehicle_controllers
-from baselines.scoring import Score, score
+from baselines.evaluation.controllers import (
+    available_controllers,
+    baseline_controllers,
+    vehicle_controllers,
+)
+from baselines.evaluation.scoring import Score, score
 from baselines.semi_active import semi_active_controllers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,7 +95,7 @@ def test_every_baseline_by_default_and_the_cli_table(tmp_path: Path) -> None:
     assert table.splitlines()[0].startswith("| controller | mean cost | J/J* |")
     assert "| policy |" in table and str(result) == table
     # The library's document is the evaluator's: the same numbers as a direct call.
-    from baselines.vehicle_evaluate import run_evaluation
+    from baselines.evaluation.vehicles import run_evaluation
 
     direct = run_evaluation(HALF, {"passive": vehicle_controllers()["passive"]}, SHORT, episodes=1)
     assert direct["controllers"]["passive"] == result.controllers["passive"]
@@ -262,7 +266,7 @@ def test_help_names_its_own_program_and_every_choice(
 
 
 def test_algo_choices_are_the_loaders() -> None:
-    from baselines.user_policy import ALGORITHM_CHOICES
+    from baselines.evaluation.options import ALGORITHM_CHOICES
     from training.agents import ALGORITHMS
 
     assert ALGORITHM_CHOICES == ALGORITHMS

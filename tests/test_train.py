@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from baselines.evaluate import EVAL_SEED_BASE, baseline_controllers
-from baselines.rollout import METRICS
+from baselines.evaluation.common import EVAL_SEED_BASE
+from baselines.evaluation.controllers import baseline_controllers
+from baselines.evaluation.metrics import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = str(REPO / "train.py")

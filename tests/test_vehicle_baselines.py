@@ -22,7 +22,8 @@ import scipy.integrate
 
 import gym_suspension  # noqa: F401  (registers the envs)
 from baselines import vehicle_control as vc
-from baselines.vehicle_evaluate import rollout, vehicle_controllers
+from baselines.evaluation.controllers import vehicle_controllers
+from baselines.evaluation.rollout import vehicle_rollout
 from baselines.vehicle_policies import (
     VehicleClairvoyantPolicy,
     VehicleFullInformationPolicy,
@@ -141,7 +142,7 @@ def paired(request: pytest.FixtureRequest) -> dict[str, Any]:
         policy = spec.build(env)
         costs[name] = []
         for seed in SEEDS:
-            traj = rollout(env, policy, seed)
+            traj = vehicle_rollout(env, policy, seed)
             costs[name].append(float(np.sum(traj.cost)))
             if name == "passive":
                 optimum.append(traj.optimal_mean_cost * traj.cost.size)
@@ -487,7 +488,7 @@ def test_bad_arguments_are_named() -> None:
 
 # ----- the command line ----------------------------------------------------------------------
 def test_evaluate_env_id_writes_its_files(tmp_path: Path) -> None:
-    from baselines.evaluate import family_argv
+    from baselines.evaluation.cli import family_argv
 
     assert family_argv(["--env-id", "gym_suspension/QuarterCar-v0"]) is None
     assert family_argv(["--episodes", "2"]) is None
@@ -543,7 +544,7 @@ def test_evaluate_env_id_with_a_binding_max_force_reports_J_over_J_star_c(tmp_pa
 
 
 def test_evaluate_env_id_without_binding_has_no_constrained_column(tmp_path: Path) -> None:
-    from baselines.vehicle_evaluate import run_evaluation
+    from baselines.evaluation.vehicles import run_evaluation
 
     doc = run_evaluation(
         "gym_suspension/TrackedVehicle-v0",

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.rollout import ControllerSpec
+from baselines.evaluation.common import ControllerSpec
 
 ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """SB3 algorithms whose saved models load here. train.py trains only those with a preset
@@ -137,6 +137,6 @@ class AgentPolicy:
 
 def agent_controller(model_path: str | Path, obs_mode: str | None = None) -> ControllerSpec:
     """A trained SB3 agent (``model.zip``, with its run's normalisation if saved), as the
-    analytic evaluation's :class:`~baselines.rollout.ControllerSpec`."""
+    analytic evaluation's :class:`~baselines.evaluation.common.ControllerSpec`."""
     agent = AgentPolicy.load(model_path, obs_mode=obs_mode)
     return ControllerSpec(agent.obs_mode, lambda env: agent.bind(env), f"agent ({agent.algo})")

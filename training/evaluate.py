@@ -8,7 +8,7 @@ Every option of ``python -m baselines.evaluate`` applies, for every env id; each
 ``train.py`` (its algorithm, observation mode and normalisation read from the run
 folder), or any SB3 zip (the algorithm read from the zip or given with ``--algo``, the
 observation mode ``--obs-mode``, default ``state``). The analytic side
-(:mod:`baselines`) never imports the training side: :func:`baselines.evaluate.main`
+(:mod:`baselines`) never imports the training side: :func:`baselines.evaluation.cli.main`
 takes :func:`load_agent` as its agent loader.
 """
 
@@ -22,8 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import main as evaluate_main
-from baselines.rollout import ControllerSpec
+from baselines.evaluation.cli import main as evaluate_main
+from baselines.evaluation.common import ControllerSpec
 from training.agents import AgentPolicy, agent_controller, algorithm_class
 
 PROG = "python -m training.evaluate"

@@ -6,8 +6,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import best_causal
-from baselines.figures import controller_style, legend_below, plain_log_axis, pyplot, save_figure
+from baselines.evaluation.controllers import best_causal
+from baselines.evaluation.figures import (
+    controller_style,
+    legend_below,
+    plain_log_axis,
+    pyplot,
+    save_figure,
+)
 
 _REFERENCE_LINES = {
     "lqr": "discrete LQR (state)",

@@ -300,7 +300,7 @@ def _jax_device() -> str:
 
 def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_seeds: int) -> Path:
     """Seed ``index``'s run folder: validation, models, run_config, the exact final report."""
-    from baselines.evaluate import EVAL_SEED_BASE
+    from baselines.evaluation.common import EVAL_SEED_BASE
     from training import run_report, runs
 
     start = time.perf_counter()

@@ -18,15 +18,17 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluate import (
-    EVAL_SEED_BASE,
+from baselines.evaluation.common import EVAL_SEED_BASE, ControllerSpec
+from baselines.evaluation.controllers import (
     baseline_controllers,
+    is_semi_active,
     limited_controllers,
-    markdown_table,
-    run_evaluation,
-    write_report,
+    semi_active_evaluation_controllers,
+    vehicle_controllers,
+    vehicle_limited_controllers,
 )
-from baselines.rollout import ControllerSpec
+from baselines.evaluation.quarter import run_evaluation
+from baselines.evaluation.report import markdown_table, vehicle_markdown_table, write_report
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
@@ -166,14 +168,14 @@ def _evaluate_vehicle_run(
     training: Mapping[str, Any] | None,
 ) -> dict[str, Any]:
     """:func:`evaluate_run` for the vehicle family: every vehicle baseline and the agent."""
-    from baselines import vehicle_evaluate
+    from baselines.evaluation import vehicles
 
-    controllers = {**vehicle_evaluate.vehicle_controllers(), "agent": agent_spec}
-    limited = vehicle_evaluate.limited_controllers()  # MPC, J*_c replay: when max_force binds
-    if vehicle_evaluate.is_semi_active(agent.env_kwargs):  # its laws and both references
-        controllers = {**vehicle_evaluate.semi_active_evaluation_controllers(), "agent": agent_spec}
+    controllers = {**vehicle_controllers(), "agent": agent_spec}
+    limited = vehicle_limited_controllers()  # MPC, J*_c replay: when max_force binds
+    if is_semi_active(agent.env_kwargs):  # its laws and both references
+        controllers = {**semi_active_evaluation_controllers(), "agent": agent_spec}
         limited = {}  # MPC commands forces, not dampings
-    document = vehicle_evaluate.run_evaluation(
+    document = vehicles.run_evaluation(
         env_id, controllers, agent.env_kwargs, episodes=episodes, seed_base=seed_base,
         progress=False, limited=limited,
     )  # fmt: skip
@@ -183,7 +185,7 @@ def _evaluate_vehicle_run(
     from training import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
-    print(vehicle_evaluate.markdown_table(document))
+    print(vehicle_markdown_table(document))
     _print_standing(document)
     return document
 
@@ -244,14 +246,12 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
     if "vehicle" not in document.get("config", {}):  # the quarter car's own evaluation
         write_report(document, out_dir, stem="report")
     else:
-        from baselines import vehicle_evaluate
-
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         public = {k: v for k, v in document.items() if not k.startswith("_")}
         (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + vehicle_evaluate.markdown_table(document))
+        (out / "report.md").write_text(title + vehicle_markdown_table(document))
     with (Path(out_dir) / "report.md").open("a") as f:
         f.write(training_markdown(document.get("training", {})))
 

@@ -5,7 +5,7 @@ The final comparison against the baselines, and the report it writes, are
 
 Roads: the training cars draw their roads from their own generators (seeded by the run
 seed); periodic validation uses road seeds from ``VALIDATION_SEED_BASE`` and the final
-comparison road seeds from :data:`baselines.evaluate.EVAL_SEED_BASE`, so the agent is
+comparison road seeds from :data:`baselines.evaluation.common.EVAL_SEED_BASE`, so the agent is
 scored on roads it never saw.
 
 ``run_config.json`` records everything the final comparison depends on (road seeds, env
@@ -27,9 +27,10 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import EVAL_SEED_BASE, road_kwargs
-from baselines.rollout import ControllerSpec, evaluate_controllers, summarize
-from baselines.vehicle_evaluate import parse_env_items
+from baselines.evaluation.common import EVAL_SEED_BASE, ControllerSpec
+from baselines.evaluation.metrics import summarize
+from baselines.evaluation.options import parse_env_items, road_kwargs
+from baselines.evaluation.quarter import evaluate_controllers
 from gym_suspension import ENV_ID
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.quarter_config import make_config
@@ -683,9 +684,9 @@ def validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
             {"agent": spec}, plan.env_kwargs, _validation_seeds(plan), progress=False
         )
         return summarize(metrics["agent"])
-    from baselines import vehicle_evaluate
+    from baselines.evaluation import vehicles
 
-    document = vehicle_evaluate.run_evaluation(
+    document = vehicles.run_evaluation(
         plan.env_id,
         {"agent": spec},
         plan.env_kwargs,

@@ -40,7 +40,7 @@ QUARTER_CAR = ENV_ID
 
 HALF_CAR, FULL_CAR, TRACKED = (VEHICLE_ENV_IDS[v] for v in ("half", "full", "tracked"))
 """The vehicle family's env ids (their references come from
-:func:`baselines.vehicle_evaluate.vehicle_controllers`)."""
+:func:`baselines.evaluation.controllers.vehicle_controllers`)."""
 
 YARDSTICK = "clairvoyant"
 """The controller whose cost is ``J*``: the exact clairvoyant optimum of each road."""
@@ -84,7 +84,8 @@ class Task:
         algorithm not named in ``algo_budgets``.
     reference : str
         The best analytic controller with the same observations: a key of
-        :func:`baselines.evaluate.baseline_controllers` whose obs mode is ``obs_mode``.
+        :func:`baselines.evaluation.controllers.baseline_controllers` whose obs mode is
+        ``obs_mode``.
     env_kwargs : dict
         Env keyword arguments besides ``obs_mode`` (JSON values); empty means the
         defaults (paper grade D, 20 m/s, 400 m roads, 10 ms steps).
@@ -285,19 +286,13 @@ def reference_controllers(
 ) -> dict[str, Any]:
     """The analytic controllers a run on ``env_id`` with ``env_kwargs`` is compared with, by
     name (with semi-active dampers: the semi-active laws and references)."""
-    from baselines.vehicle_evaluate import is_semi_active
+    from baselines.evaluation import controllers
 
-    if is_semi_active(env_kwargs):
-        from baselines.vehicle_evaluate import semi_active_evaluation_controllers
-
-        return semi_active_evaluation_controllers()
+    if controllers.is_semi_active(env_kwargs):
+        return controllers.semi_active_evaluation_controllers()
     if env_id == QUARTER_CAR:
-        from baselines.evaluate import baseline_controllers, limited_controllers
-
-        return {**baseline_controllers(), **limited_controllers()}
-    from baselines.vehicle_evaluate import limited_controllers, vehicle_controllers
-
-    return {**vehicle_controllers(), **limited_controllers()}
+        return {**controllers.baseline_controllers(), **controllers.limited_controllers()}
+    return {**controllers.vehicle_controllers(), **controllers.vehicle_limited_controllers()}
 
 
 def check_task(task: Task) -> Task:

@@ -1,7 +1,8 @@
 """The baselines each evaluation runs, by name: the quarter car's and the family's.
 
-The registry both command lines, their figures and :func:`baselines.scoring.score` read
-the controllers from; it imports the policies, never an evaluation module.
+The registry both command lines, their figures and
+:func:`baselines.evaluation.scoring.score` read the controllers from; it imports the
+policies and :mod:`baselines.evaluation.common`, no other evaluation module.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+from baselines.evaluation.common import ControllerSpec
 from baselines.observer import SensorLQGPolicy
 from baselines.policies import (
     ClairvoyantPolicy,
@@ -19,7 +21,6 @@ from baselines.policies import (
     PreviewPolicy,
     SkyhookPolicy,
 )
-from baselines.rollout import ControllerSpec
 from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
 from baselines.vehicle_mpc import VehicleMPCPolicy
 from baselines.vehicle_observer import VehicleSensorLQGPolicy
@@ -87,6 +88,20 @@ def baseline_controllers() -> Registry:
 
 CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alpha0", "sensor_lqg")
 """The quarter car's baselines that see no future road (no oracle, no full information)."""
+
+
+def best_causal(document: Mapping[str, Any], obs_mode: str | None = None) -> str:
+    """The causal baseline of an evaluation ``document`` with the lowest mean cost (among
+    those of ``obs_mode`` if given)."""
+    specs = baseline_controllers()
+    present = [
+        c
+        for c in CAUSAL
+        if c in document["controllers"] and (obs_mode is None or specs[c].obs_mode == obs_mode)
+    ]
+    if not present:
+        raise ValueError(f"no causal baseline for obs_mode={obs_mode!r} in the document")
+    return min(present, key=lambda c: document["controllers"][c]["mean_cost"]["mean"])
 
 
 def limited_controllers() -> Registry:
@@ -197,7 +212,7 @@ def family_only_options() -> frozenset[str]:
 
 
 def uses_family_evaluation(env_id: str, env_kwargs: Mapping[str, Any] | None) -> bool:
-    """Whether :mod:`baselines.vehicle_evaluate` scores ``env_id``: every vehicle but the
+    """Whether :mod:`baselines.evaluation.vehicles` scores ``env_id``: every vehicle but the
     quarter car, and the quarter car with a family-only option (e.g. semi-active dampers)."""
     return env_id != ENV_ID or bool(family_only_options() & set(env_kwargs or {}))
 
@@ -225,6 +240,7 @@ __all__ = [
     "CAUSAL",
     "available_controllers",
     "baseline_controllers",
+    "best_causal",
     "default_controllers",
     "family_only_options",
     "is_semi_active",

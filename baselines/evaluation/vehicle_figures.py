@@ -12,8 +12,8 @@ alpha = 1, preview LQ), from the sampled closed loop
 (the full-information laws too: they are defined at the road's harmonics). It replaces a
 periodogram of one episode by its expectation over the random phases.
 
-Styles from :func:`baselines.figures.controller_style`, legends under the axes, plain
-decimal log ticks (:func:`baselines.figures.plain_log_axis`).
+Styles from :func:`baselines.evaluation.figures.controller_style`, legends under the axes,
+plain decimal log ticks (:func:`baselines.evaluation.figures.plain_log_axis`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.figures import controller_style, legend_below, plain_log_axis, pyplot, save_figure
+from baselines.evaluation.figures import (
+    controller_style,
+    legend_below,
+    plain_log_axis,
+    pyplot,
+    save_figure,
+)
 from baselines.vehicle_control import Feedforward, heave_acc_psd, transmissibility
 from gym_suspension.physics.discrete import VehicleModel
 
@@ -40,7 +46,7 @@ EXTRA_STYLES = {"lqr_x": {"color": "darkgoldenrod", "linestyle": ":"}}
 
 
 def style(name: str) -> dict[str, str]:
-    """:func:`baselines.figures.controller_style`, and :data:`EXTRA_STYLES`."""
+    """:func:`baselines.evaluation.figures.controller_style`, and :data:`EXTRA_STYLES`."""
     return dict(EXTRA_STYLES[name]) if name in EXTRA_STYLES else controller_style(name)
 
 

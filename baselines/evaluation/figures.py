@@ -1,4 +1,5 @@
-"""Figures of the evaluation: the paper's Figs 2-6, body-acceleration PSD, robustness.
+"""Figures of the quarter car's own evaluation: the paper's Figs 2-6, the body-acceleration
+PSD, the robustness sweep; and the styles and helpers every figure shares.
 
 matplotlib is imported lazily (``pip install "gym-suspension[plot]"``) with the Agg
 backend, so figures are written without a display.
@@ -12,9 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers import baseline_controllers
-from baselines.evaluation_common import EVAL_SEED_BASE, PAPER_LABELS, PAPER_SET
-from baselines.rollout import evaluate_controllers, summarize
+from baselines.evaluation.common import EVAL_SEED_BASE
+from baselines.evaluation.controllers import baseline_controllers
+from baselines.evaluation.metrics import summarize
+from baselines.evaluation.paper import PAPER_LABELS, PAPER_SET
+from baselines.evaluation.quarter import evaluate_controllers
 from gym_suspension import comfort
 from gym_suspension.envs.quarter_config import make_config
 
@@ -43,7 +46,7 @@ def controller_style(name: str) -> dict[str, str]:
     ----------
     name : str
         A key of :data:`CONTROLLER_STYLES` (the baselines of
-        :func:`baselines.controllers.baseline_controllers`), or ``"agent"`` /
+        :func:`baselines.evaluation.controllers.baseline_controllers`), or ``"agent"`` /
         ``"agent:<run>"`` for a trained agent.
 
     Returns

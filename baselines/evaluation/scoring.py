@@ -6,9 +6,10 @@
     print(result.markdown())               # the table python -m baselines.evaluate prints
     result.row("policy")["optimality_ratio"]  # J/J* of the policy, mean over the roads
 
-The evaluation is the command line's (:func:`baselines.evaluate.run_evaluation` for the
-quarter car, :func:`baselines.vehicle_evaluate.run_evaluation` for the others and for the
-quarter car with family-only options such as semi-active dampers): the policy drives the
+The evaluation is the command line's (:func:`baselines.evaluation.quarter.run_evaluation`
+for the quarter car, :func:`baselines.evaluation.vehicles.run_evaluation` for the others
+and for the quarter car with family-only options such as semi-active dampers): the policy
+drives the
 same seeded test roads as every baseline, and gets the same columns (J, J/J*; J/J*_c where
 ``max_force`` binds; J/J_sa_best beside J/J* for semi-active dampers).
 """
@@ -19,14 +20,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.controllers import (
+from baselines.evaluation.common import (
+    EVAL_SEED_BASE,
+    ControllerSpec,
+    env_id_vehicle,
+    public,
+    resolve_params,
+)
+from baselines.evaluation.controllers import (
     available_controllers,
     default_controllers,
     uses_family_evaluation,
 )
-from baselines.evaluation_common import EVAL_SEED_BASE, env_id_vehicle, resolve_params
-from baselines.rollout import ControllerSpec
-from baselines.user_policy import policy_controller
+from baselines.evaluation.report import markdown_table, vehicle_markdown_table
+from baselines.evaluation.user_policy import policy_controller
 from gym_suspension import ENV_ID
 
 
@@ -66,11 +73,8 @@ class Score:
 
     def markdown(self) -> str:
         """The Markdown table the command line prints for this evaluation."""
-        if self.family:
-            from baselines.vehicle_evaluate import markdown_table
-        else:
-            from baselines.evaluate import markdown_table
-        return markdown_table(self.document)
+        table = vehicle_markdown_table if self.family else markdown_table
+        return table(self.document)
 
     def __str__(self) -> str:
         return self.markdown()
@@ -96,7 +100,7 @@ def score(
         An object with SB3's ``predict(obs, state=None, episode_start=None,
         deterministic=True) -> (action, state)``, a function from one observation to one
         action (a number or one value per actuator, in [-1, 1]), or a zero-argument
-        factory returning one (:func:`baselines.user_policy.resolve_policy`).
+        factory returning one (:func:`baselines.evaluation.user_policy.resolve_policy`).
     env_id
         Any registered id: ``gym_suspension/QuarterCar-v0``, ``HalfCar-v0``,
         ``FullCar-v0``, ``TrackedVehicle-v0``.
@@ -126,15 +130,14 @@ def score(
     options = {"episodes": episodes, "seed_base": EVAL_SEED_BASE, "road_seeds": road_seeds,
                "progress": progress, "limited": limited}  # fmt: skip
     if family:
-        from baselines.vehicle_evaluate import run_evaluation as family_evaluation
+        from baselines.evaluation import vehicles
 
-        document = family_evaluation(env_id, controllers, kwargs, **options)
+        document = vehicles.run_evaluation(env_id, controllers, kwargs, **options)
     else:
-        from baselines.evaluate import run_evaluation
+        from baselines.evaluation import quarter
 
-        document = run_evaluation(controllers, kwargs, **options)
-    public = {k: v for k, v in document.items() if not k.startswith("_")}
-    return Score(env_id=env_id, policy=name, document=public, family=family)
+        document = quarter.run_evaluation(controllers, kwargs, **options)
+    return Score(env_id=env_id, policy=name, document=public(document), family=family)
 
 
 def _selection(

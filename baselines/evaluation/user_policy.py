@@ -5,23 +5,20 @@ deterministic=True) -> (action, state)`` (an SB3 model, a baseline of this packa
 class) or a plain function from one observation to one action. A zero-argument factory (a
 class, or a function taking no arguments) that returns one is accepted too; it is called
 once per evaluated env. ``python -m baselines.evaluate --policy module:attr`` names any of
-them.
+them (:func:`load_policy`; the command-line options are :mod:`baselines.evaluation.options`).
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import inspect
-from collections.abc import Callable, Mapping
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from baselines.rollout import ControllerSpec
-from gym_suspension.envs.quarter_config import OBS_MODES
+from baselines.evaluation.common import ControllerSpec
 
 POLICY_FORMS = (
     "an object with predict(obs, state=None, episode_start=None, deterministic=True), a "
@@ -140,114 +137,9 @@ def load_policy(reference: str) -> Any:
     return obj
 
 
-AgentLoader = Callable[[str, "str | None", "str | None"], ControllerSpec]
-"""How a command line turns ``--model PATH`` into a controller: ``load(path, algo,
-obs_mode)``. The evaluations take one as an argument, so :mod:`baselines` never imports
-:mod:`training` (``python -m training.evaluate`` hands its loader in)."""
-
-
-def add_policy_arguments(parser: argparse.ArgumentParser, *, agents: bool) -> None:
-    """``--policy`` and ``--obs-mode``, and ``--model`` (with ``agents`` also ``--algo``)."""
-    parser.add_argument(
-        "--policy",
-        action="append",
-        default=[],
-        metavar="MODULE:ATTR",
-        help=f"your policy, scored on the same roads as the baselines (row policy:ATTR): "
-        f"{POLICY_FORMS}; MODULE is imported from the current folder or the installed "
-        "packages; repeat for several (default: none)",
-    )
-    parser.add_argument(
-        "--obs-mode",
-        default=None,
-        choices=OBS_MODES,
-        help="observation mode of every --policy, and of a --model without the run_config.json "
-        "of a train.py run (whose own mode is read from it) (default: state)",
-    )
-    if not agents:
-        parser.add_argument(
-            "--model",
-            action="append",
-            default=[],
-            metavar="PATH",
-            help="trained SB3 agents are scored by python -m training.evaluate --model PATH "
-            "(default: none)",
-        )
-        return
-    parser.add_argument(
-        "--model",
-        action="append",
-        default=[],
-        metavar="PATH",
-        help="SB3 model.zip (or a train.py run folder) to score, with its run's observation "
-        "normalisation when saved (row agent:<folder>); repeat for several (default: none)",
-    )
-    parser.add_argument(
-        "--algo",
-        default=None,
-        choices=ALGORITHM_CHOICES,
-        help="the SB3 algorithm of every --model (default: its run_config.json's, else read "
-        "from the zip)",
-    )
-
-
-ALGORITHM_CHOICES = ("ppo", "sac", "td3", "a2c", "ddpg")
-"""``--algo``'s choices (:data:`training.agents.ALGORITHMS`, which a test holds equal)."""
-
-
-def cli_controllers(
-    args: argparse.Namespace,
-    agent_loader: AgentLoader | None,
-    taken: Mapping[str, Any] | None = None,
-) -> dict[str, ControllerSpec]:
-    """The command line's ``--policy`` and ``--model`` controllers, by row name.
-
-    SystemExit for ``--model`` without an ``agent_loader``, for a policy that does not
-    load, and for a row name given twice (or already ``taken`` by a baseline).
-    """
-    if args.model and agent_loader is None:
-        raise SystemExit(
-            "--model: trained agents are loaded by the training side: "
-            "python -m training.evaluate --model PATH [options of this script]"
-        )
-    out: dict[str, ControllerSpec] = {}
-    taken = taken or {}
-    for reference in args.policy:
-        name = f"policy:{reference.partition(':')[2]}"
-        try:
-            spec = policy_controller(load_policy(reference), args.obs_mode or "state", name)
-        except (ImportError, AttributeError, TypeError, ValueError) as e:
-            raise SystemExit(str(e)) from e
-        _add_row(out, taken, name, spec, f"--policy {reference}")
-    for path in args.model:
-        name = f"agent:{Path(path).parent.name or Path(path).stem}"
-        try:
-            spec = agent_loader(path, getattr(args, "algo", None), args.obs_mode)  # type: ignore[misc]
-        except (FileNotFoundError, ImportError, ValueError) as e:
-            raise SystemExit(f"--model {path}: {e}") from e
-        _add_row(out, taken, name, spec, f"--model {path}")
-    return out
-
-
-def _add_row(
-    out: dict[str, ControllerSpec],
-    taken: Mapping[str, Any],
-    name: str,
-    spec: ControllerSpec,
-    option: str,
-) -> None:
-    if name in out or name in taken:
-        raise SystemExit(f"{option}: its row name {name!r} is already taken; rename it")
-    out[name] = spec
-
-
 __all__ = [
-    "ALGORITHM_CHOICES",
     "POLICY_FORMS",
-    "AgentLoader",
     "BoundPolicy",
-    "add_policy_arguments",
-    "cli_controllers",
     "load_policy",
     "policy_controller",
     "resolve_policy",

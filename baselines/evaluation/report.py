@@ -1,0 +1,220 @@
+"""The metrics documents as files: ``metrics.json`` and the Markdown of ``metrics.md``.
+
+Both evaluations print the same table (a row per controller, worst first, mean ± standard
+deviation of the ratios over the episodes, the columns of
+:data:`baselines.evaluation.metrics.COLUMNS`) above notes saying what the ratios are over.
+The quarter car's own table is :func:`markdown_table`, the family's
+:func:`vehicle_markdown_table`; the family's ``metrics.md`` adds the paper's Section 4 on
+the vehicle when it ran (:mod:`baselines.evaluation.paper`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.evaluation.common import markdown_header, markdown_row, public
+from baselines.evaluation.metrics import METRICS, SPREAD_SHOWN, metric_columns
+from baselines.evaluation.paper import section4_markdown, write_vehicle_paper_report
+
+Column = tuple[str, str, str, float]
+"""``(metric, title, format, scale)``."""
+
+
+def jsonable(value: Any) -> Any:
+    """``json.dumps``'s ``default``: numpy scalars and arrays as Python numbers and lists."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+def write_json(document: Mapping[str, Any], path: Path) -> None:
+    """The public part of ``document`` (:func:`baselines.evaluation.common.public`) as JSON."""
+    path.write_text(json.dumps(public(document), indent=2, default=jsonable))
+
+
+def metrics_table(
+    controllers: Mapping[str, Mapping[str, Mapping[str, float]]],
+    columns: Sequence[Column],
+    extra: tuple[str, Mapping[str, float]] | None = None,
+) -> str:
+    """A Markdown table of ``controllers`` (highest mean cost first) in ``columns``; with
+    ``extra = (title, {name: value})`` a last column of those values ("–" where none)."""
+    header = ["controller", *[title for _, title, _, _ in columns]]
+    lines = markdown_header(header if extra is None else [*header, extra[0]])
+    rows = sorted(controllers.items(), key=lambda item: -item[1]["mean_cost"]["mean"])
+    for name, metrics in rows:
+        cells = [name]
+        for key, _, fmt, factor in columns:
+            text = fmt.format(metrics[key]["mean"] * factor)
+            if key in SPREAD_SHOWN and metrics[key]["std"] > 0:
+                text += " ± " + fmt.format(metrics[key]["std"] * factor)
+            cells.append(text)
+        if extra is not None:
+            cells.append(f"{extra[1][name]:.4f}" if name in extra[1] else "–")
+        lines.append(markdown_row(cells))
+    return "\n".join(lines)
+
+
+def legend(document: Mapping[str, Any]) -> str:
+    """One line per controller: its name and what it is (``document["labels"]``)."""
+    return "\n".join(f"- `{k}`: {v}" for k, v in document.get("labels", {}).items())
+
+
+def solve_times_ms(document: Mapping[str, Any]) -> str:
+    """The range of the J*_c solve times over the roads, ``"12-30"`` (ms)."""
+    solve = document["constrained_optimum"]["solve_time_s"].values()
+    return f"{1e3 * min(solve):.0f}-{1e3 * max(solve):.0f}"
+
+
+# ----- the quarter car's own evaluation ----------------------------------------------------
+def markdown_table(document: Mapping[str, Any]) -> str:
+    """The controllers' metrics (mean ± std over episodes) as a Markdown table.
+
+    With a binding force limit (``constrained_ratio`` in the metrics) a J/J*_c column
+    follows J/J*.
+    """
+    names = list(METRICS)
+    if "constrained_ratio" in next(iter(document["controllers"].values())):
+        names.insert(2, "constrained_ratio")
+    return metrics_table(document["controllers"], metric_columns(names))
+
+
+def write_report(document: Mapping[str, Any], out_dir: str | Path, stem: str = "metrics") -> Path:
+    """Write ``<stem>.json`` and ``<stem>.md`` to ``out_dir``; returns the folder."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(document, out / f"{stem}.json")
+    cfg = document["config"]
+    title = (
+        f"# Controllers on {cfg['road_standard']} class {cfg['road_class']} roads, "
+        f"{cfg['speed']} m/s, {len(cfg['road_seeds'])} paired episodes\n\n"
+    )
+    labels = legend(document)
+    for key, t1 in document.get("theorem1", {}).items():
+        labels += (
+            f"\n\nTheorem 1 at {key}: stationary feedforward exists: {t1['exists']}; "
+            f"limit of the finite-horizon solution (Re eig(A - S P1) = "
+            f"{t1['max_real_closed_loop_pole']:.3f} < -2 alpha): {t1['finite_horizon_limit']}."
+        )
+    notes = (
+        "\n\nMean ± standard deviation over episodes where shown; J/J* is the episode's "
+        "mean cost over the clairvoyant optimum of the same road (>= 1 for every "
+        "controller; the clairvoyant oracle reaches 1).\n\n"
+    )
+    if "constrained_optimum" in document:
+        notes += (
+            f"max_force = {cfg['max_force']:g} N binds: J/J*_c is the mean cost over the "
+            "constrained clairvoyant optimum J*_c of the same road (the minimum within the "
+            f"limit; one QP per road, PIQP, {solve_times_ms(document)} ms). "
+            "Every controller's forces are clipped to the limit by the env; the clairvoyant "
+            "oracle replays J*_c (J/J*_c = 1).\n\n"
+        )
+    (out / f"{stem}.md").write_text(title + markdown_table(document) + notes + labels + "\n")
+    return out
+
+
+# ----- the family's evaluation -------------------------------------------------------------
+def vehicle_markdown_table(document: Mapping[str, Any]) -> str:
+    """Every controller's metrics (mean ± std over episodes) and stationary cost as a
+    Markdown table; on a nonlinear vehicle the ratios say they are over a linear reference."""
+    controllers = document["controllers"]
+    columns = metric_columns(list(next(iter(controllers.values()))))
+    if "nonlinear" in document:  # the linear optimum is no bound of a nonlinear vehicle
+        retitle = {"optimality_ratio": "J/J* (linear reference)",
+                   "constrained_ratio": "J/J*_c (linear reference)"}  # fmt: skip
+        columns = [(k, retitle.get(k, t), f, x) for k, t, f, x in columns]
+    stationary = ("stationary cost", document.get("stationary_cost", {}))
+    return metrics_table(controllers, columns, stationary)
+
+
+def write_vehicle_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
+    """``metrics.json`` and ``metrics.md`` (and ``paper.md`` in paper mode) into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(document, out / "metrics.json")
+    cfg = document["config"]
+    title = (
+        f"# {cfg['vehicle']} ({cfg['env_id']}): controllers on {cfg['road_standard']} class "
+        f"{cfg['road_class']} roads, {cfg['speed']} m/s, {len(cfg['road_seeds'])} paired "
+        f"episodes (start: {cfg['start']})\n\n"
+    )
+    body = title + vehicle_markdown_table(document) + vehicle_notes(document)
+    body += legend(document) + "\n"
+    if "section4" in document:
+        body += (
+            "\n## The paper's Section 4 on this vehicle\n\n" + section4_markdown(document) + "\n"
+        )
+    (out / "metrics.md").write_text(body)
+    written = [out / "metrics.json", out / "metrics.md"]
+    if document.get("mode") == "paper":
+        written.append(write_vehicle_paper_report(document, out))
+    return written
+
+
+def vehicle_notes(document: Mapping[str, Any]) -> str:
+    """The notes under the family's table: what J/J*, the stationary cost and the peak
+    force of J* are, and what a binding limit, a nonlinear vehicle and semi-active
+    dampers change."""
+    opt = document["optimum"]
+    linear = "nonlinear" in document
+    notes = (
+        "\n\nMean ± standard deviation over episodes where shown; J/J* is the episode's mean "
+        "cost over the clairvoyant optimum J* of the same road and start ("
+        + ("of the linear vehicle: a linear reference" if linear else ">= 1 for every controller")
+        + "). Stationary cost: the exact mean stage cost of the law on the road "
+        "spectrum (frequency domain, no start transient, no force clipping; laws linear and "
+        f"time invariant only). Peak force of J* over the episodes: {opt['peak_force']:.0f} N "
+        f"(max_force {min(opt['max_force']):.0f} N"
+        + (
+            ": J* exceeds it, so the replayed oracle is clipped and costs more than J*)"
+            if opt["exceeds_max_force"]
+            else ")"
+        )
+        + ".\n\n"
+    )
+    if "constrained_optimum" in document:
+        notes += (
+            "max_force binds: J/J*_c is the mean cost over the constrained clairvoyant "
+            "optimum J*_c of the same road (the minimum within the force limits, a QP per "
+            f"road solved by PIQP in {solve_times_ms(document)} ms; >= 1 "
+            "for every controller, whose forces the env clips to the limits).\n\n"
+        )
+    if linear:
+        nl = document["nonlinear"]
+        notes += (
+            f"Nonlinear vehicle (bump stops: {nl['bump_stops']}, tyre contact: "
+            f"{nl['tire_contact']}, rattle space {1e3 * nl['rattle_space']:.0f} mm): J* and "
+            "J*_c are the optima of the LINEAR vehicle, a linear reference and NOT a bound "
+            "here (a controller may beat it, and the J* replay is not optimal); every "
+            "rollout runs through the exact nonlinear step.\n\n"
+        )
+    if "semi_active" in document:
+        notes += (
+            "Semi-active dampers: J/J* (and J/J*_c) is over the active optimum, a LOWER "
+            "bound of the semi-active optimum (every dissipative force is also an active "
+            "one); J/J_sa_best is over the clairvoyant semi-active best found (L-BFGS-B on "
+            "the damping sequence from several starts), an UPPER reference. The true "
+            "semi-active optimum lies between. `active_lqr` runs on the ideal-actuator "
+            "twin of the same model (passive dampers removed).\n\n"
+        )
+    return notes
+
+
+__all__ = [
+    "jsonable",
+    "legend",
+    "markdown_table",
+    "metrics_table",
+    "vehicle_markdown_table",
+    "vehicle_notes",
+    "write_json",
+    "write_report",
+    "write_vehicle_report",
+]

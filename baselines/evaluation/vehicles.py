@@ -1,0 +1,385 @@
+"""The family's evaluation: every baseline of the half car, full car, tracked vehicle (and
+the quarter car with family-only options) on paired roads, against J* and J*_c.
+
+Paired rollouts: every controller drives the same seeded roads
+(``reset(options={"road_seed": s})``). Each episode starts as the env starts it, at rest
+on its road (``LinearVehicle.at_rest_on``: ``-A^-1 Eh r(0)``, what the quarter car's
+``x = 0`` is in its deflection coordinates); ``start="flat"`` sets ``x0 = 0`` instead, a
+body and wheels at height 0 on a road at ``r(0)`` (a step of up to a few centimetres under
+each wheel at t = 0 for vehicles in absolute coordinates).
+
+:func:`run_evaluation` returns the metrics document (``{"config", "designs",
+"stationary_cost", "optimum", "controllers": {NAME: {metric: {mean, std, min, max}}},
+"section4", ...}``); :mod:`baselines.evaluation.report` writes it and
+:mod:`baselines.evaluation.vehicle_figures` draws its figures.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from baselines.evaluation.common import (
+    EVAL_SEED_BASE,
+    ControllerSpec,
+    Progress,
+    env_id_vehicle,
+    resolve_params,
+    road_seeds_of,
+)
+from baselines.evaluation.controllers import (
+    is_semi_active,
+    semi_active_evaluation_controllers,
+    vehicle_controllers,
+    vehicle_limited_controllers,
+)
+from baselines.evaluation.metrics import metric_names, summarize, vehicle_episode_metrics
+from baselines.evaluation.paper import PAPER_SET, section4, stationary_section4_report
+from baselines.evaluation.rollout import STARTS, reset_on_road, vehicle_rollout
+from baselines.semi_active import ACTIVE_REFERENCES, active_twin_kwargs, semi_active_controllers
+from baselines.vehicle_control import stationary_cost
+from baselines.vehicle_policies import (
+    VehicleFullInformationPolicy,
+    VehicleLQRPolicy,
+    VehiclePreviewPolicy,
+    VehicleSkyhookPolicy,
+    episode_optimum,
+)
+
+
+def episode_yardsticks(
+    env_id: str, env_kwargs: Mapping[str, Any], seeds: Sequence[int], start: str = "rest"
+) -> dict[str, Any]:
+    """Per road seed ``J*`` and, where ``max_force`` binds on some road, ``J*_c``.
+
+    ``max_force`` binds when some force of ``J*`` exceeds its actuator's limit on some
+    road; then ``J*_c`` (:func:`baselines.constrained.vehicle_constrained_plan`) is
+    computed once per road. Returns ``{"optimum": {seed: (J*/T, peak force)}, "binds":
+    bool, "constrained": {seed: J*_c/T} (None unless binding), "solve_time_s": {seed: s},
+    "n_force_active": {seed: forces at their limit}}``.
+    """
+    env = gym.make(env_id, obs_mode="state", **dict(env_kwargs))
+    limits = env.unwrapped.config.max_forces
+    optimum, binds = {}, False
+    for seed in seeds:
+        reset_on_road(env, seed, start)
+        solution = episode_optimum(env)
+        optimum[seed] = (solution.mean_cost, float(np.max(np.abs(solution.forces))))
+        binds = binds or bool(np.any(np.abs(solution.forces) > limits))
+    plans = {}
+    if binds:
+        from baselines.constrained import vehicle_constrained_plan
+
+        for seed in seeds:
+            reset_on_road(env, seed, start)
+            plans[seed] = vehicle_constrained_plan(env)
+    env.close()
+    return {
+        "optimum": optimum,
+        "binds": binds,
+        "constrained": {s: p.mean_cost for s, p in plans.items()} if binds else None,
+        "solve_time_s": {s: p.solve_time for s, p in plans.items()},
+        "n_force_active": {s: p.n_force_active for s, p in plans.items()},
+    }
+
+
+def selection(
+    controllers: Mapping[str, ControllerSpec] | None,
+    limited: Mapping[str, ControllerSpec] | None,
+    env_kwargs: Mapping[str, Any] | None,
+    references: bool = True,
+) -> tuple[dict[str, ControllerSpec], dict[str, ControllerSpec]]:
+    """``(controllers, limited)`` of an evaluation: those given, else the defaults.
+
+    The defaults are every vehicle baseline and, when ``max_force`` binds, the
+    :func:`~baselines.evaluation.controllers.vehicle_limited_controllers` (only with the
+    default controllers); with semi-active dampers the semi-active laws and references and
+    none that joins (MPC etc. command forces, not dampings), and with ``references`` the
+    clairvoyant semi-active best.
+    """
+    if is_semi_active(env_kwargs):
+        controllers = dict(semi_active_evaluation_controllers() if controllers is None
+                           else controllers)  # fmt: skip
+        limited = {} if limited is None else limited
+        if references:
+            best = semi_active_controllers()["semi_active_best"]
+            controllers.setdefault("semi_active_best", best)
+    if limited is None and controllers is None:
+        limited = vehicle_limited_controllers()
+    controllers = dict(vehicle_controllers() if controllers is None else controllers)
+    if not controllers:
+        raise ValueError("controllers must name at least one controller")
+    return controllers, dict(limited or {})
+
+
+def run_evaluation(
+    env_id: str,
+    controllers: Mapping[str, ControllerSpec] | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    *,
+    episodes: int = 10,
+    seed_base: int = EVAL_SEED_BASE,
+    start: str = "rest",
+    progress: bool = False,
+    limited: Mapping[str, ControllerSpec] | None = None,
+    references: bool = True,
+    road_seeds: Sequence[int] | None = None,
+) -> dict[str, Any]:
+    """Evaluate ``controllers`` (default: :func:`selection`) on ``episodes`` paired roads of
+    ``env_id``: ``road_seeds`` if given, else ``episodes`` seeds from ``seed_base``.
+
+    J/J* is over the clairvoyant optimum J* of each road and start. When ``max_force``
+    binds (:func:`episode_yardsticks`), every controller also gets ``constrained_ratio``
+    (J/J*_c, J*_c once per road) and the ``limited`` controllers join. With
+    ``actuator="semi_active"`` J* is the active optimum, a lower bound, and
+    ``sa_best_ratio`` (:func:`ratio_columns`) is over an upper reference; the true
+    semi-active optimum lies between.
+
+    Returns the metrics.json document; ``document["_policies"]`` holds the built policies
+    (for the figures).
+    """
+    env_id_vehicle(env_id)  # a ValueError listing the ids for any other
+    controllers, limited = selection(controllers, limited, env_kwargs, references)
+    seeds = road_seeds_of(episodes, seed_base, road_seeds)
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
+    kwargs = resolve_params(env_id, env_kwargs or {})
+    kwargs.pop("obs_mode", None)
+    began = time.perf_counter()
+    yardsticks = episode_yardsticks(env_id, kwargs, seeds, start)
+    if yardsticks["constrained"] is not None:
+        for name, spec in limited.items():
+            controllers.setdefault(name, spec)
+    optimum: dict[int, tuple[float, float]] = dict(yardsticks["optimum"])
+    per_episode, policies, vehicle, config = paired_rollouts(
+        env_id, controllers, kwargs, seeds,
+        start=start, optimum=optimum, constrained=yardsticks["constrained"], progress=progress,
+    )  # fmt: skip
+    semi = is_semi_active(kwargs)
+    names = ratio_columns(metric_names(vehicle), per_episode, yardsticks["constrained"], semi)
+    document: dict[str, Any] = {
+        "config": config_summary(env_id, config, seeds, start),
+        "designs": design_summary(policies),
+        "stationary_cost": stationary_costs(policies, config),
+        "optimum": optimum_summary(optimum, seeds, config),
+        "controllers": {name: summarize(eps, names) for name, eps in per_episode.items()},
+        "labels": {name: spec.label or name for name, spec in controllers.items()},
+        "wall_time_s": time.perf_counter() - began,
+        "_policies": policies,
+    }
+    add_references(document, config, yardsticks, seeds, semi)
+    return document
+
+
+def paired_rollouts(
+    env_id: str,
+    controllers: Mapping[str, ControllerSpec],
+    env_kwargs: Mapping[str, Any],
+    seeds: Sequence[int],
+    *,
+    start: str,
+    optimum: dict[int, tuple[float, float]],
+    constrained: Mapping[int, float] | None,
+    progress: bool,
+) -> tuple[dict[str, list[dict[str, float]]], dict[str, Any], Any, Any]:
+    """Every controller on every road: ``(per_episode, policies, vehicle, config)``.
+
+    ``optimum`` (seed -> ``(J*/T, peak force)``) is read and completed; with
+    ``constrained`` (seed -> J*_c/T) every episode gets ``constrained_ratio``. With
+    semi-active dampers the active references drive the ideal-actuator twin; ``vehicle``
+    and ``config`` are those of the env asked for.
+    """
+    semi = is_semi_active(env_kwargs)
+    twin = active_twin_kwargs(env_id_vehicle(env_id), env_kwargs) if semi else env_kwargs
+    per_episode: dict[str, list[dict[str, float]]] = {}
+    policies: dict[str, Any] = {}
+    bar = Progress(len(controllers) * len(seeds), progress)
+    vehicle = config = None
+    for name, spec in controllers.items():
+        made = twin if semi and name in ACTIVE_REFERENCES else env_kwargs
+        env = gym.make(env_id, obs_mode=spec.obs_mode, **made)
+        if made is env_kwargs or config is None:
+            vehicle, config = env.unwrapped.vehicle, env.unwrapped.config
+        policy = spec.build(env)
+        policies[name] = policy
+        per_episode[name] = []
+        for seed in seeds:
+            traj = vehicle_rollout(env, policy, seed, start=start, optimum=optimum.get(seed))
+            optimum[seed] = (traj.optimal_mean_cost, traj.optimal_peak_force)
+            metrics = vehicle_episode_metrics(traj, vehicle, config.dt)
+            if constrained is not None:
+                metrics["constrained_ratio"] = metrics["mean_cost"] / constrained[seed]
+            per_episode[name].append(metrics)
+            bar.update(1, name)
+        env.close()
+    bar.close()
+    return per_episode, policies, vehicle, config
+
+
+def ratio_columns(
+    names: Sequence[str],
+    per_episode: Mapping[str, list[dict[str, float]]],
+    constrained: Mapping[int, float] | None,
+    semi: bool,
+) -> tuple[str, ...]:
+    """The metrics ``names`` with the ratios of this evaluation after J/J*: J/J*_c when
+    ``max_force`` binds, J/J_sa_best (added to every episode here) when a semi-active
+    evaluation ran the clairvoyant semi-active best."""
+    names = tuple(names)
+    if constrained is not None:
+        names = (*names[:2], "constrained_ratio", *names[2:])
+    if semi and "semi_active_best" in per_episode:
+        best = [ep["mean_cost"] for ep in per_episode["semi_active_best"]]
+        for runs in per_episode.values():
+            for ep, reference in zip(runs, best, strict=True):
+                ep["sa_best_ratio"] = ep["mean_cost"] / reference
+        names = (*names[:2], "sa_best_ratio", *names[2:])
+    return names
+
+
+def stationary_costs(policies: Mapping[str, Any], config: Any) -> dict[str, float]:
+    """The exact mean stage cost on the road spectrum of every policy with a linear,
+    time-invariant law (:func:`baselines.vehicle_control.stationary_cost`)."""
+    model = config.vehicle_model
+    stationary = {}
+    for name, policy in policies.items():
+        law = getattr(policy, "linear_law", None)
+        if law is not None:
+            stationary[name] = stationary_cost(
+                model, law[0], law[1], config.amplitudes, config.coherent_tracks
+            )
+    return stationary
+
+
+def optimum_summary(
+    optimum: Mapping[int, tuple[float, float]], seeds: Sequence[int], config: Any
+) -> dict[str, Any]:
+    """J* per road, its peak force over the roads, and whether that exceeds a limit."""
+    peak = max(p for _, p in optimum.values())
+    return {
+        "mean_cost": {str(s): optimum[s][0] for s in seeds},
+        "peak_force": peak,
+        "max_force": [float(f) for f in config.max_forces],
+        "exceeds_max_force": bool(peak > float(np.min(config.max_forces))),
+    }
+
+
+def add_references(
+    document: dict[str, Any],
+    config: Any,
+    yardsticks: Mapping[str, Any],
+    seeds: Sequence[int],
+    semi: bool,
+) -> None:
+    """Add to ``document`` what qualifies its ratios: the semi-active references, J*_c
+    per road when ``max_force`` binds, the nonlinear elements, and the paper's Section 4
+    when its controllers ran."""
+    if semi:
+        best_policy = document["_policies"].get("semi_active_best")
+        document["semi_active"] = {
+            "damping_range": list(config.damping_range),
+            "passive_damping": [float(b) for b in config.damper.passive_damping],
+            "semi_active_best_solve_time_s": getattr(best_policy, "solve_times", []),
+            "note": "J/J* (J/J*_c): over the active optimum, a lower bound; sa_best_ratio: "
+            "over the clairvoyant semi-active best found, an upper reference; the true "
+            "semi-active optimum lies between",
+        }
+    constrained = yardsticks["constrained"]
+    if constrained is not None:
+        document["constrained_optimum"] = {
+            "mean_cost": {str(s): constrained[s] for s in seeds},
+            "solve_time_s": {str(s): yardsticks["solve_time_s"][s] for s in seeds},
+            "n_force_active": {str(s): yardsticks["n_force_active"][s] for s in seeds},
+        }
+    if config.nonlinear:
+        document["nonlinear"] = nonlinear_summary(config)
+    if all(name in document["controllers"] for name in PAPER_SET):
+        document["section4"] = section4(document)
+        document["section4_stationary"] = stationary_section4_report(config)
+
+
+def nonlinear_summary(config: Any) -> dict[str, Any]:
+    """The nonlinear elements of an evaluation: J* (J*_c) is then a linear reference only."""
+    return {
+        "bump_stops": bool(config.bump_stops),
+        "bump_stop_stiffness": None if not config.bump_stops else list(config.bump_stop_stiffness),
+        "rattle_space": float(config.rattle_space),
+        "tire_contact": config.tire_contact,
+        "note": "J* and J*_c are optima of the LINEAR vehicle (no bump stops, a tyre that can "
+        "pull): a linear reference, not a bound; the rollouts run through the nonlinear step",
+    }
+
+
+def config_summary(env_id: str, config: Any, seeds: Sequence[int], start: str) -> dict[str, Any]:
+    """The settings of an evaluation, as metrics.json records them."""
+    w = config.cost_weights
+    v = config.description
+    return {
+        "env_id": env_id,
+        "vehicle": v.name,
+        "params": {k: getattr(config.params, k) for k in config.params.field_names()},
+        "states": list(v.states),
+        "outputs": list(v.outputs),
+        "road_standard": config.road_standard,
+        "road_class": config.road_class,
+        "speed": config.speed,
+        "road_length": config.road_length,
+        "n_harmonics": config.n_harmonics,
+        "dt": config.dt,
+        "max_force": [float(f) for f in config.max_forces],
+        "track_coherence": config.track_coherence,
+        "cost_weights": {k: getattr(w, k) for k in
+                         ("body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl", "force")},
+        "preview_distance": config.preview_distance,
+        "preview_points": config.preview_points,
+        "episode_steps": config.n_episode_steps,
+        "start": start,
+        "road_seeds": [int(s) for s in seeds],
+    }  # fmt: skip
+
+
+def design_summary(policies: Mapping[str, Any]) -> dict[str, Any]:
+    """What the designs are: skyhook c, LQR poles, Theorem 1's conditions, preview steps."""
+    out: dict[str, Any] = {}
+    for name, p in policies.items():
+        design = getattr(p, "design", None)
+        if isinstance(p, VehicleSkyhookPolicy):
+            out[name] = {"damping_N_s_per_m": p.damping}
+        elif isinstance(p, VehicleFullInformationPolicy) and p.form != "discrete":
+            out[name] = {
+                "alpha": design.alpha,
+                "form": design.form,
+                "finite_horizon_limit": design.finite_horizon_limit,
+                "max_real_closed_loop_pole": float(np.max(design.poles.real)),
+                "sylvester_residual": design.residual,
+            }
+        elif isinstance(p, VehiclePreviewPolicy):
+            out[name] = {"known_steps": design.steps, "preview_points": int(design.offsets.size)}
+        elif isinstance(p, VehicleLQRPolicy):
+            poles = np.asarray(design.poles)
+            out[name] = (
+                {"spectral_radius": float(np.max(np.abs(poles)))}
+                if design.discrete
+                else {"max_real_closed_loop_pole": float(np.max(poles.real))}
+            )
+            out[name]["uses_road_heights"] = p.road
+    return out
+
+
+__all__ = [
+    "add_references",
+    "config_summary",
+    "design_summary",
+    "episode_yardsticks",
+    "nonlinear_summary",
+    "optimum_summary",
+    "paired_rollouts",
+    "ratio_columns",
+    "run_evaluation",
+    "selection",
+    "stationary_costs",
+]
