@@ -26,8 +26,8 @@ from baselines.evaluation.controllers import (
     is_semi_active,
     semi_active_evaluation_controllers,
     vehicle_controllers,
+    vehicle_limited_controllers,
 )
-from baselines.evaluation.controllers import vehicle_limited_controllers as limited_controllers
 from baselines.evaluation.options import (
     PROG,
     AgentLoader,
@@ -81,7 +81,7 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         nargs="+",
         default=None,
         metavar="NAME",
-        help=f"subset of {sorted({**vehicle_controllers(), **limited_controllers()})} "
+        help=f"subset of {sorted({**vehicle_controllers(), **vehicle_limited_controllers()})} "
         "(default: all; the MPC and J*_c replay only when max_force binds); with --env "
         f"actuator=semi_active of {sorted(semi_active_evaluation_controllers())}",
     )
@@ -144,7 +144,7 @@ def main(
     """
     args = build_parser(prog, agents=agent_loader is not None).parse_args(argv)
     extra = env_items(args.env)
-    available = {**vehicle_controllers(), **limited_controllers()}
+    available = {**vehicle_controllers(), **vehicle_limited_controllers()}
     if is_semi_active(extra):
         available = semi_active_evaluation_controllers()
     names = args.controllers or list(available if is_semi_active(extra) else vehicle_controllers())
@@ -156,7 +156,7 @@ def main(
     if added:  # the defaults spelled out, then the user's rows
         if controllers is None:
             controllers = dict(vehicle_controllers())
-            limited = limited_controllers()
+            limited = vehicle_limited_controllers()
             if is_semi_active(extra):
                 controllers, limited = dict(semi_active_evaluation_controllers()), {}
         controllers.update(added)
