@@ -154,3 +154,13 @@ def test_log_axes_have_plain_decimal_tick_labels(
     for text in labels:
         assert "times" not in text and "^" not in text and "$" not in text, labels
         float(text.replace("\N{MINUS SIGN}", "-"))  # a plain decimal number
+
+
+def test_every_semi_active_law_has_a_figure_style() -> None:
+    """The semi-active evaluation's figures draw every law it runs (each needs a style)."""
+    from baselines.evaluation.vehicle_figures import style
+    from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
+
+    names = [*semi_active_controllers(), *ACTIVE_REFERENCES]
+    styles = {name: tuple(sorted(style(name).items())) for name in names}
+    assert len(set(styles.values())) == len(names)  # each law its own line

@@ -41,8 +41,18 @@ Law = tuple[FloatArray, Feedforward | None]
 TRANSMISSIBILITY_SET = ("passive", "skyhook", "lqr_x", "lqr", "lqr_alpha1", "preview_lq")
 """Laws of figure (a): linear and time invariant at every frequency."""
 FREQUENCY_RANGE_HZ = (0.1, 20.0)
-EXTRA_STYLES = {"lqr_x": {"color": "darkgoldenrod", "linestyle": ":"}}
-"""Styles of the vehicles' baselines that the quarter car does not have."""
+EXTRA_STYLES = {
+    "lqr_x": {"color": "darkgoldenrod", "linestyle": ":"},
+    # The semi-active evaluation's laws (baselines.semi_active).
+    "skyhook_on_off": {"color": "tab:purple", "linestyle": ":"},
+    "skyhook_continuous": {"color": "tab:purple", "linestyle": "-"},
+    "groundhook": {"color": "tab:gray", "linestyle": "-."},
+    "clipped_lqr": {"color": "tab:orange", "linestyle": "--"},
+    "clipped_full_information": {"color": "tab:pink", "linestyle": ":"},
+    "semi_active_best": {"color": "black", "linestyle": ":"},
+    "active_lqr": {"color": "tab:orange", "linestyle": "-"},
+}
+"""Styles of the baselines that the quarter car's own evaluation does not have."""
 
 
 def style(name: str) -> dict[str, str]:
