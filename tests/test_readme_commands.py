@@ -342,9 +342,9 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make bench": make_bench,
     'make bench ARGS="--markdown docs/performance.md"': make_bench,
     "make lint": make_lint,
-    "python train.py": train(""),
+    "python train.py": make_train,  # make train runs this command itself
     "python train.py --help": train_help,
-    "python train.py --obs-mode preview": train("--obs-mode preview"),
+    "python train.py --obs-mode preview": make_train_preview,  # the same, through make
     "python train.py --algo sac": train("--algo sac"),
     "python train.py --algo td3": train("--algo td3"),
     "python train.py --eval-only runs/<run>": eval_only,

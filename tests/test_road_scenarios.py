@@ -20,7 +20,7 @@ from gym_suspension.road.spec import parse_road
 from gym_suspension.vehicles import HalfCarParams, QuarterCarParams, half_car, quarter_car
 
 PROFILE = Path(__file__).parent / "data" / "road_profile.csv"
-IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
+IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())  # QuarterCar-v0 refuses road (below)
 
 
 def reference_states(model: VehicleModel, tracks: tuple, T: int) -> np.ndarray:
@@ -152,6 +152,14 @@ def test_bad_road_options_name_the_argument_and_what_is_allowed(value: object, m
     with pytest.raises(ValueError, match=match) as info:
         gym.make("gym_suspension/HalfCar-v0", road=value)
     assert len(str(info.value)) < 600  # no array dump
+
+
+def test_quarter_car_v0_refuses_the_road_option_naming_v1() -> None:
+    with pytest.raises(ValueError, match=r"QuarterCar-v0 does not take road=.*QuarterCar-v1"):
+        gym.make(gym_suspension.ENV_ID, road="bump()")
+    with pytest.raises(ValueError, match=r"does not take road=.*QuarterCar-v1"):
+        gym.make_vec(gym_suspension.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                     road="bump()")  # fmt: skip
 
 
 def test_a_random_road_is_named_once() -> None:
