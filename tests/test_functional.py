@@ -276,3 +276,14 @@ def test_import_and_registration_without_jax() -> None:
             "assert not any(m.startswith('jax') and sys.modules[m] for m in sys.modules)"
             )  # fmt: skip
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_road_scenarios_and_cost_weighting_are_refused_by_name() -> None:
+    """Numpy-only options: the JAX env says so instead of ignoring them."""
+    from gym_suspension.envs.config import make_vehicle_config
+    from gym_suspension.functional.export import check_ported
+
+    for options in ({"road": "bump()"}, {"cost_weighting": "iso2631"}):
+        config = make_vehicle_config(options, "test", "half")
+        with pytest.raises(ValueError, match="numpy-only"):
+            check_ported(config)

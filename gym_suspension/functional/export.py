@@ -119,8 +119,9 @@ def check_ported(config: VehicleConfig) -> int:
 
     Bump stops and unilateral tyres make the step event-driven (the exact piecewise
     integrator of :mod:`gym_suspension.physics.piecewise`); ``param_ranges`` rebuilds
-    the discrete model every episode; a road off the FFT grid needs the direct sum. None
-    of these is in the JAX env.
+    the discrete model every episode; a road off the FFT grid needs the direct sum; road
+    scenarios and the ISO 2631 cost weighting are the numpy envs' too. None of these is in
+    the JAX env.
     """
     if config.nonlinear:
         raise ValueError(
@@ -134,6 +135,12 @@ def check_ported(config: VehicleConfig) -> int:
         raise ValueError(
             "param_ranges (domain randomisation) is numpy-only: the JAX env runs one "
             f"discrete model; got param_ranges={config.param_ranges!r}"
+        )
+    if config.road is not None or config.cost_weighting != "none":
+        raise ValueError(
+            "road scenarios and cost_weighting are numpy-only: the JAX env drives the random "
+            f"road with the raw outputs' cost; got road={config.road!r}, "
+            f"cost_weighting={config.cost_weighting!r}"
         )
     grid = fft_period(config.frequencies, config.dt)
     if grid is None or grid[0] != config.n_episode_steps:

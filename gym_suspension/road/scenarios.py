@@ -70,19 +70,22 @@ class Piece:
         if self.end == math.inf and (self.c1 or self.a or self.b):
             raise ValueError("a road piece without an end must be constant (c0 only)")
 
-    def value(self, s: npt.ArrayLike, left: bool = False) -> FloatArray:
-        """``z`` at distances ``s``; with ``left`` the limit from below (``(start, end]``)."""
+    def _local(self, s: npt.ArrayLike, left: bool) -> tuple[npt.NDArray[np.bool_], FloatArray]:
+        """Where ``s`` is on the piece (``[start, end)``, or ``(start, end]`` with ``left``)
+        and the distance into it there (0 elsewhere)."""
         s = np.asarray(s, dtype=float)
         inside = (s > self.start) & (s <= self.end) if left else (s >= self.start) & (s < self.end)
-        u = np.where(inside, s - self.start, 0.0)
+        return inside, np.where(inside, s - self.start, 0.0)
+
+    def value(self, s: npt.ArrayLike, left: bool = False) -> FloatArray:
+        """``z`` at distances ``s``; with ``left`` the limit from below (``(start, end]``)."""
+        inside, u = self._local(s, left)
         z = self.c0 + self.c1 * u + self.a * np.cos(self.k * u) + self.b * np.sin(self.k * u)
         return np.where(inside, z, 0.0)
 
     def slope(self, s: npt.ArrayLike, left: bool = False) -> FloatArray:
         """``dz/ds`` at distances ``s`` (the same limits as :meth:`value`)."""
-        s = np.asarray(s, dtype=float)
-        inside = (s > self.start) & (s <= self.end) if left else (s >= self.start) & (s < self.end)
-        u = np.where(inside, s - self.start, 0.0)
+        inside, u = self._local(s, left)
         dz = self.c1 + self.k * (self.b * np.cos(self.k * u) - self.a * np.sin(self.k * u))
         return np.where(inside, dz, 0.0)
 
