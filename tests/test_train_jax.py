@@ -109,3 +109,17 @@ def test_unsupported_options_are_clear_errors(
 
     assert train.main(["--backend", "jax", "--out", str(tmp_path), *extra]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n", [1, 7, 1000, 16384])
+def test_fast_permutation_equals_jax_permutation(n: int) -> None:
+    import jax
+
+    from training.jax_shuffle import permutation
+
+    for seed in range(20):
+        key = jax.random.PRNGKey(seed)
+        expected = np.asarray(jax.random.permutation(key, n))
+        np.testing.assert_array_equal(
+            np.asarray(jax.jit(permutation, static_argnums=1)(key, n)), expected
+        )

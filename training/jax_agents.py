@@ -23,6 +23,8 @@ from rejax.algos.algorithm import register_init
 from rejax.algos.ppo import PPO
 from rejax.networks import GaussianPolicy
 
+from training.jax_shuffle import permutation
+
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu}
 
 
@@ -108,6 +110,17 @@ class SB3PPO(PPO):
 
         grads = jax.grad(loss)(ts.critic_ts.params)
         return ts.replace(critic_ts=ts.critic_ts.apply_gradients(grads=grads))
+
+    def shuffle_and_split(self, data: Any, rng: jax.Array) -> Any:
+        """rejax's minibatches (the same permutation of the rollout, cut into equal parts)
+        with :func:`training.jax_shuffle.permutation`, a faster sort of the same numbers."""
+        order = permutation(rng, self.iteration_size)
+
+        def split(x: jax.Array) -> jax.Array:
+            x = x.reshape((self.iteration_size, *x.shape[2:]))[order]
+            return x.reshape(self.num_minibatches, -1, *x.shape[1:])
+
+        return jax.tree.map(split, data)
 
     @register_init
     def initialize_network_params(self, rng: jax.Array) -> dict[str, Any]:
