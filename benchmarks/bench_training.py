@@ -4,6 +4,8 @@ Usage::
 
     python benchmarks/bench_training.py [--n-envs 8 16 32 64 128 256] [--rollouts 2]
                                         [--sac-n-envs 4 16 64] [--sac-steps 6000]
+                                        [--td3-n-envs 4] [--jax-seeds 1 5]
+                                        [--jax-off-policy sac td3] [--jax-off-steps 20000]
                                         [--markdown table.md] [--json out.json]
 
 For each ``n_envs`` it measures, with one torch thread:
@@ -12,9 +14,14 @@ For each ``n_envs`` it measures, with one torch thread:
   (8 cars x 2048 steps = 16384 transitions, so ``n_steps = 16384 / n_envs``): the same
   gradient work per transition at every size, only the collection changes. It trains
   ``--rollouts`` rollouts and reports training steps per second.
-- **SAC** (at ``--sac-n-envs``): the ``sac-state`` preset with the preset's ratio of
-  gradient steps to transitions kept (``gradient_steps = train_freq * n_envs / 4``),
-  ``learning_starts`` lowered to one collection round, ``--sac-steps`` steps.
+- **SAC** (at ``--sac-n-envs``) and **TD3** (at ``--td3-n-envs``): the ``sac-state`` and
+  ``td3-state`` presets with their ratio of gradient steps to transitions kept
+  (``gradient_steps = train_freq * n_envs / 4``), ``learning_starts`` lowered to one
+  collection round, ``--sac-steps`` steps.
+- **the JAX backend** (train.py ``--backend jax``, rejax): PPO at the preset's 8 cars and
+  rollout with ``--jax-seeds`` seeds in one vmapped call (``--jax-rollouts`` rollouts),
+  and SAC/TD3 (``--jax-off-policy``) at the preset's 4 cars with the SB3 rows' settings,
+  ``--jax-off-steps`` steps; each against the SB3 row of the same algorithm and cars.
 - **the env alone**: ``VecEnv.step`` with random actions (steps per second, all cars).
 - **the share of training time spent in ``env.step``** (the SB3 VecEnv's
   ``step_async`` + ``step_wait``, timed by a wrapper): the env is the bottleneck only
@@ -45,7 +52,8 @@ from training.presets import PRESETS  # noqa: E402
 PPO_ROLLOUT = 8 * 2048
 """Transitions per PPO rollout in ``ppo-state`` (8 cars x 2048 steps), kept at every size."""
 SAC_GRADIENT_RATIO = 0.25
-"""Gradient steps per transition of ``sac-state`` (8 per 8 steps of 4 cars)."""
+"""Gradient steps per transition of ``sac-state`` and ``td3-state`` (4 per 4 steps of 4 cars,
+16 per 16 steps of 4 cars)."""
 DEFAULT_N_ENVS = (8, 16, 32, 64, 128, 256)
 DEFAULT_SAC_N_ENVS = (4, 16, 64)
 
@@ -147,13 +155,22 @@ def ppo_row(n_envs: int, rollouts: int) -> dict[str, Any]:
     return {"algo": "ppo", "n_envs": n_envs, "n_steps": hyper["n_steps"], **result}
 
 
-def sac_row(n_envs: int, steps: int) -> dict[str, Any]:
-    hyper = copy.deepcopy(PRESETS["sac-state"]["hyperparams"])
+def off_policy_hyperparams(algo: str, n_envs: int) -> dict[str, Any]:
+    """``ALGO-state``'s hyperparameters with the gradient ratio kept at ``n_envs``."""
+    hyper = copy.deepcopy(PRESETS[f"{algo}-state"]["hyperparams"])
     freq = int(hyper["train_freq"])
     hyper["gradient_steps"] = max(1, round(freq * n_envs * SAC_GRADIENT_RATIO))
     hyper["learning_starts"] = freq * n_envs
-    result = train_rate("sac", n_envs, steps, hyper)
-    row = {"algo": "sac", "n_envs": n_envs, "gradient_steps": hyper["gradient_steps"]}
+    return hyper
+
+
+def sac_row(n_envs: int, steps: int, algo: str = "sac") -> dict[str, Any]:
+    """SB3's SAC (or TD3) at ``n_envs``: see :func:`off_policy_hyperparams`."""
+    from training.presets import sb3_kwargs
+
+    hyper = off_policy_hyperparams(algo, n_envs)
+    result = train_rate(algo, n_envs, steps, sb3_kwargs(hyper, 1))  # TD3's action noise
+    row = {"algo": algo, "n_envs": n_envs, "gradient_steps": hyper["gradient_steps"]}
     return {**row, **result}
 
 
@@ -183,23 +200,44 @@ def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
     result = jax_backend.train_seeds(algo, steps, list(range(n_seeds)))
     total = steps.timesteps * n_seeds
     return {
-        "algo": "ppo (rejax)", "n_envs": n_envs, "n_steps": PPO_ROLLOUT // n_envs,
+        "algo": "ppo (rejax)", "base": "ppo", "n_envs": n_envs, "n_steps": PPO_ROLLOUT // n_envs,
         "seeds": n_seeds, "steps": total, "seconds": result.train_time_s,
         "compile_s": result.compile_time_s, "steps_per_s": total / result.train_time_s,
     }  # fmt: skip
 
 
+def jax_off_policy_row(algo: str, n_envs: int, steps: int) -> dict[str, Any]:
+    """rejax SAC or TD3 (train.py's JAX backend) with the SB3 row's hyperparameters."""
+    from training import jax_backend
+
+    hyper = off_policy_hyperparams(algo, n_envs)
+    made = jax_backend.make_algo(
+        "quarter", {"obs_mode": "state"}, n_envs, hyper,
+        norm_reward=PRESETS[f"{algo}-state"]["norm_reward"], algo=algo,
+    )  # fmt: skip
+    rollout = n_envs * int(hyper["train_freq"])
+    result = jax_backend.train_seeds(made, jax_backend.schedule(steps, rollout, 0), [0])
+    trained = -(-steps // rollout) * rollout
+    return {
+        "algo": f"{algo} (rejax)", "base": algo, "n_envs": n_envs,
+        "n_steps": int(hyper["train_freq"]), "seeds": 1, "steps": trained,
+        "seconds": result.train_time_s, "compile_s": result.compile_time_s,
+        "steps_per_s": trained / result.train_time_s,
+    }  # fmt: skip
+
+
 def jax_markdown(doc: dict[str, Any]) -> str:
-    """The JAX rows beside SB3 PPO at the preset's 8 cars (when measured)."""
-    sb3 = {r["n_envs"]: r["steps_per_s"] for r in doc["rows"] if r["algo"] == "ppo"}
+    """The JAX rows beside the SB3 row of the same algorithm and number of cars."""
+    sb3 = {(r["algo"], r["n_envs"]): r["steps_per_s"] for r in doc["rows"]}
     lines = [
         "",
         "| trainer | cars x steps | seeds in one call | train steps/s (all seeds) | "
-        "compile (s) | vs SB3 PPO, 8 cars |",
+        "compile (s) | vs SB3, same algo and cars |",
         "|---|---|---:|---:|---:|---:|",
     ]
     for r in doc["jax_rows"]:
-        ratio = f"{r['steps_per_s'] / sb3[8]:.1f}x" if 8 in sb3 else "-"
+        base = sb3.get((r.get("base", "ppo"), r["n_envs"]))
+        ratio = f"{r['steps_per_s'] / base:.1f}x" if base else "-"
         lines.append(
             f"| {r['algo']} | {r['n_envs']} x {r['n_steps']} | {r['seeds']} | "
             f"{r['steps_per_s']:.0f} | {r['compile_s']:.1f} | {ratio} |"
@@ -241,10 +279,18 @@ def main(argv: list[str] | None = None) -> int:
         help="seed counts of the JAX backend's PPO rows (none: skip them)",
     )
     p.add_argument("--jax-rollouts", type=int, default=6, help="PPO rollouts per JAX seed")
+    p.add_argument("--td3-n-envs", type=int, nargs="*", default=[4])
+    p.add_argument(
+        "--jax-off-policy", nargs="*", default=["sac", "td3"], choices=["sac", "td3"],
+        help="the JAX backend's off-policy rows, at 4 cars (none: skip them)",
+    )  # fmt: skip
+    p.add_argument("--jax-off-steps", type=int, default=20_000, help="steps per JAX SAC/TD3 row")
     p.add_argument("--markdown", type=Path, default=None, help="write the table here")
     p.add_argument("--json", type=Path, default=None, help="write the measurements here")
     args = p.parse_args(argv)
-    for flag, values in (("--n-envs", args.n_envs), ("--sac-n-envs", args.sac_n_envs)):
+    sizes = (("--n-envs", args.n_envs), ("--sac-n-envs", args.sac_n_envs),
+             ("--td3-n-envs", args.td3_n_envs))  # fmt: skip
+    for flag, values in sizes:
         if any(n < 1 for n in values):
             p.error(f"{flag} takes integers >= 1, got {values}")
     if args.rollouts < 1 or args.sac_steps < 1:
@@ -255,8 +301,9 @@ def main(argv: list[str] | None = None) -> int:
     doc: dict[str, Any] = {"cpu": cpu_model(), "load_start": os.getloadavg()[0], "rows": []}
     print(f"CPU: {doc['cpu']}; load average {doc['load_start']:.2f}", flush=True)
     jobs = [("ppo", n) for n in args.n_envs] + [("sac", n) for n in args.sac_n_envs]
+    jobs += [("td3", n) for n in args.td3_n_envs]
     for algo, n in jobs:
-        row = ppo_row(n, args.rollouts) if algo == "ppo" else sac_row(n, args.sac_steps)
+        row = ppo_row(n, args.rollouts) if algo == "ppo" else sac_row(n, args.sac_steps, algo)
         row["env_steps_per_s"] = env_rate(n)
         doc["rows"].append(row)
         print(
@@ -266,6 +313,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     doc["versions"] = library_versions()
     doc["jax_rows"] = _jax_rows(args.jax_seeds, args.jax_rollouts)
+    doc["jax_rows"] += _jax_off_policy_rows(args.jax_off_policy, args.jax_off_steps)
     doc["load_end"] = os.getloadavg()[0]
     table = markdown(doc)
     print("\n" + table)
@@ -288,6 +336,20 @@ def _jax_rows(seed_counts: list[int], rollouts: int) -> list[dict[str, Any]]:
         print(
             f"ppo (rejax) {n} seed(s): {rows[-1]['steps_per_s']:7.0f} train steps/s (all "
             f"seeds), compile {rows[-1]['compile_s']:.1f} s",
+            flush=True,
+        )
+    return rows
+
+
+def _jax_off_policy_rows(algos: list[str], steps: int) -> list[dict[str, Any]]:
+    if not algos or importlib.util.find_spec("rejax") is None:
+        return []
+    rows = []
+    for algo in algos:
+        rows.append(jax_off_policy_row(algo, 4, steps))
+        print(
+            f"{algo} (rejax) 4 cars: {rows[-1]['steps_per_s']:7.0f} train steps/s, compile "
+            f"{rows[-1]['compile_s']:.1f} s",
             flush=True,
         )
     return rows

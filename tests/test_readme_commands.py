@@ -85,6 +85,16 @@ def train_jax(tmp: Path) -> None:
     assert all((r / "model.npz").is_file() for r in runs)
 
 
+def train_jax_sac(tmp: Path) -> None:
+    """rejax SAC, two seeds in one call, each a run folder with its report."""
+    pytest.importorskip("rejax")
+    extra = "--backend jax --algo sac --seeds 0-1 --hyperparams '{\"learning_starts\": 128}'"
+    run([PY, "train.py", *shlex.split(extra), *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
+        ROOT)  # fmt: skip
+    runs = sorted(tmp.iterdir())
+    assert len(runs) == 2 and all((r / "model.npz").is_file() for r in runs)
+
+
 def make_train(tmp: Path) -> None:
     out = run(make("train", f"{TRAIN_CHEAP} --out {tmp}"), ROOT)
     assert "run folder:" in out.stdout
@@ -349,6 +359,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python train.py --algo td3": train("--algo td3"),
     "python train.py --eval-only runs/<run>": eval_only,
     "python train.py --backend jax --seeds 0-4": train_jax,
+    "python train.py --backend jax --algo sac --seeds 0-1": train_jax_sac,
     "python train.py --env-id gym_suspension/HalfCar-v0": train(
         "--env-id gym_suspension/HalfCar-v0"
     ),

@@ -1,8 +1,10 @@
-"""``train.py --backend jax``: rejax PPO on the JAX env, exported and scored exactly.
+"""``train.py --backend jax``: rejax PPO, SAC and TD3 on the JAX env, exported and scored
+exactly.
 
-One tiny two-seed run (2 cars x 256 steps, 2 rollouts, a 500-step road, 1 validation and 1
-test road) in a subprocess, shared by the tests that read it; the option errors run
-in-process (they raise before anything is compiled).
+One tiny two-seed PPO run (2 cars x 256 steps, 2 rollouts, a 500-step road, 1 validation
+and 1 test road) in a subprocess, shared by the tests that read it, and one tiny SAC and
+TD3 run each (400 steps); the option errors run in-process (they raise before anything is
+compiled).
 """
 
 from __future__ import annotations
@@ -92,7 +94,9 @@ def test_exported_policy_equals_the_jax_policy() -> None:
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--algo", "sac"], "trains ppo only"),
+        (["--algo", "sac", "--hyperparams", '{"use_sde": true}'], "no rejax equivalent"),
+        (["--algo", "sac", "--hyperparams", '{"ent_coef": "auto_x"}'], "ent_coef must be"),
+        (["--algo", "td3", "--hyperparams", '{"replay_buffer_kwargs": {}}'], "no rejax equivalent"),
         (["--env", "bump_stops=true"], "bump_stops"),
         (["--env", "tire_contact=unilateral"], "tire_contact"),
         (["--env", 'param_ranges={"m_s": [250, 300]}'], "param_ranges"),
@@ -123,3 +127,52 @@ def test_fast_permutation_equals_jax_permutation(n: int) -> None:
         np.testing.assert_array_equal(
             np.asarray(jax.jit(permutation, static_argnums=1)(key, n)), expected
         )
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_run_writes_the_exact_evaluation(algo: str, tmp_path: Path) -> None:
+    hp = '{"learning_starts": 100, "buffer_size": 1000, "batch_size": 32}'
+    cmd = [sys.executable, str(REPO / "train.py"), "--backend", "jax", "--algo", algo,
+           "--n-envs", "2", "--total-timesteps", "400", "--eval-freq", "200",
+           "--eval-episodes", "1", "--final-episodes", "1", "--no-progress",
+           "--hyperparams", hp, "--env", "road_length=100", "n_harmonics=50",
+           "--out", str(tmp_path), "--run-name", "tiny"]  # fmt: skip
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run = next(tmp_path.glob("tiny*"))
+    report = _report(run)
+    assert np.isfinite(report["controllers"]["agent"]["optimality_ratio"]["mean"])
+    training = report["training"]
+    assert (training["algo"], training["backend"]) == (algo, "jax")
+    # 2 cars x train_freq steps per round: whole rounds covering 400 steps.
+    freq = {"sac": 4, "td3": 16}[algo]
+    assert training["total_timesteps_trained"] == -(-400 // (2 * freq)) * 2 * freq
+    assert len(json.loads((run / "learning_curve.json").read_text())) == 2
+    assert (run / "model.npz").exists()
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_exported_off_policy_equals_the_jax_policy(algo: str) -> None:
+    import jax
+    import jax.numpy as jnp
+
+    from training import jax_backend
+
+    hp = {"buffer_size": 64, "policy_kwargs": {"net_arch": [16, 8]}}
+    made = jax_backend.make_algo("quarter", {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
+                                 norm_obs=True, algo=algo)  # fmt: skip
+    ts = made.init_state(jax.random.PRNGKey(0))
+    ts = ts.replace(obs_rms_state=ts.obs_rms_state.replace(mean=ts.obs_rms_state.mean + 0.1))
+    obs = np.random.default_rng(0).normal(size=(50, 4)).astype(np.float32) * 3
+    normalised = made.normalize_obs(ts.obs_rms_state, obs)
+    if algo == "sac":  # the squashed mean: SB3's deterministic action
+
+        def mean(module: Any, x: jax.Array) -> jax.Array:
+            return jnp.tanh(module.action_mean(module.features(x)))
+
+        expected = made.actor.apply(ts.actor_ts.params, normalised, method=mean)
+    else:
+        expected = made.actor.apply(ts.actor_ts.params, normalised)
+    snapshot = jax_backend.flatten(jax_backend._policy_snapshot(ts))
+    policy = jax_backend.NumpyPolicy(snapshot, "relu", head=jax_backend.HEADS[algo])
+    np.testing.assert_allclose(policy.predict(obs)[0], np.asarray(expected), rtol=1e-5, atol=1e-6)

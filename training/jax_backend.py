@@ -1,4 +1,4 @@
-"""train.py's JAX backend: PPO by rejax on the pure-JAX env, several seeds in one call.
+"""train.py's JAX backend: PPO, SAC and TD3 by rejax on the pure-JAX env, seeds in one call.
 
 The env (:class:`~gym_suspension.functional.gymnax_env.SuspensionGymnax`) and the whole
 training loop run inside one jitted function, ``jax.vmap``-ed over the seeds' keys. The
@@ -13,7 +13,9 @@ mean the same here:
 - rewards normalised by the running std of the discounted return (VecNormalize's rule,
   with the preset's gamma) when the preset normalises them.
 
-What rejax does its own way: it clips the value update to ``clip_range`` and treats the
+SAC and TD3 run SB3's off-policy loop on rejax's networks (:mod:`training.jax_offpolicy`).
+
+What rejax's PPO does its own way: it clips the value update to ``clip_range`` and treats the
 road's end as terminal (SB3 bootstraps there). Snapshots of the policy are taken every
 ``eval_freq`` steps inside the jitted loop; train.py scores them afterwards with the exact
 numpy evaluation on the validation roads and keeps the best, as its SB3 path does.
@@ -33,9 +35,11 @@ import numpy as np
 import numpy.typing as npt
 
 from training.jax_options import (
-    POLICY_KWARGS,
+    HYPERPARAMS,
     PPO_HYPERPARAMS,
+    ent_coef_start,
     library_versions,
+    policy_kwargs,
     rollout_size,
 )
 from training.numpy_policy import MODEL_FILE, NumpyPolicy
@@ -72,36 +76,87 @@ def make_algo(
     norm_reward: bool = False,
     bootstrap_truncation: bool = True,
     clip_value: bool = False,
+    algo: str = "ppo",
 ) -> Any:
-    """rejax's PPO (with SB3's networks, :class:`training.jax_agents.SB3PPO`) on the JAX env.
+    """rejax's ``algo`` (PPO with SB3's networks, :class:`training.jax_agents.SB3PPO`; SAC
+    and TD3 with SB3's loops, :mod:`training.jax_offpolicy`) on the JAX env.
 
     ``hyperparams`` take SB3's names (the presets'); ``env_kwargs`` include ``obs_mode``.
     """
     from gym_suspension.functional.gymnax_env import SuspensionGymnax
-    from training.jax_agents import SB3PPO, BootstrapTruncation
+    from training.jax_agents import BootstrapTruncation
 
-    hp = {**PPO_HYPERPARAMS, **hyperparams}
-    policy = {**POLICY_KWARGS, **hp.pop("policy_kwargs", {})}
-    _, minibatches = rollout_size(n_envs, hp)
     env = SuspensionGymnax(vehicle, **env_kwargs)
     params = env.default_params
     if bootstrap_truncation:
         env = BootstrapTruncation(env)
+    common = {"env": env, "env_params": params, "num_envs": n_envs,
+              "normalize_observations": norm_obs, "normalize_rewards": norm_reward,
+              "skip_initial_evaluation": True}  # fmt: skip
+    if algo == "ppo":
+        return _make_ppo(common, hyperparams, clip_value)
+    return _make_off_policy(algo, common, hyperparams)
+
+
+def _make_ppo(common: dict[str, Any], hyperparams: dict[str, Any], clip_value: bool) -> Any:
+    from training.jax_agents import SB3PPO
+
+    hp = {**PPO_HYPERPARAMS, **hyperparams}
+    policy = policy_kwargs("ppo", hyperparams)
+    _, minibatches = rollout_size(common["num_envs"], hp)
     return SB3PPO.create(
-        env=env, env_params=params, clip_value=clip_value, num_envs=n_envs,
+        **common, clip_value=clip_value,
         num_steps=int(hp["n_steps"]), num_minibatches=minibatches,
         num_epochs=int(hp["n_epochs"]), learning_rate=float(hp["learning_rate"]),
         gamma=float(hp["gamma"]), gae_lambda=float(hp["gae_lambda"]),
         clip_eps=float(hp["clip_range"]), ent_coef=float(hp["ent_coef"]),
         vf_coef=float(hp["vf_coef"]), max_grad_norm=float(hp["max_grad_norm"]),
-        normalize_observations=norm_obs, normalize_rewards=norm_reward,
         reward_normalization_discount=float(hp["gamma"]),  # VecNormalize's: the preset's gamma
-        skip_initial_evaluation=True,
         agent_kwargs={"hidden_layer_sizes": tuple(policy["net_arch"]),
                       "activation": policy["activation_fn"],
                       "log_std_init": float(policy["log_std_init"]),
                       "ortho_init": bool(policy["ortho_init"])},
     )  # fmt: skip
+
+
+def _make_off_policy(algo: str, common: dict[str, Any], hyperparams: dict[str, Any]) -> Any:
+    """SB3's SAC or TD3 loop (:mod:`training.jax_offpolicy`) with the SB3 hyperparameters."""
+    from training.jax_offpolicy import OFF_POLICY_CLASSES
+
+    hp = {**HYPERPARAMS[algo], **hyperparams}
+    policy = policy_kwargs(algo, hyperparams)
+    config = {
+        **common, "buffer_size": int(hp["buffer_size"]),
+        "fill_buffer": int(hp["learning_starts"]), "batch_size": int(hp["batch_size"]),
+        "num_epochs": int(hp["gradient_steps"]), "train_freq": int(hp["train_freq"]),
+        "learning_rate": float(hp["learning_rate"]), "gamma": float(hp["gamma"]),
+        "polyak": 1.0 - float(hp["tau"]),
+        "reward_normalization_discount": float(hp["gamma"]),
+        "agent_kwargs": {"hidden_layer_sizes": tuple(policy["net_arch"]),
+                         "activation": policy["activation_fn"]},
+    }  # fmt: skip
+    if algo == "sac":
+        start, learned = ent_coef_start(hp["ent_coef"])
+        config.update(ent_coef_init=start, learn_ent_coef=learned)
+    else:
+        config.update(
+            policy_delay=int(hp["policy_delay"]),
+            exploration_noise=float(hp["action_noise_std"]),
+            target_noise=float(hp["target_policy_noise"]),
+            target_noise_clip=float(hp["target_noise_clip"]),
+        )
+    return OFF_POLICY_CLASSES[algo].create(**config)
+
+
+def updates_per_rollout(algo: str, hyperparams: dict[str, Any]) -> int:
+    """SB3's update count per rollout: PPO's epochs, SAC/TD3's gradient steps."""
+    if algo == "ppo":
+        return int(hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    return int(hyperparams.get("gradient_steps", HYPERPARAMS[algo]["gradient_steps"]))
+
+
+HEADS = {"ppo": "clip", "sac": "tanh", "td3": "tanh"}
+"""How each algorithm's exported policy maps its last layer to the action."""
 
 
 def _policy_snapshot(ts: Any) -> dict[str, Any]:
@@ -200,12 +255,13 @@ def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
     vehicle = vehicle_of(plan.env_id, plan.env_kwargs) or "quarter"
     algo = make_algo(
         vehicle, {**plan.env_kwargs, "obs_mode": plan.obs_mode}, plan.n_envs, plan.hyperparams,
-        norm_obs=plan.norm_obs, norm_reward=plan.norm_reward,
+        norm_obs=plan.norm_obs, norm_reward=plan.norm_reward, algo=plan.algo,
     )  # fmt: skip
     rollout, _ = rollout_size(plan.n_envs, plan.hyperparams)
     steps = schedule(plan.total_timesteps, rollout, plan.eval_freq)
     print(
-        f"rejax PPO: {len(plans)} seed(s) {[p.seed for p in plans]} in one jitted call, "
+        f"rejax {plan.algo.upper()}: {len(plans)} seed(s) {[p.seed for p in plans]} in one "
+        "jitted call, "
         f"{steps.timesteps} steps each; compiling...", flush=True,
     )  # fmt: skip
     result = train_seeds(algo, steps, [p.seed for p in plans])
@@ -217,13 +273,16 @@ def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
     return result, steps
 
 
-def _candidates(result: TrainResult, index: int, steps: Schedule, activation: str) -> list[Any]:
+def _candidates(
+    result: TrainResult, index: int, steps: Schedule, activation: str, head: str = "clip"
+) -> list[Any]:
     """(rollouts trained, policy) of seed ``index``: every snapshot, then the final policy."""
     snapshots = seed_slice(result.snapshots, index)
-    out = [((j + 1) * steps.chunk, NumpyPolicy(flatten(seed_slice(snapshots, j)), activation))
+    out = [((j + 1) * steps.chunk,
+            NumpyPolicy(flatten(seed_slice(snapshots, j)), activation, head=head))
            for j in range(steps.chunks)]  # fmt: skip
     if steps.rest:
-        final = NumpyPolicy(flatten(seed_slice(result.final, index)), activation)
+        final = NumpyPolicy(flatten(seed_slice(result.final, index)), activation, head=head)
         out.append((steps.chunks * steps.chunk + steps.rest, final))
     return out
 
@@ -237,14 +296,14 @@ def _validate(plan: Any, candidates: list[Any]) -> tuple[list[dict[str, Any]], i
 
     if not plan.eval_freq:
         return [], len(candidates) - 1
-    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    n_updates = updates_per_rollout(plan.algo, plan.hyperparams)
     curve: list[dict[str, Any]] = []
     best = 0
     for i, (rollouts, policy) in enumerate(candidates):
         summary = runs.validation_summary(plan, runs.agent_spec(policy, plan, None))
         curve.append({
             "timesteps": rollouts * rollout_size(plan.n_envs, plan.hyperparams)[0],
-            "n_updates": rollouts * n_epochs,  # SB3's count for PPO: epochs
+            "n_updates": rollouts * n_updates,  # SB3's count: PPO's epochs, else steps
             "optimality_ratio": summary["optimality_ratio"]["mean"],
             "mean_cost": summary["mean_cost"]["mean"],
         })  # fmt: skip
@@ -268,7 +327,7 @@ def _training_section(
     plan: Any, result: TrainResult, steps: Schedule, point: dict[str, Any], n_seeds: int
 ) -> dict[str, Any]:
     """The report's ``training`` section: the SB3 runs' keys, plus the backend's own."""
-    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    n_updates = updates_per_rollout(plan.algo, plan.hyperparams)
     rollouts = steps.chunks * steps.chunk + steps.rest
     return {
         "algo": plan.algo, "obs_mode": plan.obs_mode, "backend": "jax", "library": "rejax",
@@ -276,7 +335,7 @@ def _training_section(
         "hyperparams_overrides": plan.preset.get("hyperparams_overrides", {}),
         "n_envs": plan.n_envs, "seed": plan.seed,
         "total_timesteps_requested": plan.total_timesteps,
-        "total_timesteps_trained": steps.timesteps, "n_updates": rollouts * n_epochs,
+        "total_timesteps_trained": steps.timesteps, "n_updates": rollouts * n_updates,
         # One call trained every seed: its time is shared, the rate is this seed's share.
         "compile_time_s": result.compile_time_s, "train_time_s": result.train_time_s,
         "seeds_in_call": n_seeds, "steps_per_s": steps.timesteps / result.train_time_s,
@@ -304,17 +363,17 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
     from training import run_report, runs
 
     start = time.perf_counter()
-    activation = {**POLICY_KWARGS, **plan.hyperparams.get("policy_kwargs", {})}["activation_fn"]
-    candidates = _candidates(result, index, steps, activation)
+    activation = policy_kwargs(plan.algo, plan.hyperparams)["activation_fn"]
+    candidates = _candidates(result, index, steps, activation, HEADS[plan.algo])
     print(f"\nseed {plan.seed}: validating {len(candidates)} snapshot(s)", flush=True)
     curve, best = _validate(plan, candidates)
     _save_models(plan, candidates, best)
     rollout = rollout_size(plan.n_envs, plan.hyperparams)[0]
-    n_epochs = int(plan.hyperparams.get("n_epochs", PPO_HYPERPARAMS["n_epochs"]))
+    n_updates = updates_per_rollout(plan.algo, plan.hyperparams)
     point = (
         curve[best]
         if curve
-        else {"timesteps": steps.timesteps, "n_updates": steps.timesteps // rollout * n_epochs}
+        else {"timesteps": steps.timesteps, "n_updates": steps.timesteps // rollout * n_updates}
     )
     training = _training_section(plan, result, steps, point, n_seeds)
     if steps.timesteps != plan.total_timesteps:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
-JAX_ALGORITHMS = ("ppo",)
-"""The algorithms ``--backend jax`` trains: PPO (rejax's SAC and TD3 are not offered)."""
+JAX_ALGORITHMS = ("ppo", "sac", "td3")
+"""The algorithms ``--backend jax`` trains (rejax's, with SB3's networks or loops)."""
 
 
 PPO_HYPERPARAMS = {
@@ -22,9 +22,30 @@ PPO_HYPERPARAMS = {
 """SB3 PPO's defaults for the names the JAX backend translates (the others are refused)."""
 
 
+_OFF_POLICY = {
+    "learning_rate": 3e-4, "buffer_size": 1_000_000, "learning_starts": 100,
+    "batch_size": 256, "tau": 0.005, "gamma": 0.99, "train_freq": 1, "gradient_steps": 1,
+}  # fmt: skip
+SAC_HYPERPARAMS = {**_OFF_POLICY, "ent_coef": "auto"}
+"""SB3 SAC's defaults for the names the JAX backend translates."""
+TD3_HYPERPARAMS = {**_OFF_POLICY, "learning_rate": 1e-3, "policy_delay": 2,
+                   "target_policy_noise": 0.2, "target_noise_clip": 0.5,
+                   "action_noise_std": 0.0}  # fmt: skip
+"""SB3 TD3's defaults (``action_noise_std``: train.py's name of its Gaussian noise)."""
+HYPERPARAMS = {"ppo": PPO_HYPERPARAMS, "sac": SAC_HYPERPARAMS, "td3": TD3_HYPERPARAMS}
+
 POLICY_KWARGS = {"net_arch": [64, 64], "log_std_init": 0.0, "ortho_init": True,
                  "activation_fn": "tanh"}  # fmt: skip
-"""SB3 ``policy_kwargs`` the JAX backend translates, with SB3's defaults."""
+"""SB3 PPO ``policy_kwargs`` the JAX backend translates, with SB3's defaults."""
+OFF_POLICY_KWARGS = {"net_arch": [256, 256], "activation_fn": "relu", "log_std_init": -3.0}
+"""SAC/TD3 ``policy_kwargs`` (SB3's SAC defaults; ``log_std_init`` is only read by SB3's
+gSDE, which the JAX backend does not run, so it is accepted and unused)."""
+
+
+def policy_kwargs(algo: str, hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """The run's ``policy_kwargs`` over the algorithm's defaults."""
+    defaults = POLICY_KWARGS if algo == "ppo" else OFF_POLICY_KWARGS
+    return {**defaults, **hyperparams.get("policy_kwargs", {})}
 
 
 UNSUPPORTED_ENV_OPTIONS = ("bump_stops", "tire_contact", "param_ranges")
@@ -44,14 +65,21 @@ def check_supported(algo: str, hyperparams: dict[str, Any], env_kwargs: dict[str
                 f"--backend jax: the JAX env does not support {name}={env_kwargs[name]!r} "
                 "(bump stops, tyre lift-off and param_ranges are numpy-only); use --backend sb3"
             )
-    unknown = sorted(set(hyperparams) - set(PPO_HYPERPARAMS) - {"policy_kwargs"})
-    unknown += sorted(set(hyperparams.get("policy_kwargs", {})) - set(POLICY_KWARGS))
+    _check_hyperparams(algo, hyperparams)
+
+
+def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
+    """The hyperparameters rejax can take for ``algo`` (SB3's names), checked."""
+    known = HYPERPARAMS[algo]
+    defaults = POLICY_KWARGS if algo == "ppo" else OFF_POLICY_KWARGS
+    unknown = sorted(set(hyperparams) - set(known) - {"policy_kwargs"})
+    unknown += sorted(set(hyperparams.get("policy_kwargs", {})) - set(defaults))
     if unknown:
         raise ValueError(
-            f"--backend jax: hyperparameter(s) {unknown} have no rejax equivalent; it takes "
-            f"{sorted(PPO_HYPERPARAMS)} and policy_kwargs {sorted(POLICY_KWARGS)}"
+            f"--backend jax: hyperparameter(s) {unknown} have no rejax equivalent; --algo "
+            f"{algo} takes {sorted(known)} and policy_kwargs {sorted(defaults)}"
         )
-    policy = {**POLICY_KWARGS, **hyperparams.get("policy_kwargs", {})}
+    policy = policy_kwargs(algo, hyperparams)
     if not isinstance(policy["net_arch"], list) or policy["activation_fn"] not in ("tanh", "relu"):
         raise ValueError(
             "--backend jax: policy_kwargs net_arch must be a list of layer sizes (shared by "
@@ -59,8 +87,30 @@ def check_supported(algo: str, hyperparams: dict[str, Any], env_kwargs: dict[str
         )
     if not isinstance(hyperparams.get("learning_rate", 0.0), int | float):
         raise ValueError("--backend jax: learning_rate must be a number (no schedules)")
-    if not hyperparams.get("normalize_advantage", True):
+    if algo == "ppo" and not hyperparams.get("normalize_advantage", True):
         raise ValueError("--backend jax: rejax always normalises advantages")
+    if algo != "ppo" and not isinstance(hyperparams.get("train_freq", 1), int):
+        raise ValueError("--backend jax: train_freq must be a whole number of steps")
+    if algo == "sac":
+        ent_coef_start(hyperparams.get("ent_coef", "auto"))
+
+
+def ent_coef_start(value: Any) -> tuple[float, bool]:
+    """SB3's ``ent_coef``: ``"auto"`` (learned from 1), ``"auto_X"`` (from X) or a fixed
+    number, as ``(start, learned)``."""
+    if isinstance(value, int | float) and not isinstance(value, bool) and value > 0:
+        return float(value), False
+    if isinstance(value, str) and value.startswith("auto"):
+        try:
+            start = float(value[5:]) if value.startswith("auto_") else 1.0
+        except ValueError:
+            start = -1.0
+        if start > 0:
+            return start, True
+    raise ValueError(
+        f"--backend jax: ent_coef must be 'auto', 'auto_X' (X > 0) or a positive number, "
+        f"got {value!r}"
+    )
 
 
 def check_env(vehicle: str, env_kwargs: dict[str, Any]) -> None:
@@ -74,7 +124,13 @@ def check_env(vehicle: str, env_kwargs: dict[str, Any]) -> None:
 
 
 def rollout_size(n_envs: int, hyperparams: dict[str, Any]) -> tuple[int, int]:
-    """Transitions per rollout and minibatches per epoch; the batch must divide the rollout."""
+    """Transitions per rollout and minibatches per epoch; the batch must divide the rollout.
+
+    For SAC and TD3 (hyperparameters with a ``train_freq``) the "rollout" is one collection
+    round, ``n_envs x train_freq`` transitions, followed by ``gradient_steps`` minibatches.
+    """
+    if "train_freq" in hyperparams:
+        return n_envs * int(hyperparams["train_freq"]), int(hyperparams.get("gradient_steps", 1))
     size = n_envs * int(hyperparams.get("n_steps", PPO_HYPERPARAMS["n_steps"]))
     batch = int(hyperparams.get("batch_size", PPO_HYPERPARAMS["batch_size"]))
     if size % batch:

@@ -1,7 +1,7 @@
 """A policy trained by the JAX backend, as numpy: SB3's ``predict`` without JAX or rejax.
 
 The JAX backend (:mod:`training.jax_backend`) writes its networks' weights to
-``model.npz``; :class:`NumpyPolicy` reads them and evaluates the deterministic mean action,
+``model.npz``; :class:`NumpyPolicy` reads them and evaluates the deterministic action,
 so the exact numpy evaluation and ``--eval-only`` score JAX runs like SB3 runs.
 """
 
@@ -17,11 +17,17 @@ MODEL_FILE = "model.npz"
 """The file of a JAX run's policy (beside ``best_model.npz`` and ``final_model.npz``)."""
 
 
-class NumpyPolicy:
-    """An exported JAX policy with SB3's ``predict``: the deterministic mean action in numpy.
+HEADS = ("clip", "tanh")
+"""The last layer to the action: PPO's Gaussian mean clipped to [-1, 1] (SB3's deterministic
+action), or SAC's squashed mean and TD3's output, ``tanh`` (the action range is [-1, 1])."""
 
-    ``weights`` is :func:`flatten` of a snapshot (``params/params/features/Dense_i``,
-    ``params/params/action_mean``, optional ``obs_mean``/``obs_var``): the forward pass is
+
+class NumpyPolicy:
+    """An exported JAX policy with SB3's ``predict``: the deterministic action in numpy.
+
+    ``weights`` is :func:`flatten` of a snapshot: PPO's and SAC's ``params/params/features/
+    Dense_i`` with the head ``params/params/action_mean``, or TD3's ``params/params/Dense_i``
+    whose last layer is the head; optional ``obs_mean``/``obs_var``. The forward pass is
     rejax's, written out so that evaluating needs neither JAX nor rejax.
     """
 
@@ -30,23 +36,20 @@ class NumpyPolicy:
         weights: dict[str, npt.NDArray[Any]],
         activation: str = "tanh",
         observation_space: Any = None,
+        head: str = "clip",
     ) -> None:
+        if head not in HEADS:
+            raise ValueError(f"head must be one of {HEADS}, got {head!r}")
         self.weights = {k: np.asarray(v) for k, v in weights.items()}
-        self.activation = activation
-        base = "params/params/features/"
+        self.activation, self.head_kind = activation, head
+        dense = _dense_layers(self.weights)
+        self.layers, self.head = dense[:-1], dense[-1]
         if observation_space is None:  # what AgentPolicy.bind checks: the input's shape
             import gymnasium
 
-            n_obs = self.weights[f"{base}Dense_0/kernel"].shape[0]
+            n_obs = dense[0][0].shape[0]
             observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
         self.observation_space = observation_space
-        n = len({k.split("/")[3] for k in self.weights if k.startswith(base)})
-        self.layers = [
-            (self.weights[f"{base}Dense_{i}/kernel"], self.weights[f"{base}Dense_{i}/bias"])
-            for i in range(n)
-        ]
-        head = "params/params/action_mean/"
-        self.head = (self.weights[f"{head}kernel"], self.weights[f"{head}bias"])
 
     def mean_action(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         x = np.asarray(obs, dtype=np.float32).reshape(-1, self.observation_space.shape[0])
@@ -55,7 +58,9 @@ class NumpyPolicy:
         act = np.tanh if self.activation == "tanh" else (lambda v: np.maximum(v, 0.0))
         for kernel, bias in self.layers:
             x = act(x @ kernel + bias)
-        return np.clip(x @ self.head[0] + self.head[1], -1.0, 1.0).astype(np.float32)
+        out = x @ self.head[0] + self.head[1]
+        out = np.clip(out, -1.0, 1.0) if self.head_kind == "clip" else np.tanh(out)
+        return out.astype(np.float32)
 
     def predict(
         self,
@@ -70,11 +75,32 @@ class NumpyPolicy:
         return (action[0] if obs.ndim == 1 else action), state
 
     def save(self, path: Path) -> None:
-        np.savez(path, activation=np.array(self.activation), **self.weights)
+        np.savez(path, activation=np.array(self.activation), head=np.array(self.head_kind),
+                 **self.weights)  # fmt: skip
 
     @classmethod
     def load(cls, path: Path) -> NumpyPolicy:
         with np.load(path) as data:
-            weights = {k: data[k] for k in data.files if k != "activation"}
+            weights = {k: data[k] for k in data.files if k not in ("activation", "head")}
             activation = str(data["activation"])
-        return cls(weights, activation)
+            head = str(data["head"]) if "head" in data.files else "clip"  # older PPO files
+        return cls(weights, activation, head=head)
+
+
+def _dense_layers(weights: dict[str, npt.NDArray[Any]]) -> list[tuple[Any, Any]]:
+    """(kernel, bias) of every Dense layer in order, the head last."""
+    features = "params/params/features/"
+    if any(k.startswith(features) for k in weights):
+        prefixes = [features, "params/params/action_mean"]
+    else:  # TD3's DeterministicPolicy: Dense_0 ... Dense_L, the last the head
+        prefixes = ["params/params/"]
+    layers = []
+    for prefix in prefixes:
+        if prefix.endswith("/"):
+            count = len({k[len(prefix):].split("/")[0] for k in weights
+                         if k.startswith(prefix + "Dense_")})  # fmt: skip
+            layers += [(weights[f"{prefix}Dense_{i}/kernel"], weights[f"{prefix}Dense_{i}/bias"])
+                       for i in range(count)]  # fmt: skip
+        else:
+            layers.append((weights[f"{prefix}/kernel"], weights[f"{prefix}/bias"]))
+    return layers
