@@ -68,16 +68,17 @@ def transition(state: EnvState, action: jax.Array, params: FunctionalParams) -> 
     """
     p = params
     u, damping = actuator_forces(state, action, p)
-    row, n, q = table_row(state, p), p.n_states, p.n_contacts
-    d, r, v = row[:n], row[n : n + q], row[n + q : n + 2 * q]
-    x = state.x
-    y = p.C @ x + p.Du @ u + p.Dr @ r
+    n, q, n_out = p.n_states, p.n_contacts, p.C.shape[0]
+    # One product of the block map (FunctionalParams.step_map) with [x, u, d, r, v].
+    row = table_row(state, p)[: n + 2 * q]
+    out = p.step_map @ jnp.concatenate([state.x, u, row])
+    x_next, y, tire = out[:n], out[n : n + n_out], out[n + n_out :]
     cost = p.W @ jnp.square(y) + p.force_weight * jnp.sum(jnp.square(u))
     bump = jnp.any(jnp.abs(y[jnp.asarray(p.susp)]) > p.rattle_space)
-    liftoff = jnp.any(p.Tx @ x + p.Th @ r + p.Tv @ v > p.static_load)
+    liftoff = jnp.any(tire > p.static_load)
     terminated = (bump & p.terminate_on_bump_stop) | (liftoff & p.terminate_on_liftoff)
     return state.replace(
-        x=p.Ad @ x + p.Bd @ u + d, k=state.k + 1, last_force=u, cost=cost, outputs=y,
+        x=x_next, k=state.k + 1, last_force=u, cost=cost, outputs=y,
         damping=damping, bump_stop=bump, tire_liftoff=liftoff, terminated=terminated,
     )  # fmt: skip
 

@@ -80,6 +80,9 @@ class FunctionalParams:
     Tv: FloatArray  # (q, q)
     static_load: FloatArray  # (q,) N
     rest_map: FloatArray  # (n, q) x0 = M r0
+    # [x'; y; tyre forces] = step_map @ [x; u; d; r; v]: the step's maps above side by
+    # side (zeros elsewhere), one product per step instead of eight small ones.
+    step_map: FloatArray  # (n + p + q, n + m + n + 2q)
     # ----- leaves: actuators ---------------------------------------------------------------
     damper_velocity: FloatArray  # (m, n)
     damping_range: FloatArray  # (2,) N s/m
@@ -173,6 +176,7 @@ def functional_params(config: VehicleConfig) -> FunctionalParams:
         "gains": model.gains, "contact_phase": model.contact_phase,
         "preview_shift": np.exp(1j * np.multiply.outer(model.frequencies, offsets)),
     }  # fmt: skip
+    arrays["step_map"] = step_map(model.Ad, model.Bd, v.C, v.Du, v.Dr, v.tire)
     leaves = {name: np.array(value) for name, value in arrays.items()}
     return FunctionalParams(
         vehicle=c.vehicle, obs_mode=c.obs_mode, actuator=c.actuator,
@@ -184,6 +188,22 @@ def functional_params(config: VehicleConfig) -> FunctionalParams:
         terminate_on_bump_stop=c.terminate_on_bump_stop,
         terminate_on_liftoff=c.terminate_on_liftoff, obs_dim=obs_dim(config), **leaves,
     )  # fmt: skip
+
+
+def step_map(Ad: FloatArray, Bd: FloatArray, C: FloatArray, Du: FloatArray, Dr: FloatArray,
+             tire: Any) -> FloatArray:  # fmt: skip
+    """``[x'; y; f] = M [x; u; d; r; v]``: the next state ``Ad x + Bd u + d``, the outputs
+    ``C x + Du u + Dr r`` and the tyre forces ``Tx x + Th r + Tv v`` as one block matrix."""
+    n, m = Bd.shape
+    p, q = C.shape[0], Dr.shape[1]
+    out = np.zeros((n + p + q, n + m + n + 2 * q))
+    cols = np.cumsum([0, n, m, n, q, q])  # where x, u, d, r, v start
+    blocks = [(0, 0, Ad), (0, 1, Bd), (0, 2, np.eye(n)), (1, 0, C), (1, 1, Du), (1, 3, Dr),
+              (2, 0, tire.Tx), (2, 3, tire.Th), (2, 4, tire.Tv)]  # fmt: skip
+    rows = np.cumsum([0, n, p, q])
+    for i, j, block in blocks:
+        out[rows[i] : rows[i + 1], cols[j] : cols[j + 1]] = block
+    return out
 
 
 def obs_dim(config: VehicleConfig) -> int:

@@ -28,6 +28,11 @@ from gym_suspension.vehicles.registry import VEHICLES
 ENV_NAMES = {name: spec.jax_env_id.split("/")[-1] for name, spec in VEHICLES.items()}
 
 
+def _reset_from_split(key: jax.Array, params: FunctionalParams) -> tuple[jax.Array, EnvState]:
+    """``core.reset`` with the second key of ``split(key)`` (gymnax's auto-reset key)."""
+    return core.reset(jax.random.split(key)[1], params)
+
+
 class SuspensionGymnax(environment.Environment[EnvState, FunctionalParams]):
     """One vehicle's JAX env with gymnax's interface; keyword arguments as ``gym.make``'s
     for the numpy env (bump stops, unilateral tyres and ``param_ranges`` excepted)."""
@@ -48,9 +53,11 @@ class SuspensionGymnax(environment.Environment[EnvState, FunctionalParams]):
         """gymnax's step with its auto-reset, the reset computed only when some episode
         of the batch ends (see :mod:`gym_suspension.functional.lazy_cond`)."""
         params = self.default_params if params is None else params
-        key_step, key_reset = jax.random.split(key)
+        # The keys of split(key): the step's (only the sensors' noise reads it) and, inside
+        # the lazy reset, the reset's; so no split runs at a step that needs neither.
+        key_step = jax.random.split(key)[0] if params.obs_mode == "sensors" else key
         obs, state, reward, done, info = self.step_env(key_step, state, action, params)
-        obs, state = lazy_where(done, core.reset, (obs, state), key_reset, params)
+        obs, state = lazy_where(done, _reset_from_split, (obs, state), key, params)
         return obs, state, reward, done, info
 
     def step_env(self, key: jax.Array, state: EnvState, action: jax.Array,
