@@ -267,7 +267,7 @@ def markdown(doc: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--n-envs", type=int, nargs="+", default=list(DEFAULT_N_ENVS))
+    p.add_argument("--n-envs", type=int, nargs="*", default=list(DEFAULT_N_ENVS))
     p.add_argument("--rollouts", type=int, default=2, help="PPO rollouts per size")
     p.add_argument("--sac-n-envs", type=int, nargs="*", default=list(DEFAULT_SAC_N_ENVS))
     p.add_argument("--sac-steps", type=int, default=6000, help="SAC steps per size")
