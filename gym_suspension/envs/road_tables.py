@@ -77,6 +77,7 @@ class RoadTables:
             P = self.offsets.size * v.n_tracks
             self.preview = np.empty((T, P, n), dtype=np.float32)
         self._work = threading.local()  # each thread's zeroed FFT spectra, kept
+        self._nominal_scenario: VehicleInputs | None = None
         self._pool: ThreadPoolExecutor | None = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -170,13 +171,24 @@ class RoadTables:
     def _add_scenario(self, cars: Any, model: VehicleModel) -> None:
         """Add the scenario's inputs (the same for every car of one model) to ``cars``."""
         config = self.config
-        extra = scenario_inputs(model, config.scenario, config.n_episode_steps + 1, self.offsets)
+        extra = self._scenario_of(model)
         self.disturbance[:, :, cars] += extra.disturbance[:, :, None]
         self.height[:, :, cars] += extra.height[:, :, None].astype(self.height.dtype)
         self.velocity[:, :, cars] += extra.velocity[:, :, None].astype(self.velocity.dtype)
         if self.preview is not None and extra.preview is not None:
             scaled = extra.preview.reshape(extra.preview.shape[0], -1) / config.road_rms
             self.preview[:, :, cars] += scaled[:, :, None].astype(np.float32)
+
+    def _scenario_of(self, model: VehicleModel) -> VehicleInputs:
+        """The scenario's inputs on ``model``: computed once for the nominal model (every
+        block and every reset reuses them), afresh for a car's own drawn model."""
+        config = self.config
+        if model is config.vehicle_model and self._nominal_scenario is not None:
+            return self._nominal_scenario
+        extra = scenario_inputs(model, config.scenario, config.n_episode_steps + 1, self.offsets)
+        if model is config.vehicle_model:
+            self._nominal_scenario = extra  # the same arrays if two threads race here
+        return extra
 
     def _columns(self, cars: slice) -> VehicleInputs:
         """The tables' (time-first) views of the columns ``cars``."""
