@@ -76,7 +76,7 @@ from baselines.riccati import (
     solve_stein,
 )
 from gym_suspension.physics.discrete import VehicleModel
-from gym_suspension.physics.quarter_dynamics import exosystem_transition, harmonic_input_gains
+from gym_suspension.physics.exact import exosystem_transition, harmonic_input_gains
 from gym_suspension.vehicles.description import LinearVehicle, TireForce
 
 FloatArray = npt.NDArray[np.float64]

@@ -60,7 +60,7 @@ from baselines.kalman import (
 from baselines.vehicle_control import discrete_full_information, vehicle_exosystem
 from baselines.vehicle_policies import VehiclePolicy
 from gym_suspension.envs.config import VehicleConfig
-from gym_suspension.physics.quarter_dynamics import exosystem_transition
+from gym_suspension.physics.exact import exosystem_transition
 
 FloatArray = npt.NDArray[np.float64]
 

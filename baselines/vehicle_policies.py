@@ -54,7 +54,7 @@ from baselines.vehicle_control import (
 )
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.observations import observation_space
-from gym_suspension.envs.quarter_config import OBS_MODES
+from gym_suspension.envs.options import OBS_MODES
 from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]

@@ -360,10 +360,10 @@ def baselines(quick: bool) -> dict[str, float] | None:
         from baselines import lq, lq_discrete
     except ImportError:
         return None
-    from gym_suspension.envs.quarter_config import make_config
+    from gym_suspension.envs.quarter_config import make_quarter_config
     from gym_suspension.road.random_phase import RoadProfile
 
-    config = make_config({})
+    config = make_quarter_config({})
     m = config.model
     G, F = RoadProfile.random(np.random.default_rng(0)).exosystem()
     repeats = 3 if quick else 10

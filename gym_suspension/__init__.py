@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.options import SuspensionConfig
 from gym_suspension.envs.quarter_config import EnvConfig
 from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.functional.registration import register_jax_envs
-from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.vehicles.full import FullCarParams
 from gym_suspension.vehicles.half import HalfCarParams
@@ -66,6 +68,8 @@ __all__ = [
     "QuarterCarEnv",
     "QuarterCarParams",
     "RoadProfile",
+    "SuspensionConfig",
     "TrackedVehicleParams",
+    "VehicleConfig",
     "__version__",
 ]

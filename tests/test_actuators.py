@@ -21,8 +21,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import gym_suspension  # noqa: F401  (registers the env ids)
 from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
 from gym_suspension.envs.config import make_vehicle_config
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel, draw_track_phases, vehicle_inputs
-from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.road.random_phase import harmonic_amplitudes, harmonic_frequencies
 from gym_suspension.vehicles import full_car, half_car, tracked_vehicle
 from gym_suspension.vehicles.actuators import lag_state_name, with_actuator_lag

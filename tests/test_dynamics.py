@@ -8,15 +8,17 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel
-from gym_suspension.physics.quarter_dynamics import (
-    CostWeights,
-    continuous_matrices,
-    cost_matrices,
+from gym_suspension.physics.exact import (
     discretize,
     exosystem_input_matrix,
     exosystem_transition,
     harmonic_input_gains,
+)
+from gym_suspension.physics.quarter_dynamics import (
+    continuous_matrices,
+    cost_matrices,
     open_loop_poles,
     output_matrices,
     tire_force,

@@ -21,8 +21,10 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_suspension
 from gym_suspension import QuarterCarEnv
+from gym_suspension.envs.options import SuspensionConfig
 from gym_suspension.envs.quarter_config import EnvConfig
-from gym_suspension.physics.quarter_dynamics import CostWeights, cost_matrices
+from gym_suspension.physics.cost import CostWeights
+from gym_suspension.physics.quarter_dynamics import cost_matrices
 from gym_suspension.road.random_phase import ISO8608_CLASSES, PAPER_GRADES, RoadProfile
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
@@ -982,7 +984,7 @@ def test_read_only_config_attributes():
             setattr(u, name, value)
         assert getattr(u, name) == value
     assert u.cost_weights == CostWeights()
-    assert isinstance(u.config, EnvConfig)
+    assert isinstance(u.config, SuspensionConfig)
     for name in EnvConfig.__dataclass_fields__:
         assert getattr(u, name) == getattr(u.config, name)
         with pytest.raises(AttributeError):

@@ -195,9 +195,9 @@ def test_cli_bad_arguments_exit_nonzero_with_a_message(tmp_path: Path) -> None:
 
 def test_theorem1_report_flags_existence_and_the_finite_horizon_limit() -> None:
     from baselines.evaluation.quarter import theorem1_report
-    from gym_suspension.envs.quarter_config import make_config
+    from gym_suspension.envs.quarter_config import make_quarter_config
 
-    report = theorem1_report(make_config({}), alphas=(0.0, 1.0, 3.0))
+    report = theorem1_report(make_quarter_config({}), alphas=(0.0, 1.0, 3.0))
     for key, entry in report.items():
         alpha = float(key.split("=")[1])
         assert entry["exists"] is True

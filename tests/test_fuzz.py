@@ -41,10 +41,10 @@ from hypothesis import strategies as st
 import gym_suspension  # noqa: F401  (registers the envs)
 from gym_suspension.envs.config import ACTUATOR_MODELS, TRACK_COHERENCES, VehicleConfig
 from gym_suspension.envs.env import CONFIG_FIELDS
-from gym_suspension.envs.quarter_config import OBS_MODES
+from gym_suspension.envs.options import OBS_MODES
 from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
-from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.road.random_phase import ROAD_STANDARDS, RoadProfile, road_classes
 from gym_suspension.vehicles.elements import TIRE_CONTACTS
 from gym_suspension.vehicles.registry import VEHICLES

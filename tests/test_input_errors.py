@@ -16,7 +16,7 @@ import pytest
 
 from gym_suspension.envs.checks import NUM_ENVS_LIMIT, X0_LIMIT
 from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
-from gym_suspension.envs.quarter_config import MAX_FORCE_LIMIT, REWARD_SCALE_LIMIT
+from gym_suspension.envs.options import MAX_FORCE_LIMIT, REWARD_SCALE_LIMIT
 from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv
 from gym_suspension.envs.vector import (
@@ -25,7 +25,7 @@ from gym_suspension.envs.vector import (
     TrackedVehicleVectorEnv,
 )
 from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
-from gym_suspension.physics.quarter_dynamics import WEIGHT_LIMIT, CostWeights
+from gym_suspension.physics.cost import WEIGHT_LIMIT, CostWeights
 from gym_suspension.vehicles.actuators import TIME_CONSTANT_RANGE
 from gym_suspension.vehicles.elements import BUMP_STOP_STIFFNESS_LIMIT
 from gym_suspension.vehicles.full import FullCarParams

@@ -23,7 +23,7 @@ from gym_suspension.vehicles.elements import (
     wheel_force_columns,
 )
 from gym_suspension.vehicles.full import full_car_mechanics
-from gym_suspension.vehicles.quarter_params import GRAVITY
+from gym_suspension.vehicles.mechanics import GRAVITY
 from gym_suspension.vehicles.tracked import tracked_mechanics
 
 ROUGH = {"road_class": "E", "speed": 30.0, "rattle_space": 0.02}

@@ -36,7 +36,7 @@ from baselines.policies import (
     LQRPolicy,
     PassivePolicy,
 )
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 
 ROAD_SEEDS = (101, 102)
 NOISE = (0.05, 5e-4)
@@ -88,11 +88,11 @@ def test_declared_obs_modes() -> None:
 @pytest.mark.parametrize("mode", ["state", "preview", "full"])
 def test_wrong_obs_mode_is_rejected_naming_it(mode: str) -> None:
     with pytest.raises(ValueError, match=f"obs_mode={mode!r}"):
-        SensorLQGPolicy(make_config({"obs_mode": mode}))
+        SensorLQGPolicy(make_quarter_config({"obs_mode": mode}))
 
 
 def test_invalid_options() -> None:
-    config = make_config({"obs_mode": "sensors"})
+    config = make_quarter_config({"obs_mode": "sensors"})
     for tau in (0.0, -1.0, float("inf"), float("nan")):
         with pytest.raises(ValueError, match="road_time_constant"):
             SensorLQGPolicy(config, road_time_constant=tau)
@@ -123,7 +123,7 @@ def test_predict_shapes(lqg: SensorLQGPolicy) -> None:
 
 def test_filter_riccati_matches_scipy() -> None:
     """The doubling solution equals scipy's dense DARE on a small augmented model."""
-    config = make_config({"obs_mode": "sensors", "n_harmonics": 6})
+    config = make_quarter_config({"obs_mode": "sensors", "n_harmonics": 6})
     policy = SensorLQGPolicy(config)
     m = config.model
     n = 4 + 2 * config.n_harmonics

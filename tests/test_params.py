@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from gym_suspension.vehicles.quarter_params import GRAVITY, QuarterCarParams
+from gym_suspension.vehicles.mechanics import GRAVITY
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 TABLE_2 = {
     "ms": 972.2,

@@ -28,7 +28,8 @@ from baselines.policies import (
     optimal_plan,
     preview_velocity_map,
 )
-from gym_suspension.envs.quarter_config import OBS_MODES, make_config
+from gym_suspension.envs.options import OBS_MODES
+from gym_suspension.envs.quarter_config import make_quarter_config
 
 ROAD_SEEDS = (101, 102)
 """Paired roads of the default env on which every baseline is compared."""
@@ -58,18 +59,18 @@ CONFIG_POLICIES = (PassivePolicy, SkyhookPolicy, LQRPolicy, FullInformationPolic
     ids=lambda v: v.__name__ if isinstance(v, type) else v,
 )
 def test_wrong_obs_mode_is_rejected_naming_it(cls: type[BaselinePolicy], mode: str) -> None:
-    config = make_config({"obs_mode": mode})
+    config = make_quarter_config({"obs_mode": mode})
     with pytest.raises(ValueError, match=f"obs_mode={mode!r}"):
         cls(config)
 
 
 def test_wrong_obs_mode_examples_from_the_contract() -> None:
     with pytest.raises(ValueError, match="obs_mode='state'"):
-        FullInformationPolicy(make_config({"obs_mode": "state"}))
+        FullInformationPolicy(make_quarter_config({"obs_mode": "state"}))
     with pytest.raises(ValueError, match="obs_mode='full'"):
-        PreviewPolicy(make_config({"obs_mode": "full"}))
+        PreviewPolicy(make_quarter_config({"obs_mode": "full"}))
     with pytest.raises(ValueError, match="obs_mode='sensors'"):
-        SkyhookPolicy(make_config({"obs_mode": "sensors"}))
+        SkyhookPolicy(make_quarter_config({"obs_mode": "sensors"}))
 
 
 @pytest.mark.parametrize("cls", [PassivePolicy, SkyhookPolicy, LQRPolicy, PreviewPolicy])
@@ -87,8 +88,8 @@ def test_gym_env_instead_of_config_is_a_type_error() -> None:
 
 
 def test_invalid_design_options() -> None:
-    state = make_config({})
-    full = make_config({"obs_mode": "full"})
+    state = make_quarter_config({})
+    full = make_quarter_config({"obs_mode": "full"})
     with pytest.raises(ValueError, match="form"):
         FullInformationPolicy(full, form="bogus")
     with pytest.raises(ValueError, match="alpha"):
@@ -163,7 +164,7 @@ def test_predict_batch_shapes_and_clipping(policy_case: tuple[Any, Any]) -> None
 @pytest.mark.parametrize("shape", [(3,), (2, 3), (5,), (2, 2, 4), ()])
 def test_predict_wrong_shape_is_a_value_error(shape: tuple[int, ...]) -> None:
     for mode, build in (("state", LQRPolicy), ("full", FullInformationPolicy)):
-        policy = build(make_config({"obs_mode": mode}))
+        policy = build(make_quarter_config({"obs_mode": mode}))
         dim = 4 if mode == "state" else 4 + 2 * policy.config.n_harmonics  # the layouts
         if shape and shape[-1] == dim and len(shape) <= 2:
             continue
@@ -172,7 +173,7 @@ def test_predict_wrong_shape_is_a_value_error(shape: tuple[int, ...]) -> None:
 
 
 def test_predict_wrong_mode_observation_is_a_value_error() -> None:
-    policy = PreviewPolicy(make_config({"obs_mode": "preview"}))
+    policy = PreviewPolicy(make_quarter_config({"obs_mode": "preview"}))
     state_obs = np.zeros(4, dtype=np.float32)
     with pytest.raises(ValueError, match="obs_mode='preview'"):
         policy.predict(state_obs)
@@ -413,12 +414,12 @@ def test_harmonic_average_cost_of_lqr_matches_a_long_run_from_rest() -> None:
 
 @pytest.mark.parametrize("K", [[0.0, 0.0, -1e4, 0.0], [0.0, 0.0, 1e6, 0.0], [1e7, 0.0, 0.0, 0.0]])
 def test_harmonic_average_cost_is_infinite_for_unstable_gains(K: list[float]) -> None:
-    config = make_config({})
+    config = make_quarter_config({})
     assert harmonic_average_cost(config.model, np.array([K]), config.amplitudes) == float("inf")
 
 
 def test_skyhook_damping_minimises_the_harmonic_cost() -> None:
-    config = make_config({})
+    config = make_quarter_config({})
     c = SkyhookPolicy(config).damping
     m, a = config.model, config.amplitudes
 
@@ -450,12 +451,12 @@ def _check_velocity_map(config: Any, a: float, b: float) -> None:
     ],
 )
 def test_preview_velocity_map_examples(kwargs: dict[str, Any]) -> None:
-    config = make_config({"obs_mode": "preview", **kwargs})
+    config = make_quarter_config({"obs_mode": "preview", **kwargs})
     _check_velocity_map(config, a=0.013, b=-0.27)
 
 
 def test_preview_velocity_map_default_shape() -> None:
-    config = make_config({"obs_mode": "preview"})
+    config = make_quarter_config({"obs_mode": "preview"})
     assert preview_velocity_map(config).shape == (100, 21)
 
 
@@ -475,7 +476,7 @@ def test_preview_velocity_map_is_exact_on_linear_roads(
     # Keep clear of integer step counts, where floor() is decided by rounding.
     if abs(steps - round(steps)) < 1e-6:
         return
-    config = make_config(
+    config = make_quarter_config(
         {
             "obs_mode": "preview",
             "preview_distance": distance,

@@ -12,9 +12,9 @@ import pytest
 import scipy.integrate
 
 import gym_suspension
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.profile_inputs import scenario_inputs
-from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.road import scenarios as sc
 from gym_suspension.road.spec import parse_road
 from gym_suspension.vehicles import HalfCarParams, QuarterCarParams, half_car, quarter_car

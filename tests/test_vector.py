@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode
 import gym_suspension  # noqa: F401  (registers the env)
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.observations import ObservationInputs, observe
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config, quarter_model
 from gym_suspension.envs.quarter_env import QuarterCarEnv
 from gym_suspension.envs.quarter_vector import INFO_KEYS, QuarterCarVectorEnv
 from gym_suspension.physics.discrete import vehicle_inputs
@@ -36,7 +36,7 @@ MODES = {
 }
 RANDOMISED = {"param_ranges": {"ms": (800.0, 1100.0), "kt": (9e4, 1.1e5)}}
 FLOAT_INFO = [k for k in INFO_KEYS if k not in ("bump_stop", "tire_liftoff")]
-_CONFIG = make_config({})
+_CONFIG = make_quarter_config({})
 _RMS = _CONFIG.passive_rms
 ABS_SCALE = {
     "susp_defl": _RMS[0],
@@ -391,7 +391,7 @@ def test_batched_inputs_and_observation_helpers() -> None:
     rng = np.random.default_rng(0)
     np.testing.assert_array_equal(observe(config, x, inputs, rng), expected)
     sensors = make_vehicle_config({"obs_mode": "sensors"}, "test", "quarter")
-    C, Du = sensors.model.C, sensors.model.Du  # v1's DiscreteModel of the same car
+    C, Du = quarter_model(sensors).C, quarter_model(sensors).Du  # v0's model of the same car
     acc = (C[0] @ x + Du[0] * u[0]) / sensors.passive_rms[4]
     defl = x[0] / sensors.passive_rms[0]
     expected = np.clip(np.stack([acc, defl], axis=1), -50, 50).astype(np.float32)

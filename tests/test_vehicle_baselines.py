@@ -34,8 +34,8 @@ from baselines.vehicle_policies import (
 )
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.env import VehicleEnv
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel, vehicle_inputs
-from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.vehicles import quarter_car
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
 

@@ -16,10 +16,10 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.env import VehicleEnv
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 from gym_suspension.envs.quarter_env import QuarterCarEnv
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel, draw_track_phases, vehicle_inputs
-from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.physics.quarter_model import episode_inputs
 from gym_suspension.physics.step import vehicle_step
 from gym_suspension.road.random_phase import harmonic_amplitudes, harmonic_frequencies
@@ -34,7 +34,7 @@ class QuarterVehicleEnv(VehicleEnv):
 
 
 def quarter_model(**kwargs):
-    config = make_config(kwargs)
+    config = make_quarter_config(kwargs)
     vm = VehicleModel.build(
         quarter_car(config.params), config.dt, config.cost_weights, config.frequencies, config.speed
     )
@@ -70,7 +70,7 @@ def test_quarter_episode_inputs_bit_for_bit(batch, single_precision) -> None:
 
 def test_quarter_passive_rms_matches_v1() -> None:
     config = make_vehicle_config({}, "test", "quarter")
-    v1 = make_config({}).passive_rms
+    v1 = make_quarter_config({}).passive_rms
     rms = config.vehicle_rms
     np.testing.assert_allclose(rms["states"], v1[:4], rtol=1e-13)
     np.testing.assert_allclose(rms["outputs"][0], v1[4], rtol=1e-13)

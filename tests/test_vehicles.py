@@ -27,8 +27,8 @@ from gym_suspension.vehicles import (
 )
 from gym_suspension.vehicles.full import full_car_mechanics
 from gym_suspension.vehicles.half import half_car_mechanics
-from gym_suspension.vehicles.mechanics import Station, assemble
-from gym_suspension.vehicles.quarter_params import GRAVITY, QuarterCarParams
+from gym_suspension.vehicles.mechanics import GRAVITY, Station, assemble
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 from gym_suspension.vehicles.tracked import tracked_mechanics
 
 # An asymmetric variant of each vehicle, so that a swapped index or sign cannot hide

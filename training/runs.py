@@ -33,7 +33,7 @@ from baselines.evaluation.options import parse_env_items, road_kwargs
 from baselines.evaluation.quarter import evaluate_controllers
 from gym_suspension import ENV_ID
 from gym_suspension.envs.config import make_vehicle_config
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 from training.agents import AgentPolicy, algorithm_class
 from training.presets import (
     TRAINABLE_ALGORITHMS,
@@ -113,7 +113,7 @@ def plan_run(args: Any) -> RunPlan:
     preset = _preset_with_overrides(args, algo, vehicle)
     # Every env option checked now, by the env's own configuration.
     if vehicle is None:
-        make_config({**env_kwargs, "obs_mode": args.obs_mode})
+        make_quarter_config({**env_kwargs, "obs_mode": args.obs_mode})
     else:
         make_vehicle_config({**env_kwargs, "obs_mode": args.obs_mode}, "--env", vehicle)
     total, n_envs, threads, final = _checked_counts(args, preset)

@@ -45,7 +45,7 @@ from baselines.evaluation.paper import PAPER_SETTING, write_paper_report
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import markdown_table, write_report
 from gym_suspension import ENV_ID
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 
 FAMILY_OPTIONS = ("--env", "--start")
 """Options only the family's evaluation takes: given for the quarter car, it runs there."""
@@ -258,7 +258,7 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, key) is not None:
             env_kwargs[key] = getattr(args, key)
     try:
-        make_config(env_kwargs)
+        make_quarter_config(env_kwargs)
     except (TypeError, ValueError) as e:
         raise SystemExit(f"invalid environment option: {e}") from e
     return env_kwargs

@@ -19,7 +19,7 @@ from baselines.evaluation.metrics import summarize
 from baselines.evaluation.paper import PAPER_LABELS, PAPER_SET
 from baselines.evaluation.quarter import evaluate_controllers
 from gym_suspension import comfort
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 
 CONTROLLER_STYLES: dict[str, dict[str, str]] = {
     "passive": {"color": "0.45", "linestyle": "--"},
@@ -110,7 +110,7 @@ def write_all(
     paths.update(paper_figures(paper, out))
     first = {name: runs[0] for name, runs in trajectories.items() if runs}
     if first:
-        paths["psd_body_acc"] = str(psd_figure(first, make_config(env_kwargs).dt, out))
+        paths["psd_body_acc"] = str(psd_figure(first, make_quarter_config(env_kwargs).dt, out))
     sweep = robustness_sweep(env_kwargs, quick=quick, progress=progress)
     document["robustness"] = sweep
     paths["robustness_ms"] = str(robustness_figure(sweep, out))
@@ -196,7 +196,7 @@ def robustness_sweep(
     seeds = [EVAL_SEED_BASE] if quick else [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
     available = baseline_controllers()
     controllers = {n: available[n] for n in ROBUSTNESS_SET}
-    nominal = make_config(env_kwargs).params
+    nominal = make_quarter_config(env_kwargs).params
     results: dict[str, Any] = {"ms_factor": factors, "controllers": {}}
     for factor in factors:
         kwargs = dict(env_kwargs)

@@ -16,7 +16,7 @@ from typing import Any
 
 from baselines.evaluation.common import ControllerSpec
 from baselines.evaluation.user_policy import POLICY_FORMS, load_policy, policy_controller
-from gym_suspension.envs.quarter_config import OBS_MODES
+from gym_suspension.envs.options import OBS_MODES
 
 PROG = "python -m baselines.evaluate"
 """The command both evaluations answer to (``python -m training.evaluate`` names its own)."""

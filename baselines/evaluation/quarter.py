@@ -25,7 +25,7 @@ from baselines.evaluation.common import (
 from baselines.evaluation.metrics import episode_metrics, summarize, with_metric
 from baselines.evaluation.rollout import Trajectory, make_env, rollout
 from gym_suspension import ENV_ID
-from gym_suspension.envs.quarter_config import make_config
+from gym_suspension.envs.quarter_config import make_quarter_config
 
 
 def evaluate_controllers(
@@ -119,7 +119,7 @@ def run_evaluation(
     env_kwargs = resolve_params(ENV_ID, env_kwargs or {})
     env_kwargs.pop("obs_mode", None)
     seeds = road_seeds_of(episodes, seed_base, road_seeds)
-    config = make_config(env_kwargs)  # validates before any rollout
+    config = make_quarter_config(env_kwargs)  # validates before any rollout
     start = time.perf_counter()
     constrained = constrained_yardstick(env_kwargs, seeds)
     if constrained is not None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import reprlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -13,6 +12,7 @@ from gymnasium.vector import AutoresetMode
 
 from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.road.tracks import TrackRoads
+from gym_suspension.validation import short_repr
 
 FloatArray = npt.NDArray[np.float64]
 RESET_OPTIONS = ("x0", "road", "road_seed", "reset_mask")
@@ -41,17 +41,6 @@ NUM_ENVS_LIMIT = 2**20
 defaults (2000 steps) one car's road tables take 0.25-0.7 MB (quarter to tracked vehicle),
 so 2**20 cars already need 250-700 GB; a larger number can only fail in numpy's
 allocations, with a MemoryError that names no argument."""
-
-_SHORT = reprlib.Repr()
-_SHORT.maxlist = _SHORT.maxtuple = 6
-_SHORT.maxstring = _SHORT.maxother = 60
-
-
-def short_repr(value: Any) -> str:
-    """A repr of ``value`` for an error message: an array as its shape, others cut short."""
-    if isinstance(value, np.ndarray) and value.size > 6:
-        return f"array of shape {value.shape}"
-    return _SHORT.repr(value)
 
 
 def check_x0(value: Any, n_states: int, num_envs: int | None = None) -> FloatArray:

@@ -1,7 +1,8 @@
 """Validated configuration of an environment of any vehicle of the family.
 
-:class:`VehicleConfig` takes every option of the quarter car's :class:`EnvConfig` (same
-names, units and checks) and adds what more vehicles need: which ``vehicle``, its own
+:class:`VehicleConfig` takes every option the envs share
+(:class:`~gym_suspension.envs.options.SuspensionConfig`: the same names, units and checks
+for every env) and adds what the family's vehicles need: which ``vehicle``, its own
 parameter set, a force limit per actuator, ``track_coherence`` for two-track vehicles and
 the actuator model (``actuator``, ``actuator_time_constant``; see
 :mod:`gym_suspension.vehicles.actuators`).
@@ -17,11 +18,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.envs.checks import short_repr
-from gym_suspension.envs.quarter_config import EnvConfig, force_limit, make_config
+from gym_suspension.envs.options import SuspensionConfig, force_limit, make_config
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.piecewise import PiecewiseVehicle
 from gym_suspension.road.spec import parse_road
+from gym_suspension.validation import real_number, short_repr
 from gym_suspension.vehicles.actuators import (
     ACTUATORS,
     DEFAULT_TIME_CONSTANT,
@@ -35,7 +36,6 @@ from gym_suspension.vehicles.elements import (
     check_bump_stop_stiffness,
     station_stiffness,
 )
-from gym_suspension.vehicles.quarter_params import real_number
 from gym_suspension.vehicles.registry import VEHICLES, vehicle_spec
 from gym_suspension.vehicles.semi_active import (
     DAMPER_FIELDS,
@@ -63,12 +63,12 @@ below the floor."""
 
 
 @dataclass(frozen=True)
-class VehicleConfig(EnvConfig):
-    """All options of a vehicle's environment; see :class:`EnvConfig` for the shared ones.
+class VehicleConfig(SuspensionConfig):
+    """All options of a vehicle's environment; :class:`SuspensionConfig` has the shared ones.
 
     ``vehicle`` is fixed by the env id (not a keyword argument). ``params`` defaults to the
     vehicle's published set; ``max_force`` is one limit (N) for every actuator or one per
-    actuator, each in (0, :data:`~gym_suspension.envs.quarter_config.MAX_FORCE_LIMIT`] (1e7 N);
+    actuator, each in (0, :data:`~gym_suspension.envs.options.MAX_FORCE_LIMIT`] (1e7 N);
     ``track_coherence`` (two-track vehicles only) is 0 for independent left and right
     tracks or 1 for identical ones.
 
@@ -110,7 +110,7 @@ class VehicleConfig(EnvConfig):
     """
 
     params: Any = None
-    max_force: Any = EnvConfig.max_force
+    max_force: Any = SuspensionConfig.max_force
     vehicle: str = "half"
     track_coherence: float | None = None
     actuator: str = "ideal"
@@ -435,7 +435,7 @@ class VehicleConfig(EnvConfig):
         return states
 
     @cached_property
-    def passive_rms(self) -> FloatArray:  # type: ignore[override]
+    def passive_rms(self) -> FloatArray:
         """(n + m,) passive RMS of the states (the state observation's units), then of the
         vertical body acceleration above each actuator (the sensors mode's): for the
         quarter car v1's ``[x1, x2, x3, x4, body_acc]``."""

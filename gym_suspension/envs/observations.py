@@ -13,7 +13,7 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from gym_suspension.envs.config import VehicleConfig
-from gym_suspension.envs.quarter_config import OBS_LIMIT
+from gym_suspension.envs.options import OBS_LIMIT
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,13 +1,14 @@
-"""Validated configuration of a quarter-car environment, shared by the single and vector env.
+"""Configuration of ``QuarterCar-v0``: the shared options with the quarter car's parameters.
 
 Every keyword argument of ``gym.make("gym_suspension/QuarterCar-v0", ...)`` is a field of
-:class:`EnvConfig`; it checks them once and derives everything an episode needs.
+:class:`EnvConfig` (the shared :class:`~gym_suspension.envs.options.SuspensionConfig` with
+``params`` a :class:`~gym_suspension.vehicles.quarter_params.QuarterCarParams`); it checks
+them once and derives everything an episode needs, the quarter car's
+:class:`~gym_suspension.physics.quarter_model.DiscreteModel` among them.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -16,341 +17,45 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.physics.quarter_dynamics import CostWeights
+from gym_suspension.envs.options import SuspensionConfig, make_config
 from gym_suspension.physics.quarter_model import DiscreteModel
-from gym_suspension.road.random_phase import (
-    ROAD_STANDARDS,
-    harmonic_amplitudes,
-    harmonic_frequencies,
-    road_classes,
-)
-from gym_suspension.vehicles.quarter_params import QuarterCarParams, real_number
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
 
-OBS_MODES = ("state", "preview", "full", "sensors")
-OBS_LIMIT = 50.0
-"""Observations of ``state``, ``preview`` and ``sensors`` are clipped to +/- this bound."""
-
-DEFAULT_MAX_FORCE = 2000.0
-"""Default actuator limit (N). On paper grade D roads at 20 m/s the clairvoyant optimum
-peaks near 600 N and every analytic baseline below 1000 N, so none saturates there, while
-the action keeps a useful resolution for learning agents."""
-
-MAX_FORCE_LIMIT = 1e7
-"""Largest ``max_force`` taken (N), per actuator: 1000 tonnes-force, thousands of times any
-suspension actuator's force, so never a physical limit; with it the cost's squares stay
-finite (in float32 too) however long the force is applied."""
-
-OBS_MODE_OPTIONS = {
-    "sensor_noise": "sensors",
-    "preview_distance": "preview",
-    "preview_points": "preview",
-}
-"""The options that only one observation mode reads; elsewhere they must keep their
-defaults (a value given there would have no effect)."""
-
-
-def force_limit(label: str, value: Any) -> float:
-    """``value`` as a force limit in (0, MAX_FORCE_LIMIT] N, or an error naming ``label``.
-
-    A 0-d array is one number (what ``np.asarray`` or a numpy reduction gives).
-    """
-    if isinstance(value, np.ndarray) and value.ndim == 0:
-        value = value[()]
-    limit = real_number(label, value, low=0.0)
-    if limit > MAX_FORCE_LIMIT:
-        raise ValueError(
-            f"{label} must be <= 1e7 N (far above any suspension actuator; the bound keeps "
-            f"the cost finite), got {value!r}"
-        )
-    return limit
-
-
-REWARD_SCALE_LIMIT = 1e4
-"""Largest ``reward_scale`` taken: 1000 times the default. With every other option inside
-its range (x0 and max_force <= 1e7, weights <= :data:`~gym_suspension.physics.quarter_dynamics.
-WEIGHT_LIMIT`, bump stops <= 1e8 N/m) a stage cost stays below ~1e33, so a reward stays
-below ~1e37: finite in float32 too (an RL library's reward buffer)."""
-
-SIZE_LIMITS = {"n_harmonics": 20_000, "preview_points": 1_000}
-"""Largest road harmonics and preview intervals taken: 100 and 50 times the defaults, far
-finer than any road spectrum or preview needs, small enough that the per-harmonic and
-per-point tables fit in memory."""
-
-MAX_EPISODE_STEPS = 10_000_000
-"""Longest episode taken (steps, ``road_length / (speed dt)``): every per-step road table of
-an episode is built at reset."""
-
-PREVIEW_DISTANCE_LIMIT = 1e4
-"""Largest ``preview_distance`` taken (m): 10 km, 500 times the default."""
-
-
-def _integer(name: str, value: Any, *, low: int, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ValueError(f"{name} must be <= {high}, got {value!r}")
-    return int(value)
-
-
-def _flag(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be a bool, got {type(value).__name__} {value!r}")
-    return bool(value)
-
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """All options of the quarter-car environment; defaults reproduce the paper's Section 4.
+class EnvConfig(SuspensionConfig):
+    """All options of ``QuarterCar-v0``; defaults reproduce the paper's Section 4.
 
     See the environment docstring for the meaning and units of each field.
     """
 
     params: QuarterCarParams = field(default_factory=QuarterCarParams)
-    road_standard: str = "paper"
-    road_class: str = "D"
-    speed: float = 20.0
-    road_length: float = 400.0
-    n_harmonics: int = 200
-    dt: float = 0.01
-    max_force: float = DEFAULT_MAX_FORCE
-    obs_mode: str = "state"
-    cost_weights: CostWeights = field(default_factory=CostWeights)
-    reward_scale: float = 10.0
-    preview_distance: float = 20.0
-    preview_points: int = 20
-    sensor_noise: tuple[float, float] = (0.0, 0.0)
-    param_ranges: Mapping[str, tuple[float, float]] | None = None
-    rattle_space: float = 0.08
-    terminate_on_bump_stop: bool = False
-    terminate_on_liftoff: bool = False
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        self._check_params()
-        self._check_road_options()
-        self._check_episode_length()
-        self._check_max_force()
-        if self.obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
-        self._check_cost_options()
-        self._check_preview_options()
-        self._check_sensor_noise()
-        self._check_obs_mode_options()
-        set_(self, "param_ranges", self._checked_ranges(self.param_ranges))
-        set_(self, "rattle_space", real_number("rattle_space", self.rattle_space, low=0.0))
-        for name in ("terminate_on_bump_stop", "terminate_on_liftoff"):
-            set_(self, name, _flag(name, getattr(self, name)))
-
-    def _check_road_options(self) -> None:
-        """Check the road (standard, class, harmonics), the speed and the time step."""
-        set_ = object.__setattr__
-        if self.road_standard not in ROAD_STANDARDS:
-            raise ValueError(
-                f"road_standard must be one of {ROAD_STANDARDS}, got {self.road_standard!r}"
-            )
-        road_classes(self.road_standard)  # validated together with road_class below
-        if self.road_class not in road_classes(self.road_standard):
-            raise ValueError(
-                f"road_class for road_standard={self.road_standard!r} must be one of "
-                f"{road_classes(self.road_standard)}, got {self.road_class!r}"
-            )
-        set_(self, "speed", real_number("speed", self.speed, low=0.0))
-        if self.speed > 100.0:
-            raise ValueError(f"speed must be <= 100 m/s, got {self.speed!r}")
-        set_(self, "road_length", real_number("road_length", self.road_length, low=0.0))
-        n_harmonics = _integer(
-            "n_harmonics", self.n_harmonics, low=1, high=SIZE_LIMITS["n_harmonics"]
-        )
-        set_(self, "n_harmonics", n_harmonics)
-        set_(self, "dt", real_number("dt", self.dt, low=0.0))
-        if self.dt > 0.1:
-            raise ValueError(f"dt must be <= 0.1 s, got {self.dt!r}")
-
-    def _check_cost_options(self) -> None:
-        """Check the cost weights (a CostWeights or a dict of its fields) and the reward scale."""
-        set_ = object.__setattr__
-        weights = self.cost_weights
-        if isinstance(weights, Mapping):
-            allowed = [f.name for f in dataclasses.fields(CostWeights)]
-            unknown = sorted(set(weights) - set(allowed))
-            if unknown:
-                raise ValueError(f"unknown cost_weights key(s) {unknown}; allowed: {allowed}")
-            weights = CostWeights(**weights)
-        if not isinstance(weights, CostWeights):
-            raise TypeError(f"cost_weights must be a CostWeights or a dict, got {weights!r}")
-        set_(self, "cost_weights", weights)
-        set_(self, "reward_scale", real_number("reward_scale", self.reward_scale, low=0.0))
-        if self.reward_scale > REWARD_SCALE_LIMIT:
-            raise ValueError(
-                f"reward_scale must be <= 1e4 (the bound keeps the reward finite), got "
-                f"{self.reward_scale!r}"
-            )
-
-    def _check_preview_options(self) -> None:
-        """Check the preview distance and number of preview intervals."""
-        set_ = object.__setattr__
-        set_(
-            self,
-            "preview_distance",
-            real_number("preview_distance", self.preview_distance, low=0.0),
-        )
-        if self.preview_distance > PREVIEW_DISTANCE_LIMIT:
-            raise ValueError(f"preview_distance must be <= 1e4 m, got {self.preview_distance!r}")
-        points = _integer("preview_points", self.preview_points, low=1,
-                          high=SIZE_LIMITS["preview_points"])  # fmt: skip
-        set_(self, "preview_points", points)
-
-    def _check_sensor_noise(self) -> None:
-        """Check the sensor noise: one std for both readings or a pair, each >= 0."""
-        noise = self.sensor_noise
-        if isinstance(noise, (int, float)) and not isinstance(noise, bool):
-            noise = (noise, noise)
-        if not isinstance(noise, (tuple, list)) or len(noise) != 2:
-            raise TypeError(
-                "sensor_noise must be a pair (body_acc std in m/s^2, susp_defl std in m), "
-                f"got {self.sensor_noise!r}"
-            )
-        noise = tuple(real_number("sensor_noise", v, low=0.0, strict=False) for v in noise)
-        object.__setattr__(self, "sensor_noise", noise)
-
-    def _check_episode_length(self) -> None:
-        """One pass over the road, ``road_length / (speed dt)``, is 1 to 1e7 steps."""
-        per_step = self.speed * self.dt  # m; 0.0 when a tiny speed and dt underflow
-        steps = self.road_length / per_step if per_step > 0.0 else math.inf
-        ratio = f"{self.road_length!r} / ({self.speed!r} * {self.dt!r})"
-        given = f"road_length / (speed * dt) = {ratio}"
-        if steps < 1.0:
-            raise ValueError(f"road_length / (speed * dt) must be >= 1 step, got {ratio}")
-        # The float test first: n_episode_steps cannot round an infinite count.
-        if steps > 2.0 * MAX_EPISODE_STEPS or self.n_episode_steps > MAX_EPISODE_STEPS:
-            raise ValueError(
-                f"an episode of {steps:.4g} steps ({given}) is too long (at most 1e7 steps); "
-                "shorten road_length or increase speed or dt"
-            )
 
     def _check_params(self) -> None:
         if not isinstance(self.params, QuarterCarParams):
             raise TypeError(f"params must be a QuarterCarParams, got {self.params!r}")
 
-    def _check_max_force(self) -> None:
-        object.__setattr__(self, "max_force", force_limit("max_force", self.max_force))
-
-    def _check_obs_mode_options(self) -> None:
-        """Refuse an option of another observation mode unless it keeps its default: the
-        env would ignore it (e.g. sensor noise with the exact state observed)."""
-        for name, mode in OBS_MODE_OPTIONS.items():
-            value, default = getattr(self, name), getattr(EnvConfig, name)
-            if self.obs_mode != mode and value != default:
-                raise ValueError(
-                    f"{name} is an option of obs_mode={mode!r}; got {name}={value!r} with "
-                    f"obs_mode={self.obs_mode!r} (leave it at its default {default!r})"
-                )
-
-    def _check_drawn(self, params: QuarterCarParams) -> None:
-        """Raise a ValueError if an episode could not be built with ``params`` (a draw)."""
-
-    def _checked_ranges(self, ranges: Any) -> dict[str, tuple[float, float]] | None:
-        if ranges is None:
-            return None
-        if not isinstance(ranges, Mapping):
-            raise TypeError(
-                f"param_ranges must be a dict field -> (low, high) or None, got {ranges!r}"
-            )
-        allowed = QuarterCarParams.field_names()
-        checked: dict[str, tuple[float, float]] = {}
-        for name, bounds in ranges.items():
-            if name not in allowed:
-                raise ValueError(
-                    f"param_ranges key {name!r} is not a parameter; allowed: {allowed}"
-                )
-            if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-                raise TypeError(f"param_ranges[{name!r}] must be (low, high), got {bounds!r}")
-            low = real_number(f"param_ranges[{name!r}] low", bounds[0])
-            high = real_number(f"param_ranges[{name!r}] high", bounds[1])
-            if low > high:
-                raise ValueError(f"param_ranges[{name!r}] needs low <= high, got {bounds!r}")
-            # Validate both ends with the parameter's own rules (e.g. masses > 0).
-            try:
-                for end in (low, high):
-                    self._check_drawn(self.params.replace(**{name: end}))
-            except ValueError as e:
-                raise ValueError(f"param_ranges[{name!r}] = {bounds!r}: {e}") from e
-            checked[name] = (low, high)
-        return checked or None
-
-    # ----- derived quantities -------------------------------------------------------------
-    @property
-    def n_episode_steps(self) -> int:
-        """Steps per episode: one pass over the road, ``road_length / (speed dt)``."""
-        steps = self.road_length / (self.speed * self.dt)
-        nearest = round(steps)
-        return int(nearest if abs(steps - nearest) < 1e-9 * steps else math.floor(steps))
-
-    @property
-    def episode_duration(self) -> float:
-        return self.n_episode_steps * self.dt
-
-    @cached_property
-    def frequencies(self) -> FloatArray:
-        return harmonic_frequencies(self.speed, self.road_length, self.n_harmonics)
-
-    @cached_property
-    def amplitudes(self) -> FloatArray:
-        return harmonic_amplitudes(
-            self.road_standard, self.road_class, self.road_length, self.n_harmonics
-        )
-
     @cached_property
     def model(self) -> DiscreteModel:
         """The discrete model of the nominal parameters."""
-        return DiscreteModel.build(self.params, self.dt, self.cost_weights, self.frequencies)
-
-    @cached_property
-    def preview_offsets(self) -> FloatArray:
-        """Time offsets (s) of the preview points at distances 0, d, 2d, ..., preview_distance."""
-        distances = np.linspace(0.0, self.preview_distance, self.preview_points + 1)
-        return distances / self.speed
+        return quarter_model(self)
 
     @cached_property
     def passive_rms(self) -> FloatArray:
         """Passive car's RMS of ``[x1, x2, x3, x4, body_acc]`` on this road: the obs units."""
         return self.model.passive_rms(self.amplitudes)
 
-    @cached_property
-    def road_rms(self) -> float:
-        return float(np.sqrt(0.5 * np.sum(self.amplitudes**2)))
 
-    def draw_params(self, rng: np.random.Generator) -> QuarterCarParams:
-        """Parameters of one episode: nominal, with ``param_ranges`` fields drawn uniformly."""
-        if not self.param_ranges:
-            return self.params
-        changes = {name: rng.uniform(low, high) for name, (low, high) in self.param_ranges.items()}
-        return self.params.replace(**changes)
+def quarter_model(config: SuspensionConfig) -> DiscreteModel:
+    """The quarter car's :class:`DiscreteModel` of ``config``'s nominal parameters (a
+    ``QuarterCar-v0`` env's model, whose configuration is the family's quarter vehicle)."""
+    return DiscreteModel.build(config.params, config.dt, config.cost_weights, config.frequencies)
 
 
-def make_config(
-    kwargs: Mapping[str, Any],
-    owner: str = "EnvConfig",
-    config_class: type[EnvConfig] | None = None,
-    **fixed: Any,
-) -> EnvConfig:
-    """Build an :class:`EnvConfig` (or ``config_class``), rejecting unknown keywords by name.
-
-    The error begins in Python's own words (``<owner>() got an unexpected keyword argument
-    'x'``) because RL libraries match that text: TorchRL's ``GymEnv`` passes ``frameskip``
-    and drops it when the TypeError says so. What is allowed follows. ``fixed`` are fields
-    the env sets itself (a vehicle env's ``vehicle``), which users cannot pass.
-    """
-    cls = EnvConfig if config_class is None else config_class
-    allowed = [f.name for f in dataclasses.fields(cls) if f.name not in fixed]
-    unknown = [name for name in kwargs if name not in allowed]
-    if unknown:
-        more = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
-        raise TypeError(
-            f"{owner}() got an unexpected keyword argument {unknown[0]!r}{more}; allowed: {allowed}"
-        )
-    return cls(**kwargs, **fixed)
+def make_quarter_config(kwargs: Mapping[str, Any], owner: str = "EnvConfig") -> EnvConfig:
+    """An :class:`EnvConfig` of ``kwargs``; unknown keywords worded as Python's own."""
+    config = make_config(kwargs, owner, EnvConfig)
+    assert isinstance(config, EnvConfig)
+    return config

@@ -14,9 +14,9 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.envs.env import VehicleEnv
-from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.envs.quarter_config import EnvConfig, quarter_model
+from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel
-from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.physics.quarter_model import DiscreteModel
 from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
@@ -185,7 +185,8 @@ class QuarterCarEnv(VehicleEnv):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self._discrete_model: DiscreteModel = self._config.model
+        self._nominal_discrete_model = quarter_model(self._config)
+        self._discrete_model: DiscreteModel = self._nominal_discrete_model
         self._renderer: Any = None
 
     @property
@@ -211,7 +212,7 @@ class QuarterCarEnv(VehicleEnv):
         model = super()._episode_model()
         c, params = self._config, self.episode_params
         self._discrete_model = (
-            c.model
+            self._nominal_discrete_model
             if params is c.params
             else DiscreteModel.build(params, c.dt, c.cost_weights, c.frequencies)
         )

@@ -25,6 +25,7 @@ from gym_suspension.envs.checks import (
     parse_reset_options,
 )
 from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.quarter_config import quarter_model
 from gym_suspension.envs.quarter_env import check_road, random_road, v1_only_options
 from gym_suspension.envs.vector_options import ResetRequest
 from gym_suspension.physics.kernel import compiled  # noqa: F401  (tests switch it off here too)
@@ -87,7 +88,7 @@ class QuarterCarVectorEnv(vector.QuarterCarVectorEnv):
                 "'road_dtype'; its road tables are float32 (QuarterCar-v1's vector env takes it)"
             )
         super().__init__(num_envs, render_mode, autoreset_mode, road_dtype="float32", **kwargs)
-        self.model = self._config.model  # v1's DiscreteModel of the nominal parameters
+        self.model = quarter_model(self._config)  # v1's DiscreteModel of the nominal parameters
 
     def _check_config(self, config: VehicleConfig) -> None:
         unsupported = []

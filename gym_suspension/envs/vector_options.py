@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.envs.checks import check_option_keys, check_road_seeds, check_x0, short_repr
+from gym_suspension.envs.checks import check_option_keys, check_road_seeds, check_x0
+from gym_suspension.validation import short_repr
 
 FloatArray = npt.NDArray[np.float64]
 VECTOR_RESET_OPTIONS = ("x0", "road", "road_seed", "reset_mask")

@@ -23,11 +23,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.physics.quarter_dynamics import (
-    CostWeights,
-    discretize_inputs,
-    harmonic_input_gains,
-)
+from gym_suspension.physics.cost import CostWeights
+from gym_suspension.physics.exact import discretize_inputs, harmonic_input_gains
 from gym_suspension.road.random_phase import (
     fft_series_period,
     harmonic_series,

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.envs.config import VehicleConfig
-from gym_suspension.envs.quarter_config import OBS_LIMIT
+from gym_suspension.envs.options import OBS_LIMIT
 from gym_suspension.physics.discrete import VehicleInputs, VehicleModel
 from gym_suspension.physics.piecewise import piecewise_vehicle_step
 from gym_suspension.physics.step import vehicle_step

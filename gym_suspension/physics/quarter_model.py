@@ -17,14 +17,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.physics.quarter_dynamics import (
-    CostWeights,
-    continuous_matrices,
-    cost_matrices,
+from gym_suspension.physics.cost import CostWeights
+from gym_suspension.physics.exact import (
     discretize,
     exosystem_input_matrix,
     exosystem_transition,
     harmonic_input_gains,
+)
+from gym_suspension.physics.quarter_dynamics import (
+    continuous_matrices,
+    cost_matrices,
     output_matrices,
 )
 from gym_suspension.road.random_phase import (

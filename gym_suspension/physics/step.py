@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.physics.discrete import VehicleModel
-from gym_suspension.physics.quarter_dynamics import bump_stop
+from gym_suspension.vehicles.elements import bump_stop
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from gym_suspension.envs.checks import short_repr
+from gym_suspension.validation import short_repr
 from gym_suspension.vehicles.actuators import lag_state_names
 from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.full import full_car_mechanics
@@ -169,3 +169,12 @@ def wheel_force_columns(vehicle: LinearVehicle) -> FloatArray:
         j = picked[0]
         G[:, c] = -v.A[:, j] / t.Tx[c, j]
     return G
+
+
+def bump_stop(susp_defl: FloatArray | float, rattle_space: float) -> npt.NDArray[np.bool_]:
+    """The bump-stop flag: ``|susp_defl| > rattle_space`` (m), the one rule of every step.
+
+    The numpy reference step applies it to the suspension outputs; the compiled step makes
+    the same comparison on each float.
+    """
+    return np.abs(susp_defl) > rattle_space

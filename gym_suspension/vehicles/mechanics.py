@@ -56,10 +56,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gym_suspension.validation import real_number
 from gym_suspension.vehicles.description import Contact, LinearVehicle, TireForce
-from gym_suspension.vehicles.quarter_params import GRAVITY, real_number
 
 FloatArray = npt.NDArray[np.float64]
+
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2), used for the static tyre loads."""
 
 BODY_DOFS = ("heave", "pitch", "roll")
 """Body degrees of freedom, in state order (the pitch-plane vehicles drop ``roll``)."""

@@ -3,31 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from dataclasses import dataclass
 from typing import Any
 
-GRAVITY = 9.80665
-"""Standard gravity (m/s^2), used for the static tyre load."""
-
-
-def real_number(label: str, value: Any, *, low: float | None = None, strict: bool = True) -> float:
-    """``value`` as a finite float (above ``low`` if given), or an error naming ``label``.
-
-    Bools, strings and None are rejected with TypeError even though ``float()`` would
-    take some of them; non-finite values and values at or below the bound (below it when
-    ``strict=False``) with ValueError.
-    """
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{label} must be a real number, got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{label} must be finite, got {value!r}")
-    if low is not None and (v <= low if strict else v < low):
-        raise ValueError(f"{label} must be {'>' if strict else '>='} {low:g}, got {value!r}")
-    return v
-
+from gym_suspension.validation import real_number
+from gym_suspension.vehicles.mechanics import GRAVITY
 
 _POSITIVE_FIELDS = ("ms", "mu", "ks", "kt")
 _NON_NEGATIVE_FIELDS = ("bs", "bt")

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gym_suspension.validation import real_number
 from gym_suspension.vehicles.description import LinearVehicle
 from gym_suspension.vehicles.mechanics import (
     MechanicalModel,
@@ -40,7 +41,7 @@ from gym_suspension.vehicles.mechanics import (
     build_vehicle,
     validate_fields,
 )
-from gym_suspension.vehicles.quarter_params import QuarterCarParams, real_number
+from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
 
