@@ -11,7 +11,7 @@ with ``d_0 .. d_{T-1}`` the episode's known disturbances, ``x_0`` its start stat
 rattle rows cover the states at the starts of the steps, the ones the env checks for
 bump stops; ``x_T`` enters neither the cost nor a constraint. It is a convex QP; without
 binding limits its solution is the unconstrained ``J*`` of
-:func:`baselines.lq_discrete.clairvoyant_optimum`, and ``J* <= J*_c <= J`` of every
+:func:`baselines.riccati.matrix_clairvoyant_optimum`, and ``J* <= J*_c <= J`` of every
 policy whose forces (and deflections) respect the same limits. The vehicles' ``J*_c``
 (:func:`vehicle_constrained_optimum`) is the same QP with the linear road-height terms of
 their stage cost.
@@ -77,7 +77,7 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from baselines.lq import as_matrix, frozen
-from baselines.lq_discrete import checked_episode_problem, clairvoyant_optimum
+from baselines.riccati import checked_episode_problem, matrix_clairvoyant_optimum
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -431,7 +431,7 @@ def _quadratic_problem(
     U, Cr, r = _limits(max_force, rattle_space, rattle_output, None, x0, m)
     started = time.perf_counter()
     if state_scale is None:
-        S = _state_scale(clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
+        S = _state_scale(matrix_clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
     else:
         S = _positive_limits("state_scale", state_scale, n, "state units", "state")
     W = np.block([[Q, N], [N.T, R]])
@@ -466,7 +466,7 @@ def constrained_clairvoyant_optimum(
     Parameters
     ----------
     Ad, Bd, Q, R, N
-        As in :func:`baselines.lq_discrete.clairvoyant_optimum`: ``Ad`` (n, n), ``Bd``
+        As in :func:`baselines.riccati.matrix_clairvoyant_optimum`: ``Ad`` (n, n), ``Bd``
         (n, m) state change per N, stage-cost weights with ``u`` in N.
     disturbances : array_like, shape (T, n)
         ``d_k`` in state units, T >= 1.
@@ -641,7 +641,7 @@ def constrained_plan(
     """``J*_c`` of the quarter-car env's current episode from its present state and step.
 
     Uses the env's exact model, its stage cost (``env.unwrapped.cost_matrices()``) and
-    the episode's remaining disturbances, as :func:`baselines.policies.optimal_plan`
+    the episode's remaining disturbances, as :func:`baselines.riccati.matrix_clairvoyant_optimum`
     does for the unconstrained ``J*``.
 
     Parameters
@@ -697,8 +697,8 @@ def _vehicle_problem(
     The episode is checked by its unconstrained optimum, whose states also give the
     default state units; the start time is taken after the argument checks.
     """
-    from baselines.vehicle_control import clairvoyant_optimum as vehicle_optimum
-    from baselines.vehicle_control import stage_costs
+    from baselines.control import clairvoyant_optimum as vehicle_optimum
+    from baselines.control import stage_costs
 
     reference = vehicle_optimum(model, disturbances, heights, x0)  # validates the episode
     v = model.vehicle
@@ -738,11 +738,11 @@ def vehicle_constrained_optimum(
 
     The cost is the vehicle's stage cost with its road-height terms,
     ``c_k = x'Qx + 2x'Nu + u'Ru + 2x'Sxr r_k + 2u'Sur r_k + r_k'Srr r_k``
-    (:mod:`baselines.vehicle_control`), so the QP gains the linear terms ``a_k = Sxr r_k``
+    (:mod:`baselines.control`), so the QP gains the linear terms ``a_k = Sxr r_k``
     on the states and ``b_k = Sur r_k`` on the forces; otherwise it is the QP of
     :func:`constrained_clairvoyant_optimum` (same solver, scaling and checks), one limit
     per actuator. Without binding limits it is the unconstrained ``J*`` of
-    :func:`baselines.vehicle_control.clairvoyant_optimum`.
+    :func:`baselines.control.clairvoyant_optimum`.
 
     Parameters
     ----------

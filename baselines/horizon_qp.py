@@ -5,7 +5,7 @@ over H steps, leaving a constant Hessian in the forces (in units of their limits
 gradient linear in the state and the information; :class:`BoxQP` solves the resulting
 box-constrained QP by a warm-started primal-dual active-set method with a PIQP fallback
 (the method and its measured speed: :mod:`baselines.mpc`). Used by
-:mod:`baselines.vehicle_mpc`, the MPC of every vehicle.
+:mod:`baselines.mpc`, the MPC of every vehicle.
 """
 
 from __future__ import annotations

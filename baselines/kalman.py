@@ -1,6 +1,6 @@
 """The steady-state Kalman filter numerics every sensor LQG shares.
 
-The filter model of :mod:`baselines.vehicle_observer` (the car or vehicle and the road
+The filter model of :mod:`baselines.observer` (the car or vehicle and the road
 exosystem, each harmonic a narrow-band Gauss-Markov process) is solved here: the filter
 Riccati equation by the structure-preserving doubling algorithm (:func:`filter_riccati`,
 with Newton refinement), the per-step time update of the road's harmonics

@@ -44,14 +44,12 @@ import numpy.typing as npt
 
 from baselines.constrained import vehicle_constrained_plan
 from baselines.evaluation.common import ControllerSpec
+from baselines.policies import BaselinePolicy as VehiclePolicy
+from baselines.policies import FullInformationPolicy as VehicleFullInformationPolicy
+from baselines.policies import LQRPolicy as VehicleLQRPolicy
+from baselines.policies import PreviewPolicy as VehiclePreviewPolicy
+from baselines.policies import episode_optimum
 from baselines.semi_active_best import SemiActiveBest, closest_damping, episode_semi_active_best
-from baselines.vehicle_policies import (
-    VehicleFullInformationPolicy,
-    VehicleLQRPolicy,
-    VehiclePolicy,
-    VehiclePreviewPolicy,
-    episode_optimum,
-)
 from gym_suspension.vehicles.semi_active import action_of_damping, semi_active_vehicle
 
 FloatArray = npt.NDArray[np.float64]

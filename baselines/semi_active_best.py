@@ -39,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize
 
-from baselines.vehicle_control import road_lqr
+from baselines.control import road_lqr
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.step import controlled_outputs, stage_cost
 from gym_suspension.vehicles.semi_active import SemiActiveDamper

@@ -293,7 +293,7 @@ def full_car_synthesis(repeats: int) -> dict[str, float] | None:
     """The full car's controller synthesis (discrete LQR and Theorem 1, 200 harmonics on two
     tracks) and its clairvoyant J* over a 2000-step episode, best of ``repeats``."""
     try:
-        from baselines import vehicle_control
+        from baselines import control
     except ImportError:
         return None
     env = gym.make("gym_suspension/FullCar-v0")
@@ -304,13 +304,13 @@ def full_car_synthesis(repeats: int) -> dict[str, float] | None:
 
     def synthesis() -> float:
         t0 = time.perf_counter()
-        vehicle_control.vehicle_lqr(model)
-        vehicle_control.theorem1(model, vehicle_control.vehicle_exosystem(model))
+        control.vehicle_lqr(model)
+        control.theorem1(model, control.vehicle_exosystem(model))
         return time.perf_counter() - t0
 
     def optimum() -> float:
         t0 = time.perf_counter()
-        vehicle_control.clairvoyant_optimum(
+        control.clairvoyant_optimum(
             model, inputs.disturbance[:T], inputs.height[:T], env.unwrapped.state
         )
         return time.perf_counter() - t0
@@ -357,7 +357,7 @@ def memory(n: int, quick: bool) -> dict[str, float]:
 # ----- baselines -----------------------------------------------------------------------------
 def baselines(quick: bool) -> dict[str, float] | None:
     try:
-        from baselines import lq, lq_discrete
+        from baselines import lq, riccati
     except ImportError:
         return None
     from gym_suspension.envs.quarter_config import make_config
@@ -380,9 +380,9 @@ def baselines(quick: bool) -> dict[str, float] | None:
 
     def clairvoyant(cold: bool) -> float:
         if cold:
-            lq_discrete.clear_gain_cache()  # time the Riccati recursion too
+            riccati.clear_gain_cache()  # time the Riccati recursion too
         t0 = time.perf_counter()
-        lq_discrete.clairvoyant_optimum(m.Ad, m.Bd, m.Q, m.R, m.N, d, np.zeros(4))
+        riccati.matrix_clairvoyant_optimum(m.Ad, m.Bd, m.Q, m.R, m.N, d, np.zeros(4))
         return time.perf_counter() - t0
 
     return {

@@ -33,7 +33,7 @@ import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import gym_suspension  # noqa: E402,F401  (registers the env)
-from baselines import constrained, lq_discrete  # noqa: E402
+from baselines import constrained, riccati  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 MAX_FORCE = 150.0  # N; binds on about 60 % of the steps of the default road
@@ -92,7 +92,7 @@ def timings(repeats: int, rattle_space: float | None) -> dict[str, Any]:
     def unconstrained(i: int) -> float:
         a = eps[i % len(eps)]
         t0 = time.perf_counter()
-        lq_discrete.clairvoyant_optimum(
+        riccati.matrix_clairvoyant_optimum(
             a["Ad"], a["Bd"], a["Q"], a["R"], a["N"], a["disturbances"], a["x0"]
         )
         return time.perf_counter() - t0
@@ -122,7 +122,7 @@ def compare(solvers: list[str], repeats: int, rattle_space: float | None) -> lis
     Ad, Bd = np.asarray(args["Ad"]), np.reshape(args["Bd"], (4, -1))
     Q, R, N = args["Q"], np.atleast_2d(args["R"]), np.reshape(args["N"], (4, -1))
     d, x0 = args["disturbances"], args["x0"]
-    S = constrained._state_scale(lq_discrete.clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
+    S = constrained._state_scale(riccati.matrix_clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0).states)
     U = np.full(Bd.shape[1], MAX_FORCE)
     Cr = None if rattle_space is None else np.atleast_2d(args["rattle_output"])
     r = None if rattle_space is None else np.full(1, rattle_space)

@@ -28,13 +28,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 from baselines import constrained  # noqa: E402
 from baselines.constrained import constrained_plan  # noqa: E402
-from baselines.evaluation.rollout import make_env, rollout  # noqa: E402
-from baselines.lq_discrete import clairvoyant_optimum  # noqa: E402
+from baselines.evaluation.rollout import rollout  # noqa: E402
 from baselines.mpc import MPCPolicy  # noqa: E402
 from baselines.policies import (  # noqa: E402
     FullInformationPolicy,
@@ -42,7 +43,9 @@ from baselines.policies import (  # noqa: E402
     PassivePolicy,
     PreviewPolicy,
 )
+from baselines.riccati import matrix_clairvoyant_optimum  # noqa: E402
 
+ENV_ID = "gym_suspension/QuarterCar-v0"
 MAX_FORCE = 150.0  # N
 TARGET_MS = 1.0  # per step at horizon 50 (the design's MPC target)
 MODES = ("state", "preview", "full")
@@ -58,7 +61,7 @@ def blas_report() -> list[dict[str, Any]]:
 
 def time_policy(mode: str, horizon: int, steps: int, repeats: int, solver: str) -> dict[str, Any]:
     """Best-of-repeats mean ms per ``predict`` in closed loop, and QP iteration counts."""
-    env = make_env({"max_force": MAX_FORCE}, mode)
+    env = gym.make(ENV_ID, max_force=MAX_FORCE, obs_mode=mode)
     policy = MPCPolicy(env, horizon=horizon, solver=solver)
     best, iterations, fallbacks = float("inf"), [], 0
     for _ in range(repeats):
@@ -87,7 +90,7 @@ def time_policy(mode: str, horizon: int, steps: int, repeats: int, solver: str) 
 
 def time_sparse_piqp(horizon: int, steps: int, repeats: int) -> float:
     """Best-of-repeats ms per update + solve of PIQP's sparse solver on the horizon QP."""
-    env = make_env({"max_force": MAX_FORCE}, "state")
+    env = gym.make(ENV_ID, max_force=MAX_FORCE, obs_mode="state")
     env.reset(seed=0, options={"road_seed": 0})
     u = env.unwrapped
     m = u.model
@@ -98,7 +101,7 @@ def time_sparse_piqp(horizon: int, steps: int, repeats: int) -> float:
         m.Ad, m.Bd.reshape(4, -1), Q, np.atleast_2d(R), N.reshape(4, -1), horizon, limit, None, None
     )
     T = u.n_episode_steps
-    plan = clairvoyant_optimum(m.Ad, m.Bd, Q, R, N, d[:T], u.state)
+    plan = matrix_clairvoyant_optimum(m.Ad, m.Bd, Q, R, N, d[:T], u.state)
     S = constrained._state_scale(plan.states)  # the states' RMS, as constrained.py scales
     rng = np.random.default_rng(0)
     best = float("inf")
@@ -131,11 +134,11 @@ def cost_table(seeds: list[int], horizon: int) -> list[dict[str, Any]]:
     rows: dict[str, list[float]] = {name: [] for name in controllers}
     rows["J*_c"] = []
     for name, (mode, build) in controllers.items():
-        env = make_env({"max_force": MAX_FORCE}, mode)
+        env = gym.make(ENV_ID, max_force=MAX_FORCE, obs_mode=mode)
         policy = build(env)
         for seed in seeds:
             rows[name].append(float(rollout(env, policy, seed).cost.mean()))
-    env = make_env({"max_force": MAX_FORCE}, "state")
+    env = gym.make(ENV_ID, max_force=MAX_FORCE, obs_mode="state")
     for seed in seeds:
         env.reset(seed=seed, options={"road_seed": seed})
         rows["J*_c"].append(constrained_plan(env).mean_cost)

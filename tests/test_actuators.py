@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_suspension  # noqa: F401  (registers the env ids)
-from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
+from baselines.control import clairvoyant_optimum, vehicle_lqr
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.physics.discrete import VehicleModel, draw_track_phases, vehicle_inputs
 from gym_suspension.physics.quarter_dynamics import CostWeights

@@ -427,7 +427,7 @@ def test_weighted_description_filters_the_vertical_acceleration(vehicle: str) ->
 def test_clairvoyant_optimum_of_the_weighted_cost_bounds_the_lqr() -> None:
     import gymnasium as gym
 
-    from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
+    from baselines.control import clairvoyant_optimum, vehicle_lqr
 
     env = gym.make("gym_suspension/HalfCar-v0", cost_weighting="iso2631", road_length=40.0)
     u = env.unwrapped

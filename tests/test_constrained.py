@@ -11,6 +11,7 @@ import subprocess
 import sys
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import piqp  # noqa: F401  (a dev dependency: these tests must run, never skip)
 import pytest
@@ -18,21 +19,21 @@ import scipy.optimize
 
 from baselines import constrained
 from baselines.constrained import ConstrainedSolution, constrained_clairvoyant_optimum
-from baselines.evaluation.rollout import make_env, rollout
-from baselines.lq_discrete import clairvoyant_optimum
-from baselines.policies import (
-    ClairvoyantPolicy,
-    LQRPolicy,
-    PassivePolicy,
-    SkyhookPolicy,
-    optimal_plan,
-)
-from baselines.vehicle_control import VehicleClairvoyant
+from baselines.control import VehicleClairvoyant
+from baselines.evaluation.quarter import quarter_optimum
+from baselines.evaluation.rollout import rollout
+from baselines.policies import ClairvoyantPolicy, LQRPolicy, PassivePolicy, SkyhookPolicy
+from baselines.riccati import matrix_clairvoyant_optimum
+from gym_suspension import ENV_ID
 
 LIMIT = 150.0
 """A force limit (N) that binds on most steps of the default road (the optimum peaks ~600 N)."""
 RATTLE = 0.02
 """A suspension travel (m) that binds at 150 N on road seed 0 (peak 23 mm) yet is feasible."""
+
+
+def make_env(env_kwargs: dict[str, Any], obs_mode: str) -> gym.Env:
+    return gym.make(ENV_ID, **env_kwargs, obs_mode=obs_mode)
 
 
 def _episode(max_force: float = LIMIT, seed: int = 0) -> tuple[Any, dict[str, Any]]:
@@ -84,7 +85,7 @@ def test_force_limited_optimum_satisfies_the_kkt_conditions() -> None:
 def test_equals_the_unconstrained_optimum_when_no_limit_binds() -> None:
     """The default limit (2000 N) is never reached, so J*_c = J* and the forces agree."""
     _, data = _episode(max_force=2000.0)
-    free = clairvoyant_optimum(
+    free = matrix_clairvoyant_optimum(
         *(data[k] for k in ("Ad", "Bd", "Q", "R", "N", "disturbances", "x0"))
     )
     sol = constrained_clairvoyant_optimum(**data, max_force=2000.0)
@@ -97,7 +98,7 @@ def test_equals_the_unconstrained_optimum_when_no_limit_binds() -> None:
 def test_lies_between_the_unconstrained_optimum_and_every_limited_controller(seed: int) -> None:
     env, data = _episode(seed=seed)
     sol = constrained_clairvoyant_optimum(**data, max_force=LIMIT)
-    floor = optimal_plan(env).mean_cost
+    floor = quarter_optimum(env).mean_cost
     assert sol.mean_cost > floor * 1.1  # the limit binds: J*_c is well above J*
     cfg = env.unwrapped.config
     for policy in (PassivePolicy(cfg), SkyhookPolicy(cfg), LQRPolicy(cfg)):
@@ -225,25 +226,26 @@ def test_infeasible_rattle_space_is_a_clear_error() -> None:
 
 def test_clairvoyant_policy_replays_the_constrained_optimum_through_the_env() -> None:
     env = make_env({"max_force": LIMIT}, "state")
-    policy = ClairvoyantPolicy(env)
+    policy = ClairvoyantPolicy(env, within_limits=True)
     traj = rollout(env, policy, 101)
     assert isinstance(policy.solution, ConstrainedSolution)
     # Forces at the limit pass exactly (action 1.0); inside it, float32 actions round.
     assert abs(np.mean(traj.cost) / policy.solution.mean_cost - 1) < 1e-9
-    assert np.abs(traj.force - policy.solution.forces[:, 0]).max() < 1e-4
+    assert np.abs(traj.force - policy.solution.forces).max() < 1e-4
     env.close()
 
 
 def test_clairvoyant_policy_keeps_the_unconstrained_optimum_when_nothing_binds() -> None:
     """Default env: the plan is J*'s own forces, so default evaluations are unchanged."""
     env = make_env({}, "state")
-    policy = ClairvoyantPolicy(env, rattle_space=env.unwrapped.config.rattle_space)
+    rattle = env.unwrapped.config.rattle_space
+    policy = ClairvoyantPolicy(env, within_limits=True, rattle_space=rattle)
     env.reset(seed=101, options={"road_seed": 101})
-    today = optimal_plan(env).forces
+    today = quarter_optimum(env).forces
     traj = rollout(env, policy, 101)
     # The quarter car's oracle is the family's: its J* plan, the same forces bit for bit.
     assert isinstance(policy.solution, VehicleClairvoyant)
-    assert np.array_equal(policy.plan, today)
+    assert np.array_equal(policy.solution.forces[:, 0], today)
     assert abs(np.mean(traj.cost) / traj.optimal_mean_cost - 1) < 1e-9
     env.close()
 
@@ -304,7 +306,7 @@ def test_bad_arguments_name_the_argument_value_and_allowed(
 def test_clairvoyant_policy_rejects_a_bad_rattle_space(value: Any) -> None:
     env = make_env({}, "state")
     with pytest.raises(ValueError, match=r"rattle_space must be None or a finite number > 0 m"):
-        ClairvoyantPolicy(env, rattle_space=value)
+        ClairvoyantPolicy(env, within_limits=True, rattle_space=value)
     env.close()
 
 
@@ -389,7 +391,7 @@ def test_vehicle_optimum_satisfies_the_kkt_conditions(env_id: str, limit: Any) -
 
 def test_vehicle_optimum_equals_J_star_when_nothing_binds() -> None:
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.vehicle_policies import episode_optimum
+    from baselines.policies import episode_optimum
 
     env = _vehicle_episode("gym_suspension/FullCar-v0", max_force=5000.0)
     free = episode_optimum(env)
@@ -402,14 +404,14 @@ def test_vehicle_optimum_equals_J_star_when_nothing_binds() -> None:
 
 def test_vehicle_optimum_lies_below_every_clipped_controller_and_the_replay_reaches_it() -> None:
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.evaluation.rollout import vehicle_rollout
-    from baselines.vehicle_mpc import VehicleMPCPolicy
-    from baselines.vehicle_policies import (
-        VehicleConstrainedClairvoyantPolicy,
-        VehicleFullInformationPolicy,
-        VehicleLQRPolicy,
-        VehiclePreviewPolicy,
-        VehicleSkyhookPolicy,
+    from baselines.evaluation.rollout import rollout
+    from baselines.mpc import MPCPolicy
+    from baselines.policies import (
+        ConstrainedClairvoyantPolicy,
+        FullInformationPolicy,
+        LQRPolicy,
+        PreviewPolicy,
+        SkyhookPolicy,
     )
 
     env_id, limit, seed = "gym_suspension/HalfCar-v0", 300.0, 4
@@ -418,15 +420,15 @@ def test_vehicle_optimum_lies_below_every_clipped_controller_and_the_replay_reac
     env.close()
     costs = {}
     for name, mode, build in (
-        ("skyhook", "state", VehicleSkyhookPolicy),
-        ("lqr", "state", VehicleLQRPolicy),
-        ("preview", "preview", VehiclePreviewPolicy),
-        ("full", "full", lambda e: VehicleFullInformationPolicy(e, form="discrete")),
-        ("mpc_full", "full", VehicleMPCPolicy),
-        ("replay", "state", VehicleConstrainedClairvoyantPolicy),
+        ("skyhook", "state", SkyhookPolicy),
+        ("lqr", "state", LQRPolicy),
+        ("preview", "preview", PreviewPolicy),
+        ("full", "full", lambda e: FullInformationPolicy(e, form="discrete")),
+        ("mpc_full", "full", MPCPolicy),
+        ("replay", "state", ConstrainedClairvoyantPolicy),
     ):
         env = _vehicle_episode(env_id, mode, max_force=limit)
-        costs[name] = vehicle_rollout(env, build(env), seed).cost.mean()
+        costs[name] = rollout(env, build(env), seed).cost.mean()
         env.close()
     assert abs(costs.pop("replay") / jc - 1.0) < 1e-9
     assert min(costs.values()) >= jc * (1 - 1e-12)
@@ -455,18 +457,18 @@ def test_vehicle_rattle_space_and_bad_limits() -> None:
 
 
 def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -> None:
-    from baselines.evaluation.controllers import baseline_controllers, limited_controllers
+    from baselines.evaluation.controllers import quarter_controllers, quarter_limited_controllers
     from baselines.evaluation.quarter import run_evaluation as quarter_evaluation
     from baselines.evaluation.report import markdown_table
 
-    base = baseline_controllers()
+    base = quarter_controllers()
     controllers = {k: base[k] for k in ("passive", "lqr", "clairvoyant")}
     doc = quarter_evaluation(
         controllers,
         {"max_force": LIMIT},
         episodes=2,
         progress=False,
-        limited={"mpc_state": limited_controllers()["mpc_state"]},
+        limited={"mpc_state": quarter_limited_controllers()["mpc_state"]},
     )
     c = doc["controllers"]
     assert set(c) == {"passive", "lqr", "clairvoyant", "mpc_state"}
@@ -476,7 +478,7 @@ def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -
     assert c["mpc_state"]["mean_cost"]["mean"] < c["lqr"]["mean_cost"]["mean"]
     assert "| J/J*_c |" in markdown_table(doc)
     free = quarter_evaluation({"lqr": base["lqr"]}, {}, episodes=1, progress=False,
-                              limited=limited_controllers())  # fmt: skip
+                              limited=quarter_limited_controllers())  # fmt: skip
     assert set(free["controllers"]) == {"lqr"} and "constrained_optimum" not in free
     assert "J/J*_c" not in markdown_table(free)
 
@@ -484,9 +486,9 @@ def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -
 def test_vehicle_optimum_and_mpc_with_actuator_lag() -> None:
     """With actuator lag the force states are part of x; J*_c still bounds MPC and LQR."""
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.evaluation.rollout import vehicle_rollout
-    from baselines.vehicle_mpc import VehicleMPCPolicy
-    from baselines.vehicle_policies import VehicleLQRPolicy
+    from baselines.evaluation.rollout import rollout
+    from baselines.mpc import MPCPolicy
+    from baselines.policies import LQRPolicy
 
     kwargs = {"actuator": "lag", "max_force": 300.0}
     env = _vehicle_episode("gym_suspension/HalfCar-v0", **kwargs)
@@ -497,10 +499,10 @@ def test_vehicle_optimum_and_mpc_with_actuator_lag() -> None:
     env.close()
     costs = {}
     for name, mode, build in (
-        ("lqr", "state", VehicleLQRPolicy),
-        ("mpc_full", "full", VehicleMPCPolicy),
+        ("lqr", "state", LQRPolicy),
+        ("mpc_full", "full", MPCPolicy),
     ):
         env = _vehicle_episode("gym_suspension/HalfCar-v0", mode, **kwargs)
-        costs[name] = vehicle_rollout(env, build(env), 4).cost.mean()
+        costs[name] = rollout(env, build(env), 4).cost.mean()
         env.close()
     assert sol.mean_cost <= costs["mpc_full"] < costs["lqr"]

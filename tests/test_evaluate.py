@@ -13,7 +13,7 @@ import pytest
 
 from baselines.evaluation.cli import main
 from baselines.evaluation.common import EVAL_SEED_BASE
-from baselines.evaluation.controllers import CAUSAL, baseline_controllers
+from baselines.evaluation.controllers import CAUSAL, quarter_controllers
 from baselines.evaluation.metrics import METRICS
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import markdown_table, write_report
@@ -81,7 +81,7 @@ def test_cli_writes_every_artefact(cli_run: tuple[Path, Any]) -> None:
 def test_cli_json_schema_and_optimality(cli_run: tuple[Path, Any]) -> None:
     out, _ = cli_run
     document = json.loads((out / "metrics.json").read_text())
-    _check_schema(document, baseline_controllers())
+    _check_schema(document, quarter_controllers())
     config = document["config"]
     assert config["road_seeds"] == [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
     assert config["road_standard"] == "paper" and config["road_class"] == "D"
@@ -94,12 +94,12 @@ def test_cli_json_schema_and_optimality(cli_run: tuple[Path, Any]) -> None:
     for name, metrics in c.items():
         assert metrics["optimality_ratio"]["min"] >= 1.0 - 1e-9, name
     markdown = (out / "metrics.md").read_text()
-    for name in baseline_controllers():
+    for name in quarter_controllers():
         assert f"| {name} |" in markdown
 
 
 def test_function_api_on_a_subset(tmp_path: Path, cli_run: tuple[Path, Any]) -> None:
-    available = baseline_controllers()
+    available = quarter_controllers()
     controllers = {name: available[name] for name in SUBSET}
     document = run_evaluation(controllers, {}, episodes=1, progress=False)
     _check_schema(document, SUBSET)
@@ -127,7 +127,7 @@ def test_function_api_on_a_subset(tmp_path: Path, cli_run: tuple[Path, Any]) -> 
 
 
 def test_run_evaluation_ignores_obs_mode_and_keeps_trajectories() -> None:
-    controllers = {"lqr": baseline_controllers()["lqr"]}
+    controllers = {"lqr": quarter_controllers()["lqr"]}
     document = run_evaluation(
         controllers,
         {"obs_mode": "full", "road_class": "C"},
@@ -143,7 +143,7 @@ def test_run_evaluation_ignores_obs_mode_and_keeps_trajectories() -> None:
 @pytest.mark.parametrize("episodes", [0, -1, True, 1.5])
 def test_run_evaluation_rejects_bad_episode_counts(episodes: Any) -> None:
     with pytest.raises(ValueError, match="episodes"):
-        run_evaluation({"lqr": baseline_controllers()["lqr"]}, episodes=episodes, progress=False)
+        run_evaluation({"lqr": quarter_controllers()["lqr"]}, episodes=episodes, progress=False)
 
 
 def test_run_evaluation_rejects_no_controllers() -> None:
@@ -163,7 +163,7 @@ def test_run_evaluation_rejects_bad_env_options(
     env_kwargs: dict[str, Any], error: type[Exception], match: str
 ) -> None:
     with pytest.raises(error, match=match):
-        run_evaluation({"lqr": baseline_controllers()["lqr"]}, env_kwargs, progress=False)
+        run_evaluation({"lqr": quarter_controllers()["lqr"]}, env_kwargs, progress=False)
 
 
 @pytest.mark.parametrize(
@@ -243,7 +243,7 @@ def test_cli_paper_writes_the_section4_outputs(tmp_path: Path) -> None:
     assert {k: config[k] for k in PAPER_SETTING} == PAPER_SETTING
     assert (config["road_length"], config["n_harmonics"]) == (400.0, 200)
     assert config["road_seeds"] == [EVAL_SEED_BASE]
-    assert set(document["controllers"]) == set(baseline_controllers())
+    assert set(document["controllers"]) == set(quarter_controllers())
     assert set(document["figures"]) == set(FIGURES)
     assert set(document["theorem1"]) == {"alpha=0", "alpha=1"}
     assert document["robustness"]["ms_factor"] == [0.8, 1.0, 1.4]  # --quick
@@ -306,18 +306,19 @@ def test_cli_help_shows_every_default() -> None:
 
 
 def test_rollout_counts_the_liftoffs_the_env_flags() -> None:
+    import gymnasium as gym
     import numpy as np
 
-    from baselines.evaluation.metrics import episode_metrics
-    from baselines.evaluation.rollout import make_env, rollout
+    from baselines.evaluation.metrics import quarter_episode_metrics, quarter_tire_force
+    from baselines.evaluation.rollout import rollout
     from baselines.policies import PassivePolicy
-    from gym_suspension import comfort
+    from gym_suspension import ENV_ID, comfort
 
     # A very rough road at speed: the passive wheel leaves the road on about a third of
     # the 200 steps.
     kwargs = {"road_standard": "iso8608", "road_class": "G", "speed": 30.0, "road_length": 60.0}
     seed = 7
-    env = make_env(kwargs, "state")
+    env = gym.make(ENV_ID, **kwargs, obs_mode="state")
     flags = []
     env.reset(seed=seed, options={"road_seed": seed})
     while True:
@@ -329,15 +330,16 @@ def test_rollout_counts_the_liftoffs_the_env_flags() -> None:
     assert 0 < flags.sum() < flags.size
 
     traj = rollout(env, PassivePolicy(env.unwrapped.config), seed)
-    metrics = episode_metrics(traj, env)
+    metrics = quarter_episode_metrics(traj, env)
+    tyre = quarter_tire_force(traj, env)
     assert metrics["liftoff_steps"] == flags.sum()
     np.testing.assert_array_equal(traj.tire_liftoff, flags)
     # The tyre force of the trajectory is the env's (lift-off above the static load);
     # the opposite sign would count other steps.
     load = env.unwrapped.episode_params.static_tire_load
-    np.testing.assert_array_equal(traj.tire_force > load, flags)
-    assert np.sum(-traj.tire_force > load) != flags.sum()
+    np.testing.assert_array_equal(tyre > load, flags)
+    assert np.sum(-tyre > load) != flags.sum()
     assert metrics["rms_tire_load_ratio"] == pytest.approx(
-        float(comfort.rms(traj.tire_force / load)), rel=1e-15
+        float(comfort.rms(tyre / load)), rel=1e-15
     )
     env.close()

@@ -11,10 +11,11 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.colors import to_rgba  # noqa: E402
 
-from baselines.evaluation import figures  # noqa: E402
+from baselines.evaluation import figure_style, paper_figures  # noqa: E402
 from baselines.evaluation.common import EVAL_SEED_BASE  # noqa: E402
-from baselines.evaluation.controllers import baseline_controllers  # noqa: E402
-from baselines.evaluation.quarter import evaluate_controllers  # noqa: E402
+from baselines.evaluation.controllers import quarter_controllers  # noqa: E402
+from baselines.evaluation.paper import PAPER_SET  # noqa: E402
+from baselines.evaluation.quarter import quarter_rollouts  # noqa: E402
 from training import figures as training_figures  # noqa: E402
 
 SHORT_ROAD = {"road_length": 40.0}  # 200 steps: cheap trajectories with the real shapes
@@ -22,37 +23,33 @@ TIME_HISTORIES = ("fig3_body_acc", "fig4_susp_defl", "fig5_tire_defl", "fig6_for
 
 
 def test_every_controller_has_its_own_colour_and_line_style() -> None:
-    names = [*baseline_controllers(), "agent"]
-    styles = {name: figures.controller_style(name) for name in names}
+    names = [*quarter_controllers(), "agent"]
+    styles = {name: figure_style.controller_style(name) for name in names}
     colours = {name: to_rgba(style["color"]) for name, style in styles.items()}
     assert len(set(colours.values())) == len(names), colours
     pairs = {(colours[n], styles[n]["linestyle"]) for n in names}
     assert len(pairs) == len(names)
-    assert set(figures.CONTROLLER_STYLES) == set(baseline_controllers())
+    assert set(figure_style.CONTROLLER_STYLES) == set(quarter_controllers())
     # Stable: the same answer every call, and every agent run drawn as an agent.
-    assert figures.controller_style("lqr") == figures.controller_style("lqr")
-    assert figures.controller_style("agent:ppo-run") == styles["agent"]
+    assert figure_style.controller_style("lqr") == figure_style.controller_style("lqr")
+    assert figure_style.controller_style("agent:ppo-run") == styles["agent"]
     # The ordinary optimum is no longer a faint dotted line.
     assert styles["optimal_alpha0"]["linestyle"] == "-"
 
 
 def test_controller_style_names_the_unknown_controller() -> None:
     with pytest.raises(ValueError, match=r"name must be one of .*'lqr'.*got 'warp'"):
-        figures.controller_style("warp")
+        figure_style.controller_style("warp")
 
 
 @pytest.fixture(scope="module")
 def trajectories() -> dict[str, Any]:
-    available = baseline_controllers()
-    names = (*figures.PAPER_SET, "lqr")
-    _, runs = evaluate_controllers(
-        {n: available[n] for n in names},
-        SHORT_ROAD,
-        [EVAL_SEED_BASE],
-        progress=False,
-        keep_trajectories=True,
+    available = quarter_controllers()
+    names = (*PAPER_SET, "lqr")
+    runs = quarter_rollouts(
+        {n: available[n] for n in names}, SHORT_ROAD, [EVAL_SEED_BASE], keep_trajectories=True
     )
-    return runs
+    return runs.trajectories
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +59,7 @@ def drawn(
     """Every figure drawn once; the geometry of each by file stem, taken before saving."""
     out = tmp_path_factory.mktemp("figures")
     captured: dict[str, dict[str, Any]] = {}
-    save = figures.save_figure
+    save = figure_style.save_figure
 
     def capture(fig: Any, path: Path) -> str:
         fig.canvas.draw()
@@ -82,7 +79,7 @@ def drawn(
         return save(fig, path)
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(figures, "save_figure", capture)
+        patch.setattr(paper_figures, "save_figure", capture)
         patch.setattr(training_figures, "save_figure", capture)
         _draw_all(trajectories, out)
     return out, captured
@@ -116,11 +113,11 @@ def _sweep() -> dict[str, Any]:
 
 
 def _draw_all(trajectories: dict[str, Any], out: Path) -> None:
-    paper = {name: trajectories[name][0] for name in figures.PAPER_SET}
-    figures.paper_figures(paper, out)
+    paper = {name: trajectories[name][0] for name in PAPER_SET}
+    paper_figures.paper_figures(paper, out)
     first = {name: runs[0] for name, runs in trajectories.items()}
-    figures.psd_figure(first, 0.01, out)
-    figures.robustness_figure(_sweep(), out)
+    paper_figures.psd_figure(first, 0.01, out)
+    paper_figures.robustness_figure(_sweep(), out)
     document = _training_document()
     runs = {"passive": trajectories["passive"], "lqr": trajectories["lqr"]}
     runs["agent"] = trajectories["lqr"]  # any trajectory stands in for an agent's
@@ -158,7 +155,7 @@ def test_log_axes_have_plain_decimal_tick_labels(
 
 def test_every_semi_active_law_has_a_figure_style() -> None:
     """The semi-active evaluation's figures draw every law it runs (each needs a style)."""
-    from baselines.evaluation.vehicle_figures import style
+    from baselines.evaluation.figure_style import style
     from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
 
     names = [*semi_active_controllers(), *ACTIVE_REFERENCES]

@@ -1,4 +1,6 @@
-"""Tests for the continuous and discrete LQ syntheses in baselines.lq / baselines.lq_discrete."""
+"""Tests for the LQ syntheses on plain matrices: baselines.lq (the paper's Theorem 1),
+baselines.riccati (the discrete LQR and the clairvoyant optimum) and the tests' reference
+discrete laws (lq_reference.py)."""
 
 from __future__ import annotations
 
@@ -8,21 +10,16 @@ from functools import partial
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from lq_reference import average_cost, discrete_full_information, preview_lq
 
-from baselines import lq_discrete, riccati
+from baselines import riccati
 from baselines.lq import (
     continuous_lq,
     exact_feedforward,
     published_feedforward,
     published_gain,
 )
-from baselines.lq_discrete import (
-    average_cost,
-    clairvoyant_optimum,
-    discrete_full_information,
-    discrete_lqr,
-    preview_lq,
-)
+from baselines.riccati import discrete_lqr, matrix_clairvoyant_optimum
 
 MS, MU, KS, KT, BS, BT = 972.2, 113.6, 42719.6, 101115.0, 1095.0, 14.6
 DT = 0.01  # s, sampling step of the discrete tests
@@ -308,7 +305,7 @@ def _brute_force(Ad, Bd, Q, R, N, d, x0) -> tuple[np.ndarray, float]:
 def test_clairvoyant_matches_brute_force(car: Car, seed: int) -> None:
     rng = np.random.default_rng(seed)
     d, x0 = rng.normal(size=(30, 4)) * 1e-3, rng.normal(size=4) * 1e-2
-    sol = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0)
+    sol = matrix_clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0)
     u, cost = _brute_force(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0)
     assert sol.forces.shape == (30,) and _rel(sol.forces, u[:, 0]) <= 1e-7
     assert sol.total_cost == pytest.approx(cost, rel=1e-8)
@@ -325,7 +322,7 @@ def test_clairvoyant_is_a_lower_bound(car: Car, seed: int) -> None:
     steps = 600
     w = _road(car.omegas, steps, seed)
     d, x0 = w @ car.Gamma.T, rng.normal(size=4) * 1e-2
-    sol = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0)
+    sol = matrix_clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0)
     lq = discrete_lqr(car.Ad, car.Bd, car.Q, car.R, car.N)
     full = discrete_full_information(car.Ad, car.Bd, car.Gamma, car.Phi, car.Q, car.R, car.N)
     assert sol.total_cost <= _rollout(car, lq.K, np.zeros((steps, 1)), d, x0)
@@ -347,7 +344,7 @@ def test_full_information_beats_lqr_and_nears_clairvoyant(car: Car) -> None:
     lq = discrete_lqr(car.Ad, car.Bd, car.Q, car.R, car.N)
     lqr_mean = _rollout(car, lq.K, np.zeros((steps, 1)), d, x0) / steps
     full_mean = _rollout(car, full.K, w @ full.Kw.T, d, x0) / steps
-    best = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0).mean_cost
+    best = matrix_clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, x0).mean_cost
     assert best <= full_mean < lqr_mean
     assert full_mean <= 1.01 * best
 
@@ -456,18 +453,18 @@ def test_multi_input_plant() -> None:
     assert discrete_full_information(Ad, Bd, Gamma, Phi, Q, R, N).Kw.shape == (2, 8)
     assert preview_lq(Ad, Bd, _zoh(A, D, 0.05)[1], Q, R, N, horizon=7).Kp.shape == (7, 2)
     d, x0 = rng.normal(size=(25, 3)), rng.normal(size=3)
-    sol = clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0)
+    sol = matrix_clairvoyant_optimum(Ad, Bd, Q, R, N, d, x0)
     u, cost = _brute_force(Ad, Bd, Q, R, N, d, x0)
     assert sol.forces.shape == (25, 2) and _rel(sol.forces, u) <= 1e-8
     assert sol.total_cost == pytest.approx(cost, rel=1e-9)
 
 
 def test_clairvoyant_gain_sequence_is_cached(car: Car) -> None:
-    lq_discrete.clear_gain_cache()
+    riccati.clear_gain_cache()
     d = np.random.default_rng(0).normal(size=(50, 4)) * 1e-3
-    first = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, np.zeros(4))
+    first = matrix_clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, d, np.zeros(4))
     assert len(riccati._gain_cache) == 1
-    second = clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, 2 * d, np.zeros(4))
+    second = matrix_clairvoyant_optimum(car.Ad, car.Bd, car.Q, car.R, car.N, 2 * d, np.zeros(4))
     assert len(riccati._gain_cache) == 1
     assert np.allclose(second.forces, 2 * first.forces, rtol=1e-12, atol=0)
 
@@ -480,7 +477,7 @@ _LQ0 = partial(continuous_lq, _A1, _B1, _Q1, _R1)
 _FF = partial(exact_feedforward, _A1, _B1)
 _PUB = partial(published_feedforward, _A1, _B1)
 _AVG = partial(average_cost, _A1, _B1)
-_CLAIR = partial(clairvoyant_optimum, _A1, _B1, _Q1, _R1, None)
+_CLAIR = partial(matrix_clairvoyant_optimum, _A1, _B1, _Q1, _R1, None)
 _PREVIEW = partial(preview_lq, _A1, _B1)
 
 _BAD_INPUTS = [

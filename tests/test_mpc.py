@@ -4,19 +4,25 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import piqp  # noqa: F401  (a dev dependency: these tests must run, never skip)
 import pytest
 import scipy.optimize
 
 from baselines.constrained import constrained_plan
-from baselines.evaluation.rollout import make_env, rollout
-from baselines.mpc import BoxQP, MPCPolicy
+from baselines.evaluation.rollout import rollout
+from baselines.horizon_qp import BoxQP
+from baselines.mpc import MPCLaw, MPCPolicy
 from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
-from baselines.vehicle_mpc import VehicleMPC
+from gym_suspension import ENV_ID
 
 LIMIT = 150.0
 """A force limit (N) that binds on most steps of the default road."""
+
+
+def make_env(env_kwargs: dict[str, Any], obs_mode: str) -> gym.Env:
+    return gym.make(ENV_ID, **env_kwargs, obs_mode=obs_mode)
 
 
 def _compare(mode: str, reference: Any, steps: int = 150) -> float:
@@ -97,7 +103,7 @@ def test_full_mpc_cost_between_constrained_optimum_and_clipped_full_information(
     assert optimum <= mpc <= fi
 
 
-def _qp(horizon: int, mode: str = "full") -> tuple[VehicleMPC, np.ndarray]:
+def _qp(horizon: int, mode: str = "full") -> tuple[MPCLaw, np.ndarray]:
     """An MPC law at a binding limit and the QP gradient of a mid-episode step."""
     env = make_env({"max_force": LIMIT}, mode)
     obs, _ = env.reset(seed=5, options={"road_seed": 5})
@@ -195,14 +201,14 @@ def test_bad_max_force_and_hessian_raise() -> None:
     # The quarter car's MPC is the family's: its checks, on the quarter vehicle.
     model = make_env({}, "state").unwrapped.vehicle_model
     with pytest.raises(ValueError, match=r"max_forces must be finite and > 0 N.*max_forces=0"):
-        VehicleMPC(model, 0.0)
+        MPCLaw(model, 0.0)
     with pytest.raises(ValueError, match=r"needs preview_offsets"):
-        VehicleMPC(model, LIMIT, information="preview")
+        MPCLaw(model, LIMIT, information="preview")
     with pytest.raises(np.linalg.LinAlgError):
         BoxQP(-np.eye(3))
 
 
-# ----- the vehicle family (baselines/vehicle_mpc.py) ----------------------------------------
+# ----- every vehicle ----------------------------------------------------------------------
 VEHICLE_SHORT = {"road_length": 40.0, "n_harmonics": 20}  # 200 steps
 
 
@@ -214,11 +220,11 @@ def _vehicle_env(env_id: str, mode: str, **kwargs: Any) -> Any:
 
 def _vehicle_compare(env_id: str, mode: str, reference: Any, **mpc_kwargs: Any) -> float:
     """Largest |u_mpc - u_ref| / max|u_ref| along the reference's trajectory (no binding)."""
-    from baselines.vehicle_mpc import VehicleMPCPolicy
+    from baselines.mpc import MPCPolicy
 
     env = _vehicle_env(env_id, mode, max_force=1e5)
     obs, _ = env.reset(seed=7, options={"road_seed": 7})
-    mpc, ref = VehicleMPCPolicy(env, **mpc_kwargs), reference(env)
+    mpc, ref = MPCPolicy(env, **mpc_kwargs), reference(env)
     zero = np.zeros(1, dtype=np.int64)
     diffs, sizes = [], []
     for _ in range(120):
@@ -236,21 +242,21 @@ def _vehicle_compare(env_id: str, mode: str, reference: Any, **mpc_kwargs: Any) 
 @pytest.mark.parametrize("mode", ["state", "state_x", "preview", "full"])
 def test_vehicle_mpc_is_the_stationary_law_without_binding_limit(env_id: str, mode: str) -> None:
     """Unconstrained, MPC with the value function's terminal terms *is* the linear law."""
-    from baselines.vehicle_policies import (
-        VehicleFullInformationPolicy,
-        VehicleLQRPolicy,
-        VehiclePreviewPolicy,
+    from baselines.policies import (
+        FullInformationPolicy,
+        LQRPolicy,
+        PreviewPolicy,
     )
 
     if mode == "state_x":  # x alone, in the preview obs mode: the LQR on x (road = 0)
         err = _vehicle_compare(
-            env_id, "preview", lambda e: VehicleLQRPolicy(e, road=False), information="state"
+            env_id, "preview", lambda e: LQRPolicy(e, road=False), information="state"
         )
     else:
         reference = {
-            "state": VehicleLQRPolicy,  # with the heights under the contacts
-            "preview": VehiclePreviewPolicy,
-            "full": lambda e: VehicleFullInformationPolicy(e, form="discrete"),
+            "state": LQRPolicy,  # with the heights under the contacts
+            "preview": PreviewPolicy,
+            "full": lambda e: FullInformationPolicy(e, form="discrete"),
         }[mode]
         err = _vehicle_compare(env_id, mode, reference, horizon=30)
     assert err < 1e-8
@@ -259,23 +265,23 @@ def test_vehicle_mpc_is_the_stationary_law_without_binding_limit(env_id: str, mo
 @pytest.mark.parametrize("mode", ["state", "preview", "full"])
 def test_vehicle_mpc_respects_per_actuator_limits_and_beats_the_clipped_law(mode: str) -> None:
     from baselines.constrained import vehicle_constrained_plan
-    from baselines.evaluation.rollout import vehicle_rollout
-    from baselines.vehicle_mpc import VehicleMPCPolicy
-    from baselines.vehicle_policies import (
-        VehicleFullInformationPolicy,
-        VehicleLQRPolicy,
-        VehiclePreviewPolicy,
+    from baselines.evaluation.rollout import rollout
+    from baselines.mpc import MPCPolicy
+    from baselines.policies import (
+        FullInformationPolicy,
+        LQRPolicy,
+        PreviewPolicy,
     )
 
     env_id, limits, seed = "gym_suspension/HalfCar-v0", (300.0, 150.0), 4
     env = _vehicle_env(env_id, mode, max_force=limits)
-    mpc_traj = vehicle_rollout(env, VehicleMPCPolicy(env), seed)
+    mpc_traj = rollout(env, MPCPolicy(env), seed)
     linear = {
-        "state": VehicleLQRPolicy,
-        "preview": VehiclePreviewPolicy,
-        "full": lambda e: VehicleFullInformationPolicy(e, form="discrete"),
+        "state": LQRPolicy,
+        "preview": PreviewPolicy,
+        "full": lambda e: FullInformationPolicy(e, form="discrete"),
     }[mode]
-    clipped = vehicle_rollout(env, linear(env), seed).cost.mean()
+    clipped = rollout(env, linear(env), seed).cost.mean()
     env.reset(seed=seed, options={"road_seed": seed})
     jc = vehicle_constrained_plan(env).mean_cost
     env.close()
@@ -286,27 +292,27 @@ def test_vehicle_mpc_respects_per_actuator_limits_and_beats_the_clipped_law(mode
 
 
 def test_vehicle_mpc_batch_keeps_one_warm_start_per_env_and_bad_arguments() -> None:
-    from baselines.vehicle_mpc import VehicleMPC, VehicleMPCPolicy
+    from baselines.mpc import MPCLaw, MPCPolicy
 
     env = _vehicle_env("gym_suspension/HalfCar-v0", "full", max_force=200.0)
     obs, _ = env.reset(seed=3, options={"road_seed": 3})
-    policy = VehicleMPCPolicy(env, horizon=20)
+    policy = MPCPolicy(env, horizon=20)
     single, _ = policy.predict(obs, episode_start=np.array([True]))
     batch, _ = policy.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))
     assert batch.shape == (2, 2) and np.allclose(batch[0], single) and np.allclose(batch[1], single)
     model = env.unwrapped.model
     with pytest.raises(ValueError, match="horizon"):
-        VehicleMPC(model, 200.0, horizon=0)
+        MPCLaw(model, 200.0, horizon=0)
     with pytest.raises(ValueError, match="max_forces"):
-        VehicleMPC(model, (200.0, 100.0, 50.0))
+        MPCLaw(model, (200.0, 100.0, 50.0))
     with pytest.raises(ValueError, match="max_forces"):
-        VehicleMPC(model, -1.0)
+        MPCLaw(model, -1.0)
     with pytest.raises(ValueError, match="information"):
-        VehicleMPC(model, 200.0, information="sensors")
+        MPCLaw(model, 200.0, information="sensors")
     with pytest.raises(ValueError, match="preview_offsets"):
-        VehicleMPC(model, 200.0, information="preview")
+        MPCLaw(model, 200.0, information="preview")
     with pytest.raises(ValueError, match="needs obs_mode"):
-        VehicleMPCPolicy(env, information="preview")
+        MPCPolicy(env, information="preview")
     with pytest.raises(TypeError, match="VehicleModel"):
-        VehicleMPC(object(), 200.0)
+        MPCLaw(object(), 200.0)
     env.close()

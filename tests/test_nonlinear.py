@@ -358,13 +358,13 @@ def test_pickled_env_continues_and_semi_active_combines() -> None:
 
 
 def test_evaluation_labels_the_linear_optimum_a_reference(tmp_path) -> None:
-    from baselines.evaluation.controllers import vehicle_controllers
+    from baselines.evaluation.controllers import baseline_controllers
     from baselines.evaluation.report import vehicle_markdown_table as markdown_table
     from baselines.evaluation.report import write_vehicle_report as write_report
     from baselines.evaluation.vehicles import run_evaluation
 
     kwargs = {**ROUGH, "bump_stops": True, "tire_contact": "unilateral", "road_length": 15.0}
-    picked = {k: vehicle_controllers()[k] for k in ("passive", "clairvoyant")}
+    picked = {k: baseline_controllers()[k] for k in ("passive", "clairvoyant")}
     doc = run_evaluation("gym_suspension/HalfCar-v0", picked, kwargs, episodes=1, limited={})
     assert doc["nonlinear"]["tire_contact"] == "unilateral"
     table = markdown_table(doc)

@@ -27,9 +27,10 @@ import pytest
 import scipy.linalg as sla
 
 import gym_suspension  # noqa: F401  (registers the env)
-from baselines.evaluation.metrics import episode_metrics
+from baselines.evaluation.metrics import quarter_episode_metrics
 from baselines.evaluation.rollout import rollout
-from baselines.observer import SensorLQGPolicy, filter_riccati
+from baselines.kalman import filter_riccati
+from baselines.observer import SensorLQGPolicy
 from baselines.policies import (
     ClairvoyantPolicy,
     FullInformationPolicy,
@@ -49,7 +50,10 @@ def _env(**kwargs: Any) -> gym.Env:
 
 def _costs(env: gym.Env, policy: Any) -> np.ndarray:
     return np.array(
-        [episode_metrics(rollout(env, policy, seed), env)["mean_cost"] for seed in ROAD_SEEDS]
+        [
+            quarter_episode_metrics(rollout(env, policy, seed), env)["mean_cost"]
+            for seed in ROAD_SEEDS
+        ]
     )
 
 
@@ -72,7 +76,7 @@ def costs(sensor_env: gym.Env, lqg: SensorLQGPolicy) -> dict[str, np.ndarray]:
         ("state", "passive", lambda e: PassivePolicy(e.unwrapped.config)),
         ("state", "lqr", lambda e: LQRPolicy(e.unwrapped.config)),
         ("full", "full_info", lambda e: FullInformationPolicy(e.unwrapped.config, form="discrete")),
-        ("state", "clairvoyant", ClairvoyantPolicy),
+        ("state", "clairvoyant", lambda e: ClairvoyantPolicy(e, within_limits=True)),
     ):
         env = _env(obs_mode=mode)
         out[name] = _costs(env, build(env))
@@ -237,7 +241,7 @@ def test_batch_keeps_one_filter_per_env(lqg: SensorLQGPolicy) -> None:
     lqg.reset()
 
 
-# ----- the vehicle family (baselines/vehicle_observer.py) ----------------------------------
+# ----- every vehicle ----------------------------------------------------------------------
 VEHICLE_IDS = (
     "gym_suspension/HalfCar-v0",
     "gym_suspension/FullCar-v0",
@@ -247,11 +251,11 @@ VEHICLE_SHORT = {"road_length": 120.0, "n_harmonics": 60}  # 600 steps
 
 
 def _vehicle_costs(env_id: str, mode: str, build: Any, **kwargs: Any) -> np.ndarray:
-    from baselines.evaluation.rollout import vehicle_rollout
+    from baselines.evaluation.rollout import rollout
 
     env = gym.make(env_id, obs_mode=mode, **{**VEHICLE_SHORT, **kwargs})
     policy = build(env)
-    out = [vehicle_rollout(env, policy, seed) for seed in ROAD_SEEDS]
+    out = [rollout(env, policy, seed) for seed in ROAD_SEEDS]
     env.close()
     return np.array([[t.cost.mean(), t.optimal_mean_cost] for t in out])
 
@@ -259,7 +263,7 @@ def _vehicle_costs(env_id: str, mode: str, build: Any, **kwargs: Any) -> np.ndar
 @pytest.mark.parametrize("noise", [(0.0, 0.0), NOISE])
 def test_vehicle_filter_riccati_matches_scipy(noise: tuple[float, float]) -> None:
     """The design's P solves the filter DARE: scipy's dense solution and its residual."""
-    from baselines.vehicle_observer import sensor_lqg_design
+    from baselines.observer import sensor_lqg_design
 
     env = gym.make(
         "gym_suspension/HalfCar-v0", obs_mode="sensors", n_harmonics=8, sensor_noise=noise
@@ -281,7 +285,7 @@ def test_vehicle_filter_riccati_matches_scipy(noise: tuple[float, float]) -> Non
 
 def test_vehicle_riccati_needs_the_newton_refinement() -> None:
     """At 200 harmonics the doubling alone stops ~4e-8 short (measured); refined, 1e-10."""
-    from baselines.vehicle_observer import sensor_lqg_design
+    from baselines.observer import sensor_lqg_design
 
     env = gym.make("gym_suspension/HalfCar-v0", obs_mode="sensors")
     d = sensor_lqg_design(env.unwrapped.config)
@@ -302,13 +306,13 @@ def test_vehicle_filter_converges_on_noise_free_sensors(env_id: str) -> None:
     velocities (< 0.6 % measured), the suspension deflections (< 0.1 %) and the tyre
     deflections against the estimated road (< 3.2 %) converge.
     """
-    from baselines.vehicle_control import vehicle_exosystem
-    from baselines.vehicle_observer import VehicleSensorLQGPolicy
+    from baselines.control import vehicle_exosystem
+    from baselines.observer import SensorLQGPolicy
 
     env = gym.make(env_id, obs_mode="sensors", **VEHICLE_SHORT)
     u = env.unwrapped
     v, c = u.vehicle, u.config
-    policy = VehicleSensorLQGPolicy(env)
+    policy = SensorLQGPolicy(env)
     heights = vehicle_exosystem(u.model).heights
     obs, _ = env.reset(options={"road_seed": 3})
     n = v.n_states
@@ -344,19 +348,17 @@ def test_vehicle_lqg_cost_between_full_information_and_passive(env_id: str) -> N
     per-track road model holds the wheelbase delay); the tracked vehicle's stations are
     close together and its LQG sits within 1 % of the LQR.
     """
-    from baselines.vehicle_observer import VehicleSensorLQGPolicy
-    from baselines.vehicle_policies import (
-        VehicleFullInformationPolicy,
-        VehicleLQRPolicy,
-        VehiclePassivePolicy,
+    from baselines.observer import SensorLQGPolicy
+    from baselines.policies import (
+        FullInformationPolicy,
+        LQRPolicy,
+        PassivePolicy,
     )
 
-    lqg = _vehicle_costs(env_id, "sensors", VehicleSensorLQGPolicy)
-    passive = _vehicle_costs(env_id, "state", VehiclePassivePolicy)
-    lqr = _vehicle_costs(env_id, "state", VehicleLQRPolicy)
-    full = _vehicle_costs(
-        env_id, "full", lambda e: VehicleFullInformationPolicy(e, form="discrete")
-    )
+    lqg = _vehicle_costs(env_id, "sensors", SensorLQGPolicy)
+    passive = _vehicle_costs(env_id, "state", PassivePolicy)
+    lqr = _vehicle_costs(env_id, "state", LQRPolicy)
+    full = _vehicle_costs(env_id, "full", lambda e: FullInformationPolicy(e, form="discrete"))
     j_star = lqg[:, 1]
     assert np.all(full[:, 0] >= j_star) and np.all(lqg[:, 0] > full[:, 0])
     assert np.all(lqg[:, 0] < (0.95 if "Tracked" in env_id else 0.5) * passive[:, 0])
@@ -372,38 +374,38 @@ def test_vehicle_lqg_on_identical_tracks() -> None:
 
     Measured (road seed 3, 600 steps): J/J* LQG 1.241, LQR 1.379, passive 4.818.
     """
-    from baselines.vehicle_observer import VehicleSensorLQGPolicy, sensor_lqg_design
-    from baselines.vehicle_policies import VehicleLQRPolicy, VehiclePassivePolicy
+    from baselines.observer import SensorLQGPolicy, sensor_lqg_design
+    from baselines.policies import LQRPolicy, PassivePolicy
 
     env_id, kwargs = "gym_suspension/FullCar-v0", {"track_coherence": 1.0}
     env = gym.make(env_id, obs_mode="sensors", **{**VEHICLE_SHORT, **kwargs})
     design = sensor_lqg_design(env.unwrapped.config)
     assert design["P"].shape == (14 + 2 * 60, 14 + 2 * 60)  # one road of 60 harmonics
     env.close()
-    lqg = _vehicle_costs(env_id, "sensors", VehicleSensorLQGPolicy, **kwargs)
-    lqr = _vehicle_costs(env_id, "state", VehicleLQRPolicy, **kwargs)
-    passive = _vehicle_costs(env_id, "state", VehiclePassivePolicy, **kwargs)
+    lqg = _vehicle_costs(env_id, "sensors", SensorLQGPolicy, **kwargs)
+    lqr = _vehicle_costs(env_id, "state", LQRPolicy, **kwargs)
+    passive = _vehicle_costs(env_id, "state", PassivePolicy, **kwargs)
     assert np.all(lqg[:, 0] >= lqg[:, 1]) and np.all(lqg[:, 0] < 0.95 * lqr[:, 0])
     assert np.all(lqg[:, 0] < 0.5 * passive[:, 0])
 
 
 def test_vehicle_lqg_with_noise_and_its_bad_options() -> None:
-    from baselines.vehicle_observer import VehicleSensorLQGPolicy
+    from baselines.observer import SensorLQGPolicy
 
     env_id = "gym_suspension/HalfCar-v0"
-    clean = _vehicle_costs(env_id, "sensors", VehicleSensorLQGPolicy)
-    noisy = _vehicle_costs(env_id, "sensors", VehicleSensorLQGPolicy, sensor_noise=NOISE)
+    clean = _vehicle_costs(env_id, "sensors", SensorLQGPolicy)
+    noisy = _vehicle_costs(env_id, "sensors", SensorLQGPolicy, sensor_noise=NOISE)
     assert np.all(noisy[:, 0] >= clean[:, 0]) and np.all(noisy[:, 0] < 1.5 * clean[:, 0])
     env = gym.make(env_id, obs_mode="sensors", n_harmonics=8)
     with pytest.raises(ValueError, match="road_time_constant"):
-        VehicleSensorLQGPolicy(env, road_time_constant=0.0)
+        SensorLQGPolicy(env, road_time_constant=0.0)
     with pytest.raises(TypeError, match="noise_floor"):
-        VehicleSensorLQGPolicy(env, noise_floor="small")
+        SensorLQGPolicy(env, noise_floor="small")
     with pytest.raises(ValueError, match="noise_floor=0"):
-        VehicleSensorLQGPolicy(env, noise_floor=0.0)
+        SensorLQGPolicy(env, noise_floor=0.0)
     with pytest.raises(ValueError, match="obs_mode"):
-        VehicleSensorLQGPolicy(gym.make(env_id, obs_mode="state", n_harmonics=8))
-    policy = VehicleSensorLQGPolicy(env)
+        SensorLQGPolicy(gym.make(env_id, obs_mode="state", n_harmonics=8))
+    policy = SensorLQGPolicy(env)
     obs, _ = env.reset(options={"road_seed": 1})
     batch = np.stack([obs, obs])
     a1, _ = policy.predict(batch, episode_start=np.array([True, True]))

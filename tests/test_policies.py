@@ -8,14 +8,15 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from baselines.evaluation.controllers import baseline_controllers
-from baselines.evaluation.metrics import episode_metrics
-from baselines.evaluation.rollout import Trajectory, make_env, rollout
+from baselines.control import stationary_cost
+from baselines.evaluation.controllers import quarter_controllers
+from baselines.evaluation.metrics import quarter_episode_metrics
+from baselines.evaluation.quarter import quarter_optimum
+from baselines.evaluation.rollout import Trajectory, rollout
 from baselines.policies import (
     BaselinePolicy,
     ClairvoyantPolicy,
@@ -24,14 +25,21 @@ from baselines.policies import (
     PassivePolicy,
     PreviewPolicy,
     SkyhookPolicy,
-    harmonic_average_cost,
-    optimal_plan,
-    preview_velocity_map,
 )
+from gym_suspension import ENV_ID
 from gym_suspension.envs.quarter_config import OBS_MODES, make_config
 
 ROAD_SEEDS = (101, 102)
 """Paired roads of the default env on which every baseline is compared."""
+
+
+def make_env(env_kwargs: dict[str, Any], obs_mode: str) -> gym.Env:
+    return gym.make(ENV_ID, **env_kwargs, obs_mode=obs_mode)
+
+
+def harmonic_average_cost(model: Any, K: np.ndarray, amplitudes: np.ndarray) -> float:
+    """The exact stationary mean stage cost of ``u = -K x`` (:func:`stationary_cost`)."""
+    return stationary_cost(model, K, None, amplitudes)
 
 
 def _rel(a: Any, b: Any) -> float:
@@ -79,10 +87,12 @@ def test_non_config_is_a_type_error(cls: type[BaselinePolicy], bad: Any) -> None
         cls(bad)
 
 
-def test_gym_env_instead_of_config_is_a_type_error() -> None:
+def test_an_env_its_unwrapped_and_its_config_build_the_same_law() -> None:
     env = make_env({}, "state")
-    with pytest.raises(TypeError, match="EnvConfig"):
-        LQRPolicy(env)
+    plain = make_config({})  # a quarter-car EnvConfig: the quarter vehicle, same options
+    gains = [LQRPolicy(source).K for source in (env, env.unwrapped, env.unwrapped.config, plain)]
+    for K in gains[1:]:
+        np.testing.assert_array_equal(K, gains[0])
     env.close()
 
 
@@ -110,7 +120,7 @@ POLICY_CASES = {
     "lqr-preview": ("preview", lambda cfg: LQRPolicy(cfg)),
     "lqr_alpha1-state": ("state", lambda cfg: LQRPolicy(cfg, discrete=False, alpha=1.0)),
     "preview_lq": ("preview", lambda cfg: PreviewPolicy(cfg)),
-    "exact-full": ("full", lambda cfg: FullInformationPolicy(cfg)),
+    "exact-full": ("full", lambda cfg: FullInformationPolicy(cfg, form="exact")),
     "published_alpha1-full": (
         "full",
         lambda cfg: FullInformationPolicy(cfg, form="published", alpha=1.0),
@@ -222,14 +232,14 @@ def default_results() -> dict[str, Any]:
     metrics: dict[str, list[dict[str, float]]] = {}
     trajectories: dict[str, list[Trajectory]] = {}
     max_force = None
-    for name, spec in baseline_controllers().items():
+    for name, spec in quarter_controllers().items():
         env = make_env({}, spec.obs_mode)
         max_force = env.unwrapped.max_force
         policy = spec.build(env)
         metrics[name], trajectories[name] = [], []
         for seed in ROAD_SEEDS:
             traj = rollout(env, policy, seed)
-            metrics[name].append(episode_metrics(traj, env))
+            metrics[name].append(quarter_episode_metrics(traj, env))
             trajectories[name].append(traj)
         env.close()
     return {"metrics": metrics, "trajectories": trajectories, "max_force": max_force}
@@ -331,7 +341,7 @@ def test_default_max_force_is_not_reached_by_the_optimum() -> None:
     policy = FullInformationPolicy(env.unwrapped.config, form="exact", alpha=0.0)
     for seed in range(5):
         env.reset(seed=seed, options={"road_seed": seed})
-        plan = optimal_plan(env)
+        plan = quarter_optimum(env)
         assert np.max(np.abs(plan.forces)) < limit, seed
         traj = rollout(env, policy, seed)
         # A clipped step would apply exactly +/- max_force.
@@ -339,7 +349,7 @@ def test_default_max_force_is_not_reached_by_the_optimum() -> None:
     env.close()
 
 
-# ----- harmonic_average_cost -------------------------------------------------------------------
+# ----- the exact stationary cost -----------------------------------------------------------
 def _periodic_mean_cost(model: Any, K: np.ndarray, disturbance: np.ndarray) -> float:
     """Mean stage cost of ``u = -Kx`` over one road period at the periodic steady state."""
     T = disturbance.shape[0]
@@ -384,7 +394,7 @@ def test_harmonic_average_cost_matches_simulation(env_kwargs: dict[str, Any]) ->
     d = u.episode_inputs.disturbance[:T]
     np.testing.assert_allclose(u.episode_inputs.disturbance[T], d[0], atol=1e-12)
     for name, K in _gains(config).items():
-        predicted = harmonic_average_cost(u.model, K, config.amplitudes)
+        predicted = harmonic_average_cost(u.vehicle_model, K, config.amplitudes)
         simulated = _periodic_mean_cost(u.model, K, d)
         assert predicted == pytest.approx(simulated, rel=1e-6), name
     env.close()
@@ -406,7 +416,7 @@ def test_harmonic_average_cost_of_lqr_matches_a_long_run_from_rest() -> None:
     for k in range(3 * T):
         costs[k] = x @ M @ x
         x = Acl @ x + d[k % T]
-    predicted = harmonic_average_cost(model, K, u.config.amplitudes)
+    predicted = harmonic_average_cost(u.vehicle_model, K, u.config.amplitudes)
     assert predicted == pytest.approx(np.mean(costs[2 * T :]), rel=1e-6)
     env.close()
 
@@ -414,75 +424,17 @@ def test_harmonic_average_cost_of_lqr_matches_a_long_run_from_rest() -> None:
 @pytest.mark.parametrize("K", [[0.0, 0.0, -1e4, 0.0], [0.0, 0.0, 1e6, 0.0], [1e7, 0.0, 0.0, 0.0]])
 def test_harmonic_average_cost_is_infinite_for_unstable_gains(K: list[float]) -> None:
     config = make_config({})
-    assert harmonic_average_cost(config.model, np.array([K]), config.amplitudes) == float("inf")
+    model = PassivePolicy(config).model
+    assert harmonic_average_cost(model, np.array([K]), config.amplitudes) == float("inf")
 
 
 def test_skyhook_damping_minimises_the_harmonic_cost() -> None:
     config = make_config({})
     c = SkyhookPolicy(config).damping
-    m, a = config.model, config.amplitudes
+    m, a = PassivePolicy(config).model, config.amplitudes
 
     def cost(damping: float) -> float:
         return harmonic_average_cost(m, np.array([[0.0, 0.0, damping, 0.0]]), a)
 
     assert cost(c) <= min(cost(0.9 * c), cost(1.1 * c))
     assert cost(c) < cost(0.0)
-
-
-# ----- preview_velocity_map -------------------------------------------------------------------
-def _check_velocity_map(config: Any, a: float, b: float) -> None:
-    M = preview_velocity_map(config)
-    H = int(np.floor(config.preview_distance / (config.speed * config.dt)))
-    assert M.shape == (H, config.preview_points + 1)
-    np.testing.assert_allclose(M.sum(axis=1), 0.0, atol=1e-9 / config.dt)
-    heights = a + b * config.preview_offsets
-    scale = abs(a) / config.dt + abs(b)
-    np.testing.assert_allclose(M @ heights, b, rtol=0, atol=1e-9 * scale)
-
-
-@pytest.mark.parametrize(
-    "kwargs",
-    [
-        {},
-        {"preview_distance": 7.3, "speed": 13.0, "preview_points": 7, "dt": 0.02},
-        {"preview_distance": 5.0, "speed": 20.0, "preview_points": 50},  # denser than steps
-        {"preview_distance": 0.1, "speed": 20.0},  # shorter than one step: H = 0
-    ],
-)
-def test_preview_velocity_map_examples(kwargs: dict[str, Any]) -> None:
-    config = make_config({"obs_mode": "preview", **kwargs})
-    _check_velocity_map(config, a=0.013, b=-0.27)
-
-
-def test_preview_velocity_map_default_shape() -> None:
-    config = make_config({"obs_mode": "preview"})
-    assert preview_velocity_map(config).shape == (100, 21)
-
-
-@settings(max_examples=40, deadline=None)
-@given(
-    a=st.floats(-1.0, 1.0),
-    b=st.floats(-5.0, 5.0),
-    distance=st.floats(0.5, 40.0),
-    speed=st.floats(2.0, 40.0),
-    points=st.integers(1, 60),
-    dt=st.sampled_from([0.005, 0.01, 0.02, 0.05]),
-)
-def test_preview_velocity_map_is_exact_on_linear_roads(
-    a: float, b: float, distance: float, speed: float, points: int, dt: float
-) -> None:
-    steps = distance / (speed * dt)
-    # Keep clear of integer step counts, where floor() is decided by rounding.
-    if abs(steps - round(steps)) < 1e-6:
-        return
-    config = make_config(
-        {
-            "obs_mode": "preview",
-            "preview_distance": distance,
-            "speed": speed,
-            "preview_points": points,
-            "dt": dt,
-            "road_length": 1000.0,
-        }
-    )
-    _check_velocity_map(config, a, b)

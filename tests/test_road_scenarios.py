@@ -196,7 +196,7 @@ def test_every_env_drives_the_scenario_alone_and_its_vector_env_too(env_id: str)
 
 def test_clairvoyant_optimum_bounds_the_lqr_on_a_speed_bump() -> None:
     """J* of a scenario episode from its exact inputs; LQR's cost on it is above J*."""
-    from baselines.vehicle_control import clairvoyant_optimum, vehicle_lqr
+    from baselines.control import clairvoyant_optimum, vehicle_lqr
 
     env = gym.make("gym_suspension/HalfCar-v0", road="speed_bump(at=10)", road_length=30.0)
     u = env.unwrapped

@@ -21,7 +21,7 @@ import gym_suspension
 from baselines.evaluation.controllers import (
     available_controllers,
     baseline_controllers,
-    vehicle_controllers,
+    quarter_controllers,
 )
 from baselines.evaluation.scoring import Score, score
 from baselines.semi_active import semi_active_controllers
@@ -53,7 +53,7 @@ class Zero:
 
 def lqr_baseline(env_id: str, env_kwargs: dict[str, Any]) -> Any:
     """The env's LQR baseline, built as the evaluation builds it (a deterministic design)."""
-    registry = baseline_controllers() if env_id == gym_suspension.ENV_ID else vehicle_controllers()
+    registry = quarter_controllers() if env_id == gym_suspension.ENV_ID else baseline_controllers()
     env = gym.make(env_id, obs_mode="state", **env_kwargs)
     try:
         return registry["lqr"].build(env)
@@ -88,7 +88,7 @@ def test_a_baseline_scored_as_a_user_policy_gets_its_own_row(env_id: str) -> Non
 
 def test_every_baseline_by_default_and_the_cli_table(tmp_path: Path) -> None:
     result = score(lambda obs: np.zeros(2), HALF, SHORT, episodes=1)
-    assert set(result.controllers) == {*vehicle_controllers(), "policy"}
+    assert set(result.controllers) == {*baseline_controllers(), "policy"}
     for row, stats in result.controllers.items():
         assert stats["optimality_ratio"]["min"] >= 1.0 - 1e-9, row
     table = result.markdown()
@@ -97,7 +97,7 @@ def test_every_baseline_by_default_and_the_cli_table(tmp_path: Path) -> None:
     # The library's document is the evaluator's: the same numbers as a direct call.
     from baselines.evaluation.vehicles import run_evaluation
 
-    direct = run_evaluation(HALF, {"passive": vehicle_controllers()["passive"]}, SHORT, episodes=1)
+    direct = run_evaluation(HALF, {"passive": baseline_controllers()["passive"]}, SHORT, episodes=1)
     assert direct["controllers"]["passive"] == result.controllers["passive"]
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from baselines.evaluation.rollout import vehicle_rollout
+from baselines.evaluation.rollout import rollout
 from baselines.evaluation.vehicles import run_evaluation
 from baselines.semi_active import (
     ClippedOptimalPolicy,
@@ -264,7 +264,7 @@ def test_the_best_found_is_replayed_exactly_and_lies_between_the_references():
     assert lower <= best.mean_cost
     assert best.mean_cost < best.start_costs["clipped_lqr"][0]
     # The clipped-LQR start is the clipped LQR policy's episode (its actions are float32).
-    clipped = vehicle_rollout(env, ClippedOptimalPolicy(env), 1)
+    clipped = rollout(env, ClippedOptimalPolicy(env), 1)
     assert np.mean(clipped.cost) == pytest.approx(best.start_costs["clipped_lqr"][0], rel=1e-4)
     X, U, _ = simulate(model, damper, clipped_lqr_damping(model, damper, d, r, x0), d, x0)
     np.testing.assert_allclose(U[:, 0], clipped.force[:, 0], rtol=1e-4, atol=1e-3)
@@ -272,7 +272,7 @@ def test_the_best_found_is_replayed_exactly_and_lies_between_the_references():
     assert np.all(best.forces * v <= 0)
     # The oracle's replay through the env's actions costs what the search found.
     policy = SemiActiveBestPolicy(env)
-    traj = vehicle_rollout(env, policy, 1)
+    traj = rollout(env, policy, 1)
     assert np.mean(traj.cost) == pytest.approx(best.mean_cost, rel=1e-9)
 
 

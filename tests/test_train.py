@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from baselines.evaluation.common import EVAL_SEED_BASE
-from baselines.evaluation.controllers import baseline_controllers
+from baselines.evaluation.controllers import quarter_controllers
 from baselines.evaluation.metrics import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -289,7 +289,7 @@ def test_run_config_and_report(bank: RunBank, key: str) -> None:
     assert report["config"]["road_length"] == 100.0
     assert report["config"]["episode_steps"] == 500
     names = set(report["controllers"])
-    assert names == set(baseline_controllers()) | {"agent"}
+    assert names == set(quarter_controllers()) | {"agent"}
     for name, metrics in report["controllers"].items():
         assert set(metrics) == set(METRICS), name
         for metric, stats in metrics.items():

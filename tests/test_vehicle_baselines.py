@@ -1,9 +1,10 @@
 """The analytic baselines of the half car, full car and tracked vehicle (one code for all).
 
 References used here are independent of the code under test: brute-force least squares
-for the clairvoyant optimum, the quarter car's own synthesis (baselines.lq,
-baselines.lq_discrete), coordinate invariance of the optimal laws (the quarter car in
-absolute vs deflection coordinates), and a solve_ivp simulation of a sinusoidal road.
+for the clairvoyant optimum, the quarter car's own synthesis on plain matrices
+(baselines.lq, baselines.riccati, the tests' lq_reference.py), coordinate invariance of
+the optimal laws (the quarter car in absolute vs deflection coordinates), and a solve_ivp
+simulation of a sinusoidal road.
 """
 
 from __future__ import annotations
@@ -21,16 +22,16 @@ import pytest
 import scipy.integrate
 
 import gym_suspension  # noqa: F401  (registers the envs)
-from baselines import vehicle_control as vc
-from baselines.evaluation.controllers import vehicle_controllers
-from baselines.evaluation.rollout import vehicle_rollout
-from baselines.vehicle_policies import (
-    VehicleClairvoyantPolicy,
-    VehicleFullInformationPolicy,
-    VehicleLQRPolicy,
-    VehiclePassivePolicy,
-    VehiclePreviewPolicy,
-    VehicleSkyhookPolicy,
+from baselines import control as vc
+from baselines.evaluation.controllers import baseline_controllers
+from baselines.evaluation.rollout import rollout
+from baselines.policies import (
+    ClairvoyantPolicy,
+    FullInformationPolicy,
+    LQRPolicy,
+    PassivePolicy,
+    PreviewPolicy,
+    SkyhookPolicy,
 )
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.env import VehicleEnv
@@ -137,12 +138,12 @@ def paired(request: pytest.FixtureRequest) -> dict[str, Any]:
     env_id = request.param
     costs: dict[str, list[float]] = {}
     optimum: list[float] = []
-    for name, spec in vehicle_controllers().items():
+    for name, spec in baseline_controllers().items():
         env = make(env_id, spec.obs_mode, max_force=1e6, **PAIRED)
         policy = spec.build(env)
         costs[name] = []
         for seed in SEEDS:
-            traj = vehicle_rollout(env, policy, seed)
+            traj = rollout(env, policy, seed)
             costs[name].append(float(np.sum(traj.cost)))
             if name == "passive":
                 optimum.append(traj.optimal_mean_cost * traj.cost.size)
@@ -193,8 +194,10 @@ class QuarterVehicleEnv(VehicleEnv):
 
 
 def test_generic_laws_are_the_quarter_cars_own() -> None:
+    from lq_reference import discrete_full_information
+
     from baselines.lq import exact_feedforward, published_feedforward, published_gain
-    from baselines.lq_discrete import clairvoyant_optimum, discrete_full_information
+    from baselines.riccati import matrix_clairvoyant_optimum
     from gym_suspension.road.random_phase import exosystem_matrices
 
     env = QuarterVehicleEnv(**SHORT)
@@ -217,7 +220,7 @@ def test_generic_laws_are_the_quarter_cars_own() -> None:
     T = env.n_episode_steps
     d, r = env.episode_inputs.disturbance[:T], env.episode_inputs.height[:T]
     mine = vc.clairvoyant_optimum(model, d, r)
-    theirs = clairvoyant_optimum(q.Ad, q.Bd, q.Q, q.R, q.N, d, np.zeros(4))
+    theirs = matrix_clairvoyant_optimum(q.Ad, q.Bd, q.Q, q.R, q.N, d, np.zeros(4))
     assert mine.total_cost == pytest.approx(theirs.total_cost, rel=1e-12)
 
 
@@ -298,7 +301,7 @@ def test_stationary_cost_is_the_mean_cost_of_a_steady_state_episode(env_id: str,
     """Started on its steady state, a linear law's mean cost over one road period (the
     episode) is the frequency-domain value exactly: harmonics are orthogonal over it (the
     full car on identical tracks, so that no cross-track term remains)."""
-    spec = vehicle_controllers()[law]
+    spec = baseline_controllers()[law]
     coherent = {"track_coherence": 1.0} if env_id == IDS[1] else {}
     env = make(env_id, spec.obs_mode, max_force=1e6, **coherent)
     policy = spec.build(env)
@@ -346,7 +349,7 @@ def test_a_symmetric_hull_heaves_as_its_pitch_locked_twin() -> None:
 
 def test_skyhook_damping_minimises_the_exact_stationary_cost() -> None:
     env = make(IDS[0])
-    policy = VehicleSkyhookPolicy(env)
+    policy = SkyhookPolicy(env)
     c, model = env.unwrapped.config, env.unwrapped.model
     Bv = model.vehicle.body_velocity
 
@@ -424,11 +427,11 @@ def test_transmissibility_matches_a_simulated_sinusoid() -> None:
 @pytest.mark.parametrize("env_id", [IDS[0], IDS[1]])
 def test_policies_accept_single_and_batched_observations(env_id: str) -> None:
     builders = {
-        "state": [VehiclePassivePolicy, VehicleSkyhookPolicy, VehicleLQRPolicy,
-                  lambda e: VehicleLQRPolicy(e, road=False),
-                  lambda e: VehicleLQRPolicy(e, discrete=False, alpha=1.0)],
-        "preview": [VehiclePreviewPolicy],
-        "full": [lambda e, f=form, a=a: VehicleFullInformationPolicy(e, form=f, alpha=a)
+        "state": [PassivePolicy, SkyhookPolicy, LQRPolicy,
+                  lambda e: LQRPolicy(e, road=False),
+                  lambda e: LQRPolicy(e, discrete=False, alpha=1.0)],
+        "preview": [PreviewPolicy],
+        "full": [lambda e, f=form, a=a: FullInformationPolicy(e, form=f, alpha=a)
                  for form, a in (("discrete", 0.0), ("exact", 1.0), ("published", 1.0))],
     }  # fmt: skip
     for mode, makers in builders.items():
@@ -447,25 +450,25 @@ def test_policies_accept_single_and_batched_observations(env_id: str) -> None:
             with pytest.raises(ValueError, match="expects observations of shape"):
                 policy.predict(obs[:, :-1])
     with pytest.raises(ValueError, match="needs obs_mode in"):
-        VehicleFullInformationPolicy(make(env_id, "state"))
-    with pytest.raises(TypeError, match="needs an env of the vehicle family"):
-        VehicleLQRPolicy(object())
+        FullInformationPolicy(make(env_id, "state"))
+    with pytest.raises(TypeError, match="needs an env of gym_suspension"):
+        LQRPolicy(object())
     with pytest.raises(ValueError, match="road=True needs the road heights"):
-        VehicleLQRPolicy(make(env_id, "full"), road=True)
+        LQRPolicy(make(env_id, "full"), road=True)
 
 
 def test_the_policies_drive_the_env_as_their_law_says() -> None:
     """One step of each policy: the env's force is the law's, clipped to max_force."""
     env = make(IDS[2], "full", max_force=300.0)
     obs, _ = env.reset(options={"road_seed": 4})
-    policy = VehicleFullInformationPolicy(env, form="discrete")
+    policy = FullInformationPolicy(env, form="discrete")
     x, c = env.unwrapped.state, env.unwrapped.config
     w = vc.exosystem_state(c.amplitudes, c.frequencies, env.unwrapped.road.phases, 0.0)
     force = -policy.K @ x - policy.Kw @ w
     action, _ = policy.predict(obs, episode_start=np.array([True]))
     _, _, _, _, info = env.step(action)
     np.testing.assert_allclose(info["force"], np.clip(force, -300, 300), rtol=1e-5, atol=1e-3)
-    clairvoyant = VehicleClairvoyantPolicy(env)
+    clairvoyant = ClairvoyantPolicy(env)
     with pytest.raises(RuntimeError, match="episode_start"):
         clairvoyant.predict(obs)
 
@@ -488,15 +491,17 @@ def test_bad_arguments_are_named() -> None:
 
 # ----- the command line ----------------------------------------------------------------------
 def test_evaluate_env_id_writes_its_files(tmp_path: Path) -> None:
-    from baselines.evaluation.cli import family_argv
+    from baselines.evaluation.cli import parse_args, uses_vehicle_evaluation
 
-    assert family_argv(["--env-id", "gym_suspension/QuarterCar-v0"]) is None
-    assert family_argv(["--episodes", "2"]) is None
-    half = ["--env-id", "gym_suspension/HalfCar-v0"]
-    assert family_argv(half) == half
+    def vehicles(*argv: str) -> bool:
+        return uses_vehicle_evaluation(parse_args(list(argv)))
+
+    assert not vehicles("--env-id", "gym_suspension/QuarterCar-v0")
+    assert not vehicles("--episodes", "2")
+    assert vehicles("--env-id", "gym_suspension/HalfCar-v0")
     # The quarter car with family options goes to the family's evaluation.
-    assert family_argv(["--env", "actuator=semi_active"]) == [
-        "--env-id", "gym_suspension/QuarterCar-v0", "--env", "actuator=semi_active"]  # fmt: skip
+    assert vehicles("--env", "actuator=semi_active")
+    assert vehicles("--start", "rest")
     out = tmp_path / "half"
     proc = subprocess.run(
         [sys.executable, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0",
@@ -510,7 +515,7 @@ def test_evaluate_env_id_writes_its_files(tmp_path: Path) -> None:
         assert (out / name).stat().st_size > 0, name
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["config"]["vehicle"] == "half" and doc["config"]["episode_steps"] == 200
-    assert set(doc["controllers"]) == set(vehicle_controllers())
+    assert set(doc["controllers"]) == set(baseline_controllers())
     for name, metrics in doc["controllers"].items():
         assert metrics["optimality_ratio"]["mean"] >= 1.0 - 1e-7, name
     assert "claims_vs_alpha0" in doc["section4"]
@@ -530,7 +535,7 @@ def test_evaluate_env_id_with_a_binding_max_force_reports_J_over_J_star_c(tmp_pa
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["config"]["max_force"] == [300.0, 150.0]
     limited = {"mpc_state", "mpc_preview", "mpc_full", "clairvoyant_constrained"}
-    assert set(doc["controllers"]) == set(vehicle_controllers()) | limited
+    assert set(doc["controllers"]) == set(baseline_controllers()) | limited
     assert len(doc["constrained_optimum"]["mean_cost"]) == 2
     for name, metrics in doc["controllers"].items():
         ratio = metrics["constrained_ratio"]
@@ -548,7 +553,7 @@ def test_evaluate_env_id_without_binding_has_no_constrained_column(tmp_path: Pat
 
     doc = run_evaluation(
         "gym_suspension/TrackedVehicle-v0",
-        {"passive": vehicle_controllers()["passive"]},
+        {"passive": baseline_controllers()["passive"]},
         {"road_length": 40.0, "n_harmonics": 20},
         episodes=1,
     )
@@ -561,12 +566,13 @@ def _rel(a: Any, b: Any) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
 
-# ----- one implementation: the quarter car's v1 laws are the family's ------------------------
+# ----- one implementation: the quarter car's laws are every vehicle's ------------------------
 def test_quarter_policies_are_the_family_laws_on_the_quarter_vehicle() -> None:
-    """The v1 policy names build the family's law; each gain equals the quarter car's own
-    synthesis on v1's DiscreteModel (riccati / lq_discrete / lq) to 1e-12."""
+    """The policies of a QuarterCar-v0 config build every vehicle's law; each gain equals the
+    quarter car's own synthesis on v1's DiscreteModel (riccati / lq_reference / lq) to 1e-12."""
+    from lq_reference import discrete_full_information as quarter_full_information
+
     from baselines.lq import exact_feedforward
-    from baselines.lq_discrete import discrete_full_information as quarter_full_information
     from baselines.policies import FullInformationPolicy, LQRPolicy, PreviewPolicy
     from baselines.riccati import continuous_lq, discrete_lqr
     from gym_suspension.road.random_phase import exosystem_matrices
@@ -577,7 +583,7 @@ def test_quarter_policies_are_the_family_laws_on_the_quarter_vehicle() -> None:
     state, full = config("state"), config("full")
     m = state.model  # v1's DiscreteModel
     lqr = LQRPolicy(state)
-    assert isinstance(lqr, VehicleLQRPolicy) and not lqr.road
+    assert isinstance(lqr, LQRPolicy) and not lqr.road
     assert _rel(lqr.K, discrete_lqr(m.Ad, m.Bd, m.Q, m.R, m.N).K) <= 1e-12
     alpha1 = LQRPolicy(state, discrete=False, alpha=1.0).K
     assert _rel(alpha1, continuous_lq(m.A, m.B, m.Q, m.R, m.N, alpha=1.0).K) <= 1e-12
@@ -588,4 +594,4 @@ def test_quarter_policies_are_the_family_laws_on_the_quarter_vehicle() -> None:
     G, F = exosystem_matrices(full.frequencies)
     exact = exact_feedforward(m.A, m.B, m.D, G, F, m.Q, m.R, m.N, alpha=1.0)
     assert _rel(FullInformationPolicy(full, form="exact", alpha=1.0).Kw, exact.Kw) <= 1e-12
-    assert isinstance(PreviewPolicy(config("preview")), VehiclePreviewPolicy)
+    assert isinstance(PreviewPolicy(config("preview")), PreviewPolicy)

@@ -7,13 +7,14 @@ from pathlib import Path
 from typing import Any
 
 from baselines.evaluation.controllers import best_causal
-from baselines.evaluation.figures import (
+from baselines.evaluation.figure_style import (
     controller_style,
     legend_below,
     plain_log_axis,
     pyplot,
     save_figure,
 )
+from baselines.evaluation.paper_figures import figure_column
 
 _REFERENCE_LINES = {
     "lqr": "discrete LQR (state)",
@@ -74,7 +75,7 @@ def time_history(document: Mapping[str, Any], trajectories: Mapping[str, Any], p
                 continue
             traj = trajectories[name][0]
             style = controller_style(name)
-            ax.plot(traj.time, getattr(traj, attr) * scale, lw=0.8, label=name, **style)
+            ax.plot(traj.time, figure_column(traj, attr) * scale, lw=0.8, label=name, **style)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     handles = axes[0].get_lines()

@@ -23,9 +23,9 @@ from baselines.evaluation.controllers import (
     baseline_controllers,
     is_semi_active,
     limited_controllers,
+    quarter_controllers,
+    quarter_limited_controllers,
     semi_active_evaluation_controllers,
-    vehicle_controllers,
-    vehicle_limited_controllers,
 )
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import markdown_table, vehicle_markdown_table, write_report
@@ -133,7 +133,7 @@ def _evaluate_quarter_run(
     training: Mapping[str, Any] | None,
 ) -> dict[str, Any]:
     """:func:`evaluate_run` for the quarter car: its baselines, the optimum and the agent."""
-    controllers = dict(baseline_controllers())
+    controllers = dict(quarter_controllers())
     controllers["agent"] = agent_spec
     document = run_evaluation(
         controllers,
@@ -142,7 +142,7 @@ def _evaluate_quarter_run(
         seed_base=seed_base,
         progress=progress,
         keep_trajectories=True,
-        limited=limited_controllers(),  # MPC and J/J*_c join when max_force binds
+        limited=quarter_limited_controllers(),  # MPC and J/J*_c join when max_force binds
     )
     trajectories = document.pop("_trajectories")
     document["per_road"] = per_road_costs(trajectories, document["config"]["road_seeds"])
@@ -170,8 +170,8 @@ def _evaluate_vehicle_run(
     """:func:`evaluate_run` for the vehicle family: every vehicle baseline and the agent."""
     from baselines.evaluation import vehicles
 
-    controllers = {**vehicle_controllers(), "agent": agent_spec}
-    limited = vehicle_limited_controllers()  # MPC, J*_c replay: when max_force binds
+    controllers = {**baseline_controllers(), "agent": agent_spec}
+    limited = limited_controllers()  # MPC, J*_c replay: when max_force binds
     if is_semi_active(agent.env_kwargs):  # its laws and both references
         controllers = {**semi_active_evaluation_controllers(), "agent": agent_spec}
         limited = {}  # MPC commands forces, not dampings

@@ -30,7 +30,7 @@ from typing import Any
 from baselines.evaluation.common import EVAL_SEED_BASE, ControllerSpec
 from baselines.evaluation.metrics import summarize
 from baselines.evaluation.options import parse_env_items, road_kwargs
-from baselines.evaluation.quarter import evaluate_controllers
+from baselines.evaluation.quarter import quarter_rollouts
 from gym_suspension import ENV_ID
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.quarter_config import make_config
@@ -680,10 +680,8 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
 def validation_summary(plan: RunPlan, spec: ControllerSpec) -> dict[str, Any]:
     """The agent's metrics (mean over the validation roads) on the plan's env."""
     if vehicle_of(plan.env_id, plan.env_kwargs) is None:
-        metrics, _ = evaluate_controllers(
-            {"agent": spec}, plan.env_kwargs, _validation_seeds(plan), progress=False
-        )
-        return summarize(metrics["agent"])
+        runs = quarter_rollouts({"agent": spec}, plan.env_kwargs, _validation_seeds(plan))
+        return summarize(runs.per_episode["agent"])
     from baselines.evaluation import vehicles
 
     document = vehicles.run_evaluation(

@@ -40,7 +40,7 @@ QUARTER_CAR = ENV_ID
 
 HALF_CAR, FULL_CAR, TRACKED = (VEHICLE_ENV_IDS[v] for v in ("half", "full", "tracked"))
 """The vehicle family's env ids (their references come from
-:func:`baselines.evaluation.controllers.vehicle_controllers`)."""
+:func:`baselines.evaluation.controllers.baseline_controllers`)."""
 
 YARDSTICK = "clairvoyant"
 """The controller whose cost is ``J*``: the exact clairvoyant optimum of each road."""
@@ -84,7 +84,7 @@ class Task:
         algorithm not named in ``algo_budgets``.
     reference : str
         The best analytic controller with the same observations: a key of
-        :func:`baselines.evaluation.controllers.baseline_controllers` whose obs mode is
+        :func:`baselines.evaluation.controllers.quarter_controllers` whose obs mode is
         ``obs_mode``.
     env_kwargs : dict
         Env keyword arguments besides ``obs_mode`` (JSON values); empty means the
@@ -291,8 +291,8 @@ def reference_controllers(
     if controllers.is_semi_active(env_kwargs):
         return controllers.semi_active_evaluation_controllers()
     if env_id == QUARTER_CAR:
-        return {**controllers.baseline_controllers(), **controllers.limited_controllers()}
-    return {**controllers.vehicle_controllers(), **controllers.vehicle_limited_controllers()}
+        return {**controllers.quarter_controllers(), **controllers.quarter_limited_controllers()}
+    return {**controllers.baseline_controllers(), **controllers.limited_controllers()}
 
 
 def check_task(task: Task) -> Task:

@@ -7,13 +7,17 @@
     python -m baselines.evaluate --policy my_policy:skyhook # your own policy beside them
     python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0  # the family's evaluation
 
-:func:`main` runs the quarter car's own evaluation (:mod:`baselines.evaluation.quarter`)
-unless ``--env-id`` names another vehicle or a family option is given; then the family's
-command line runs (:mod:`baselines.evaluation.vehicle_cli`). From Python,
+:func:`main` parses one command line for every env id. ``QuarterCar-v0`` gets its own
+table (:mod:`baselines.evaluation.quarter`, the paper's Section 4 with ``--paper``), every
+other env id, and ``QuarterCar-v0`` with an option only the vehicles' evaluation has
+(``--env``, ``--start``), gets :mod:`baselines.evaluation.vehicles`. From Python,
 :func:`baselines.evaluation.scoring.score` scores any policy on any env id the same way.
 
 Writes ``metrics.json`` (``{"config", "controllers": {NAME: {metric: {mean, std, min,
-max}}}}``), ``metrics.md`` and PNG figures to ``--out``; ``--paper`` adds ``paper.md``.
+max}}}}``), ``metrics.md`` and PNG figures to ``--out`` (the quarter car's table: the
+paper's figures, :mod:`baselines.evaluation.paper_figures`; every other evaluation:
+``transmissibility.png`` and the exact PSD, :mod:`baselines.evaluation.figures`);
+``--paper`` adds ``paper.md``.
 """
 
 from __future__ import annotations
@@ -24,13 +28,17 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluation.common import SCORED_ENV_IDS
+import gymnasium as gym
+
+from baselines.evaluation import quarter, vehicles
+from baselines.evaluation.common import SCORED_ENV_IDS, resolve_params
 from baselines.evaluation.controllers import (
     baseline_controllers,
+    is_semi_active,
     limited_controllers,
+    quarter_controllers,
+    quarter_limited_controllers,
     semi_active_evaluation_controllers,
-    vehicle_controllers,
-    vehicle_limited_controllers,
 )
 from baselines.evaluation.options import (
     PROG,
@@ -39,16 +47,27 @@ from baselines.evaluation.options import (
     add_policy_arguments,
     check_selection,
     cli_controllers,
+    env_items,
     road_kwargs,
 )
-from baselines.evaluation.paper import PAPER_SETTING, write_paper_report
-from baselines.evaluation.quarter import run_evaluation
-from baselines.evaluation.report import markdown_table, write_report
+from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_paper_report
+from baselines.evaluation.report import (
+    markdown_table,
+    vehicle_markdown_table,
+    write_report,
+    write_vehicle_report,
+)
+from baselines.evaluation.rollout import STARTS
 from gym_suspension import ENV_ID
 from gym_suspension.envs.quarter_config import make_config
 
 FAMILY_OPTIONS = ("--env", "--start")
-"""Options only the family's evaluation takes: given for the quarter car, it runs there."""
+"""Options only the vehicles' evaluation takes: given for the quarter car, it runs there."""
+QUARTER_OUT = "results/evaluate"
+"""``--out`` of the QuarterCar-v0 table; every other evaluation writes to
+``results/evaluate_<vehicle>``."""
+ROAD_LENGTH = 400.0
+"""The road length (m) of the vehicles' evaluation unless ``--road-length`` is given."""
 
 
 def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentParser:
@@ -60,7 +79,7 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         + (" and trained SB3 agents" if agents else "")
         + " on the same seeded test roads of any vehicle. The quarter car's own evaluation "
         "runs unless --env-id names another vehicle or a family option (--env, --start) "
-        f"is given; then the family's evaluation runs ({prog} --env-id ID --help).",
+        "is given; then the family's evaluation runs (baselines.evaluation.vehicles).",
         formatter_class=HelpFormatter,
         allow_abbrev=False,  # "--env" must not silently mean "--env-id"
     )
@@ -75,8 +94,9 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
     )
     parser.add_argument(
         "--out",
-        default="results/evaluate",
-        help="output folder (the family's evaluation: results/evaluate_<vehicle>)",
+        default=None,
+        help="output folder (the family's evaluation: results/evaluate_<vehicle>) "
+        f"(default: {QUARTER_OUT})",
     )
     parser.add_argument("--episodes", type=int, default=10, help="paired roads per controller")
     parser.add_argument(
@@ -95,7 +115,9 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
     parser.add_argument(
         "--max-force",
         type=float,
+        nargs="+",
         default=None,
+        metavar="N",
         help="force limit in N (default: the env's, 2000 N; the family's evaluation takes "
         "one per actuator too); when it binds the table gains J/J*_c and MPC in each "
         "information mode",
@@ -114,9 +136,9 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
 
 def controllers_help() -> str:
     """``--controllers``' help: every name either evaluation accepts, and when."""
-    quarter = sorted(baseline_controllers())
-    vehicle = sorted(set(vehicle_controllers()) - set(quarter))
-    limited = sorted({**limited_controllers(), **vehicle_limited_controllers()})
+    quarter = sorted(quarter_controllers())
+    vehicle = sorted(set(baseline_controllers()) - set(quarter))
+    limited = sorted({**quarter_limited_controllers(), **limited_controllers()})
     return (
         f"subset of the baselines {quarter}, for the other vehicles also {vehicle}; "
         f"of {limited} (added by default when max_force binds; clairvoyant_constrained "
@@ -152,9 +174,10 @@ def _add_family_arguments(parser: argparse.ArgumentParser) -> None:
     they send it to that evaluation."""
     parser.add_argument(
         "--start",
-        default="rest",
-        choices=["rest", "flat"],
-        help="episode start of the family's evaluation: at rest on the road (the env's), or x0 = 0",
+        default=None,
+        choices=STARTS,
+        help="episode start of the family's evaluation: at rest on the road (the env's), or "
+        "x0 = 0 (default: rest)",
     )
     parser.add_argument(
         "--env",
@@ -169,6 +192,53 @@ def _add_family_arguments(parser: argparse.ArgumentParser) -> None:
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return build_parser().parse_args(argv)
+
+
+def uses_vehicle_evaluation(args: argparse.Namespace) -> bool:
+    """Whether :mod:`baselines.evaluation.vehicles` scores the command line ``args``: every
+    env id but QuarterCar-v0, and QuarterCar-v0 with an option of :data:`FAMILY_OPTIONS`
+    (actuator variants and nonlinear elements are the vehicles' evaluation's)."""
+    return args.env_id != ENV_ID or args.env is not None or args.start is not None
+
+
+def main(
+    argv: Sequence[str] | None = None,
+    agent_loader: AgentLoader | None = None,
+    prog: str = PROG,
+) -> dict[str, Any]:
+    """``prog`` (``python -m baselines.evaluate``); returns the metrics document.
+
+    ``agent_loader`` turns a ``--model`` path into a :class:`ControllerSpec` (any object
+    with ``predict`` behind it): the training side hands its agents in this way
+    (``python -m training.evaluate``), so this module never imports it.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(prog, agents=agent_loader is not None).parse_args(argv)
+    if uses_vehicle_evaluation(args):
+        return _vehicle_main(args, agent_loader)
+    return _quarter_main(args, agent_loader)
+
+
+def _quarter_main(args: argparse.Namespace, agent_loader: AgentLoader | None) -> dict[str, Any]:
+    """The QuarterCar-v0 table of the command line ``args``."""
+    available = {**quarter_controllers(), **quarter_limited_controllers()}
+    if args.paper:
+        _check_paper_args(args)
+    names = args.controllers or list(quarter_controllers())
+    check_selection(names, available, args.episodes)
+    env_kwargs = _quarter_env_kwargs(args)
+    controllers = {n: available[n] for n in names}
+    controllers.update(cli_controllers(args, agent_loader, taken=controllers))
+    document = quarter.run_evaluation(
+        controllers,
+        env_kwargs,
+        episodes=args.episodes,
+        progress=not args.no_progress,
+        keep_trajectories=not args.no_figures,
+        limited=quarter_limited_controllers() if args.controllers is None else None,
+    )
+    _write_quarter_outputs(document, args, env_kwargs)
+    return document
 
 
 def _check_paper_args(args: argparse.Namespace) -> None:
@@ -190,73 +260,18 @@ def _check_paper_args(args: argparse.Namespace) -> None:
         raise SystemExit("--paper writes the paper's figures: leave out --no-figures")
 
 
-def family_argv(argv: Sequence[str]) -> list[str] | None:
-    """``argv`` for the family's command line (:mod:`baselines.evaluation.vehicle_cli`), or None.
-
-    The family's evaluation runs when ``--env-id`` names a vehicle other than the quarter
-    car, or when a family option (:data:`FAMILY_OPTIONS`: ``--env``, ``--start``) is given
-    (the quarter car's own evaluation has none: actuator variants and nonlinear elements
-    are the family's); then ``--env-id`` is added for the quarter car if absent.
-    """
-    env_id, family = None, False
-    for i, arg in enumerate(argv):
-        if arg == "--env-id" and i + 1 < len(argv):
-            env_id = argv[i + 1]
-        elif arg.startswith("--env-id="):
-            env_id = arg.split("=", 1)[1]
-        option = arg.split("=", 1)[0]
-        family = family or option in FAMILY_OPTIONS
-    if env_id is not None and env_id != ENV_ID:
-        return list(argv)
-    if family:
-        return list(argv) if env_id is not None else ["--env-id", ENV_ID, *argv]
-    return None
-
-
-def main(
-    argv: Sequence[str] | None = None,
-    agent_loader: AgentLoader | None = None,
-    prog: str = PROG,
-) -> dict[str, Any]:
-    """``prog`` (``python -m baselines.evaluate``); returns the metrics document.
-
-    ``agent_loader`` turns a ``--model`` path into a :class:`ControllerSpec` (any object
-    with ``predict`` behind it): the training side hands its agents in this way
-    (``python -m training.evaluate``), so this module never imports it.
-    """
-    argv = sys.argv[1:] if argv is None else list(argv)
-    family = family_argv(argv)
-    if family is not None:
-        from baselines.evaluation.vehicle_cli import main as vehicle_main
-
-        return vehicle_main(family, agent_loader=agent_loader, prog=prog)
-    args = build_parser(prog, agents=agent_loader is not None).parse_args(argv)
-    available = {**baseline_controllers(), **limited_controllers()}
-    if args.paper:
-        _check_paper_args(args)
-    names = args.controllers or list(baseline_controllers())
-    check_selection(names, available, args.episodes)
-    env_kwargs = _env_kwargs(args)
-    controllers = {n: available[n] for n in names}
-    controllers.update(cli_controllers(args, agent_loader, taken=controllers))
-    document = run_evaluation(
-        controllers,
-        env_kwargs,
-        episodes=args.episodes,
-        progress=not args.no_progress,
-        keep_trajectories=not args.no_figures,
-        limited=limited_controllers() if args.controllers is None else None,
-    )
-    _write_outputs(document, args, env_kwargs)
-    return document
-
-
-def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+def _quarter_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """The env options of the quarter car's command line, validated (SystemExit if not)."""
     env_kwargs = road_kwargs(args)
-    for key in ("road_length", "n_harmonics", "max_force"):
+    for key in ("road_length", "n_harmonics"):
         if getattr(args, key) is not None:
             env_kwargs[key] = getattr(args, key)
+    if args.max_force is not None:
+        if len(args.max_force) != 1:
+            raise SystemExit(
+                f"{ENV_ID} has one actuator: give one --max-force, got {args.max_force}"
+            )
+        env_kwargs["max_force"] = args.max_force[0]
     try:
         make_config(env_kwargs)
     except (TypeError, ValueError) as e:
@@ -264,17 +279,17 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return env_kwargs
 
 
-def _write_outputs(
+def _write_quarter_outputs(
     document: dict[str, Any], args: argparse.Namespace, env_kwargs: Mapping[str, Any]
 ) -> None:
     """Figures, metrics.json/.md (and paper.md) into ``--out``; the table to stdout."""
     if args.paper:
         document["mode"] = "paper"
-    out = Path(args.out)
+    out = Path(args.out or QUARTER_OUT)
     if not args.no_figures:
-        from baselines.evaluation import figures
+        from baselines.evaluation import paper_figures
 
-        document["figures"] = figures.write_all(
+        document["figures"] = paper_figures.write_all(
             document, env_kwargs, out, quick=args.quick, progress=not args.no_progress
         )
     write_report(document, out)
@@ -285,11 +300,104 @@ def _write_outputs(
     print(f"\nwrote {', '.join(map(str, written[:-1]))} and {written[-1]}")
 
 
+def _vehicle_main(args: argparse.Namespace, agent_loader: AgentLoader | None) -> dict[str, Any]:
+    """The vehicles' evaluation of the command line ``args``."""
+    extra = env_items(args.env)
+    semi = is_semi_active(extra)
+    available = (
+        semi_active_evaluation_controllers()
+        if semi
+        else {**baseline_controllers(), **limited_controllers()}
+    )
+    names = args.controllers or list(available if semi else baseline_controllers())
+    check_selection(names, available, args.episodes)
+    env_kwargs = _vehicle_env_kwargs(args, extra)
+    controllers = None if args.controllers is None else {n: available[n] for n in names}
+    limited = None
+    added = cli_controllers(args, agent_loader, taken=available)
+    if added:  # the defaults spelled out, then the user's rows
+        if controllers is None:
+            controllers = dict(baseline_controllers())
+            limited = limited_controllers()
+            if semi:
+                controllers, limited = dict(semi_active_evaluation_controllers()), {}
+        controllers.update(added)
+    document = vehicles.run_evaluation(
+        args.env_id,
+        controllers,
+        env_kwargs,
+        episodes=args.episodes,
+        start=args.start or "rest",
+        progress=not args.no_progress,
+        limited=limited,
+    )
+    _write_vehicle_outputs(document, args)
+    return document
+
+
+def _vehicle_env_kwargs(args: argparse.Namespace, extra: Mapping[str, Any]) -> dict[str, Any]:
+    """The env options of the vehicles' evaluation, validated (SystemExit naming what is wrong)."""
+    road_length = ROAD_LENGTH if args.road_length is None else args.road_length
+    env_kwargs: dict[str, Any] = {**road_kwargs(args), "road_length": road_length}
+    if args.n_harmonics is not None:
+        env_kwargs["n_harmonics"] = args.n_harmonics
+    env_kwargs.update(extra)
+    if args.max_force is not None:
+        if "max_force" in extra:
+            raise SystemExit(
+                f"give the force limit once: --max-force {args.max_force} or --env "
+                f"max_force={extra['max_force']}, not both"
+            )
+        limit = args.max_force
+        env_kwargs["max_force"] = limit[0] if len(limit) == 1 else tuple(limit)
+    if args.paper:
+        _check_vehicle_paper_args(args, env_kwargs)
+    try:
+        env_kwargs = resolve_params(args.env_id, env_kwargs)
+        gym.make(args.env_id, **env_kwargs).close()
+    except (TypeError, ValueError) as e:
+        raise SystemExit(f"invalid environment option: {e}") from e
+    return env_kwargs
+
+
+def _check_vehicle_paper_args(args: argparse.Namespace, env_kwargs: Mapping[str, Any]) -> None:
+    """The vehicles' ``--paper`` (paper.md beside the table) needs the paper's road setting
+    and every baseline."""
+    paper = dict(PAPER_SETTING)
+    changed = {k: env_kwargs[k] for k in paper if env_kwargs[k] != paper[k]}
+    if changed or args.controllers is not None:
+        raise SystemExit(
+            f"--paper uses the paper's setting {paper} and every baseline; got {changed}"
+            + (f" and --controllers {args.controllers}" if args.controllers else "")
+        )
+
+
+def _write_vehicle_outputs(document: dict[str, Any], args: argparse.Namespace) -> None:
+    """Figures, metrics.json/.md (and paper.md) into ``--out``; the tables to stdout."""
+    if args.paper:
+        document["mode"] = "paper"
+    vehicle = document["config"]["vehicle"]
+    out = Path(args.out or f"results/evaluate_{vehicle}")
+    if not args.no_figures:
+        from baselines.evaluation import figures
+
+        document["figures"] = figures.write_all(document, out)
+    written = write_vehicle_report(document, out)
+    print(vehicle_markdown_table(document))
+    if "section4" in document:
+        print("\n" + section4_markdown(document))
+    print(f"\nwrote {', '.join(map(str, written))}" + (
+        f" and {', '.join(Path(p).name for p in document['figures'].values())}"
+        if "figures" in document else ""))  # fmt: skip
+
+
 __all__ = [
     "FAMILY_OPTIONS",
+    "QUARTER_OUT",
+    "ROAD_LENGTH",
     "build_parser",
     "controllers_help",
-    "family_argv",
     "main",
     "parse_args",
+    "uses_vehicle_evaluation",
 ]

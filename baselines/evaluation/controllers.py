@@ -1,4 +1,4 @@
-"""The baselines each evaluation runs, by name: the quarter car's and the family's.
+"""The baselines each evaluation runs, by name: every vehicle's, and the QuarterCar-v0 table's.
 
 The registry both command lines, their figures and
 :func:`baselines.evaluation.scoring.score` read the controllers from; it imports the
@@ -12,9 +12,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from baselines.evaluation.common import ControllerSpec
+from baselines.mpc import MPCPolicy
 from baselines.observer import SensorLQGPolicy
 from baselines.policies import (
     ClairvoyantPolicy,
+    ConstrainedClairvoyantPolicy,
     FullInformationPolicy,
     LQRPolicy,
     PassivePolicy,
@@ -22,78 +24,76 @@ from baselines.policies import (
     SkyhookPolicy,
 )
 from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
-from baselines.vehicle_mpc import VehicleMPCPolicy
-from baselines.vehicle_observer import VehicleSensorLQGPolicy
-from baselines.vehicle_policies import (
-    VehicleClairvoyantPolicy,
-    VehicleConstrainedClairvoyantPolicy,
-    VehicleFullInformationPolicy,
-    VehicleLQRPolicy,
-    VehiclePassivePolicy,
-    VehiclePreviewPolicy,
-    VehicleSkyhookPolicy,
-)
 from gym_suspension import ENV_ID
 
 Registry = dict[str, ControllerSpec]
 
+QUARTER_SKYHOOK_TOLERANCE = 1e-5
+"""The ``QuarterCar-v0`` table's skyhook searches ``log c`` to scipy's default ``xatol``,
+1e-5 (every other evaluation to the policy's default, 1e-4), so its damping and its
+table do not move."""
 
-# ----- the quarter car's own evaluation ---------------------------------------------------
-def baseline_controllers() -> Registry:
-    """Every analytic baseline of the quarter car, each in the observation mode it needs."""
 
-    def cfg(env: Any):
-        return env.unwrapped.config
-
+# ----- the QuarterCar-v0 table ---------------------------------------------------------------
+def quarter_controllers() -> Registry:
+    """Every analytic baseline of the ``QuarterCar-v0`` table, each in the observation mode
+    it needs (the laws of :func:`baseline_controllers`, with that table's labels, its
+    skyhook tolerance and its oracle within the force limits)."""
     return {
-        "passive": ControllerSpec("state", lambda e: PassivePolicy(cfg(e)), "open loop"),
-        "skyhook": ControllerSpec("state", lambda e: SkyhookPolicy(cfg(e)), "skyhook (tuned)"),
-        "lqr": ControllerSpec("state", lambda e: LQRPolicy(cfg(e)), "discrete LQR on x"),
+        "passive": ControllerSpec("state", PassivePolicy, "open loop"),
+        "skyhook": ControllerSpec(
+            "state",
+            lambda e: SkyhookPolicy(e, tolerance=QUARTER_SKYHOOK_TOLERANCE),
+            "skyhook (tuned)",
+        ),
+        "lqr": ControllerSpec("state", LQRPolicy, "discrete LQR on x"),
         "lqr_alpha1": ControllerSpec(
             "state",
-            lambda e: LQRPolicy(cfg(e), discrete=False, alpha=1.0),
+            lambda e: LQRPolicy(e, discrete=False, alpha=1.0),
             "continuous LQ on x, alpha = 1",
         ),
-        "preview_lq": ControllerSpec(
-            "preview", lambda e: PreviewPolicy(cfg(e)), "discrete LQ preview"
-        ),
+        "preview_lq": ControllerSpec("preview", PreviewPolicy, "discrete LQ preview"),
         "optimal_alpha0": ControllerSpec(
             "full",
-            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=0.0),
+            lambda e: FullInformationPolicy(e, form="exact", alpha=0.0),
             "Theorem 1, alpha = 0 (ordinary optimal)",
         ),
         "published_alpha1": ControllerSpec(
             "full",
-            lambda e: FullInformationPolicy(cfg(e), form="published", alpha=1.0),
+            lambda e: FullInformationPolicy(e, form="published", alpha=1.0),
             "Theorem 1 as published, alpha = 1",
         ),
         "exact_alpha1": ControllerSpec(
             "full",
-            lambda e: FullInformationPolicy(cfg(e), form="exact", alpha=1.0),
+            lambda e: FullInformationPolicy(e, form="exact", alpha=1.0),
             "Theorem 1 corrected, alpha = 1",
         ),
         "full_information_discrete": ControllerSpec(
             "full",
-            lambda e: FullInformationPolicy(cfg(e), form="discrete"),
+            lambda e: FullInformationPolicy(e, form="discrete"),
             "discrete full-information LQ",
         ),
         "sensor_lqg": ControllerSpec(
             "sensors",
-            lambda e: SensorLQGPolicy(cfg(e)),
+            SensorLQGPolicy,
             "LQG from body acc + susp defl (Kalman filter on car + road)",
         ),
-        "clairvoyant": ControllerSpec("state", ClairvoyantPolicy, "clairvoyant optimum (oracle)"),
+        "clairvoyant": ControllerSpec(
+            "state",
+            lambda e: ClairvoyantPolicy(e, within_limits=True),
+            "clairvoyant optimum (oracle)",
+        ),
     }
 
 
 CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alpha0", "sensor_lqg")
-"""The quarter car's baselines that see no future road (no oracle, no full information)."""
+"""The baselines that see no future road (no oracle, no full information)."""
 
 
 def best_causal(document: Mapping[str, Any], obs_mode: str | None = None) -> str:
     """The causal baseline of an evaluation ``document`` with the lowest mean cost (among
     those of ``obs_mode`` if given)."""
-    specs = baseline_controllers()
+    specs = quarter_controllers()
     present = [
         c
         for c in CAUSAL
@@ -104,88 +104,86 @@ def best_causal(document: Mapping[str, Any], obs_mode: str | None = None) -> str
     return min(present, key=lambda c: document["controllers"][c]["mean_cost"]["mean"])
 
 
-def limited_controllers() -> Registry:
-    """MPC in each information mode (the family's, :mod:`baselines.vehicle_mpc`): added
-    when ``max_force`` binds."""
+def quarter_limited_controllers() -> Registry:
+    """MPC in each information mode (:mod:`baselines.mpc`): added to the ``QuarterCar-v0``
+    table when ``max_force`` binds."""
     return {
-        "mpc_state": ControllerSpec("state", VehicleMPCPolicy, "MPC (horizon 50) on x"),
-        "mpc_preview": ControllerSpec(
-            "preview", VehicleMPCPolicy, "MPC (horizon 50) with the preview"
-        ),
-        "mpc_full": ControllerSpec("full", VehicleMPCPolicy, "MPC (horizon 50), full information"),
+        "mpc_state": ControllerSpec("state", MPCPolicy, "MPC (horizon 50) on x"),
+        "mpc_preview": ControllerSpec("preview", MPCPolicy, "MPC (horizon 50) with the preview"),
+        "mpc_full": ControllerSpec("full", MPCPolicy, "MPC (horizon 50), full information"),
     }
 
 
-# ----- the family's evaluation -------------------------------------------------------------
-def vehicle_controllers() -> Registry:
+# ----- every vehicle's evaluation ------------------------------------------------------------
+def baseline_controllers() -> Registry:
     """Every analytic baseline of the vehicles, each in the observation mode it needs."""
     return {
-        "passive": ControllerSpec("state", VehiclePassivePolicy, "open loop"),
+        "passive": ControllerSpec("state", PassivePolicy, "open loop"),
         "skyhook": ControllerSpec(
-            "state", VehicleSkyhookPolicy, "skyhook at every station, one c (exact cost)"
+            "state", SkyhookPolicy, "skyhook at every station, one c (exact cost)"
         ),
         "lqr": ControllerSpec(
-            "state", VehicleLQRPolicy, "discrete LQR on x and the heights under the contacts"
+            "state", LQRPolicy, "discrete LQR on x and the heights under the contacts"
         ),
         "lqr_x": ControllerSpec(
             "state",
-            lambda e: VehicleLQRPolicy(e, road=False),
+            lambda e: LQRPolicy(e, road=False),
             "discrete LQR on x alone (the road taken as 0)",
         ),
         "lqr_alpha1": ControllerSpec(
             "state",
-            lambda e: VehicleLQRPolicy(e, discrete=False, alpha=1.0),
+            lambda e: LQRPolicy(e, discrete=False, alpha=1.0),
             "continuous LQ with alpha = 1 on x and the heights under the contacts",
         ),
         "preview_lq": ControllerSpec(
-            "preview", VehiclePreviewPolicy, "discrete LQ preview (wheelbase preview)"
+            "preview", PreviewPolicy, "discrete LQ preview (wheelbase preview)"
         ),
         "optimal_alpha0": ControllerSpec(
             "full",
-            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=0.0),
+            lambda e: FullInformationPolicy(e, form="exact", alpha=0.0),
             "Theorem 1, alpha = 0 (ordinary optimal, continuous design)",
         ),
         "published_alpha1": ControllerSpec(
             "full",
-            lambda e: VehicleFullInformationPolicy(e, form="published", alpha=1.0),
+            lambda e: FullInformationPolicy(e, form="published", alpha=1.0),
             "Theorem 1 as published, alpha = 1",
         ),
         "exact_alpha1": ControllerSpec(
             "full",
-            lambda e: VehicleFullInformationPolicy(e, form="exact", alpha=1.0),
+            lambda e: FullInformationPolicy(e, form="exact", alpha=1.0),
             "Theorem 1 corrected, alpha = 1",
         ),
         "full_information_discrete": ControllerSpec(
             "full",
-            lambda e: VehicleFullInformationPolicy(e, form="discrete"),
+            lambda e: FullInformationPolicy(e, form="discrete"),
             "discrete full-information LQ (road-height terms included)",
         ),
         "sensor_lqg": ControllerSpec(
             "sensors",
-            VehicleSensorLQGPolicy,
+            SensorLQGPolicy,
             "LQG from body accelerations + suspension deflections (Kalman filter on vehicle "
             "+ per-track road)",
         ),
         "clairvoyant": ControllerSpec(
-            "state", VehicleClairvoyantPolicy, "clairvoyant optimum J* (oracle, unconstrained)"
+            "state", ClairvoyantPolicy, "clairvoyant optimum J* (oracle, unconstrained)"
         ),
     }
 
 
-def vehicle_limited_controllers() -> Registry:
+def limited_controllers() -> Registry:
     """The controllers added when ``max_force`` binds: MPC per information, the J*_c replay."""
     return {
         "mpc_state": ControllerSpec(
-            "state", VehicleMPCPolicy, "MPC (horizon 50), x and the heights under the contacts"
+            "state", MPCPolicy, "MPC (horizon 50), x and the heights under the contacts"
         ),
         "mpc_preview": ControllerSpec(
-            "preview", VehicleMPCPolicy, "MPC (horizon 50) with the preview road"
+            "preview", MPCPolicy, "MPC (horizon 50) with the preview road"
         ),
         "mpc_full": ControllerSpec(
-            "full", VehicleMPCPolicy, "MPC (horizon 50) with full road information"
+            "full", MPCPolicy, "MPC (horizon 50) with full road information"
         ),
         "clairvoyant_constrained": ControllerSpec(
-            "state", VehicleConstrainedClairvoyantPolicy, "replays J*_c (oracle within max_force)"
+            "state", ConstrainedClairvoyantPolicy, "replays J*_c (oracle within max_force)"
         ),
     }
 
@@ -224,10 +222,10 @@ def default_controllers(
     and those that join when ``max_force`` binds (none for semi-active dampers, whose laws
     command dampings, not forces)."""
     if not uses_family_evaluation(env_id, env_kwargs):
-        return baseline_controllers(), limited_controllers()
+        return quarter_controllers(), quarter_limited_controllers()
     if is_semi_active(env_kwargs):
         return semi_active_evaluation_controllers(), {}
-    return vehicle_controllers(), vehicle_limited_controllers()
+    return baseline_controllers(), limited_controllers()
 
 
 def available_controllers(env_id: str, env_kwargs: Mapping[str, Any] | None) -> Registry:
@@ -238,6 +236,7 @@ def available_controllers(env_id: str, env_kwargs: Mapping[str, Any] | None) -> 
 
 __all__ = [
     "CAUSAL",
+    "QUARTER_SKYHOOK_TOLERANCE",
     "available_controllers",
     "baseline_controllers",
     "best_causal",
@@ -245,8 +244,8 @@ __all__ = [
     "family_only_options",
     "is_semi_active",
     "limited_controllers",
+    "quarter_controllers",
+    "quarter_limited_controllers",
     "semi_active_evaluation_controllers",
     "uses_family_evaluation",
-    "vehicle_controllers",
-    "vehicle_limited_controllers",
 ]

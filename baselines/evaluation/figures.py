@@ -1,275 +1,189 @@
-"""Figures of the quarter car's own evaluation: the paper's Figs 2-6, the body-acceleration
-PSD, the robustness sweep; and the styles and helpers every figure shares.
+"""Exact frequency-domain figures of every vehicle's linear baselines.
 
-matplotlib is imported lazily (``pip install "gym-suspension[plot]"``) with the Agg
-backend, so figures are written without a display.
+(a) :func:`transmissibility_figure`: every kind of output's response to the road of
+track 0 (the front road; every contact of that track sees it delayed), per law that is
+linear and time invariant in ``x`` and the measured road (passive, skyhook, LQR, LQ with
+alpha = 1, preview LQ), from the sampled closed loop
+(:func:`baselines.control.transmissibility`), 0.1-20 Hz on log axes.
+
+(b) :func:`psd_figure`: the exact PSD of the heave (CG) acceleration on the env's road,
+``|H(f)|^2`` times the road's PSD at its harmonics, summed over independent tracks
+(:func:`baselines.control.heave_acc_psd`), for every stationary linear law
+(the full-information laws too: they are defined at the road's harmonics). It replaces a
+periodogram of one episode by its expectation over the random phases.
+
+Styles from :func:`baselines.evaluation.figure_style.style`, legends under the axes,
+plain decimal log ticks (:func:`baselines.evaluation.figure_style.plain_log_axis`). The
+quarter car's figures of the paper's Section 4 are :mod:`baselines.evaluation.paper_figures`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from baselines.evaluation.common import EVAL_SEED_BASE
-from baselines.evaluation.controllers import baseline_controllers
-from baselines.evaluation.metrics import summarize
-from baselines.evaluation.paper import PAPER_LABELS, PAPER_SET
-from baselines.evaluation.quarter import evaluate_controllers
-from gym_suspension import comfort
-from gym_suspension.envs.quarter_config import make_config
-
-CONTROLLER_STYLES: dict[str, dict[str, str]] = {
-    "passive": {"color": "0.45", "linestyle": "--"},
-    "skyhook": {"color": "tab:purple", "linestyle": "-."},
-    "lqr": {"color": "tab:orange", "linestyle": "-"},
-    "lqr_alpha1": {"color": "tab:olive", "linestyle": "-."},
-    "sensor_lqg": {"color": "tab:brown", "linestyle": "--"},
-    "preview_lq": {"color": "tab:cyan", "linestyle": "-"},
-    "optimal_alpha0": {"color": "tab:blue", "linestyle": "-"},
-    "published_alpha1": {"color": "tab:red", "linestyle": "-"},
-    "exact_alpha1": {"color": "tab:green", "linestyle": "-"},
-    "full_information_discrete": {"color": "tab:pink", "linestyle": "--"},
-    "clairvoyant": {"color": "black", "linestyle": "--"},
-}
-"""Colour and line style of every baseline, the same in every figure."""
-AGENT_STYLE = {"color": "magenta", "linestyle": "-"}
-"""Style of a trained agent (``"agent"`` or ``"agent:<run>"``)."""
-
-
-def controller_style(name: str) -> dict[str, str]:
-    """Matplotlib ``color`` and ``linestyle`` of the controller ``name``.
-
-    Parameters
-    ----------
-    name : str
-        A key of :data:`CONTROLLER_STYLES` (the baselines of
-        :func:`baselines.evaluation.controllers.baseline_controllers`), or ``"agent"`` /
-        ``"agent:<run>"`` for a trained agent.
-
-    Returns
-    -------
-    dict
-        A fresh ``{"color": ..., "linestyle": ...}`` to pass to ``Axes.plot``.
-    """
-    if name in CONTROLLER_STYLES:
-        return dict(CONTROLLER_STYLES[name])
-    if isinstance(name, str) and (name == "agent" or name.startswith("agent:")):
-        return dict(AGENT_STYLE)
-    raise ValueError(
-        f"name must be one of {sorted(CONTROLLER_STYLES)} or 'agent[:<run>]', got {name!r}"
-    )
-
-
-ROBUSTNESS_SET = (
-    "passive",
-    "lqr",
-    "preview_lq",
-    "optimal_alpha0",
-    "published_alpha1",
-    "exact_alpha1",
+from baselines.control import Feedforward, heave_acc_psd, transmissibility
+from baselines.evaluation.figure_style import (
+    legend_below,
+    plain_log_axis,
+    pyplot,
+    save_figure,
+    style,
 )
+from gym_suspension.physics.discrete import VehicleModel
+
+FloatArray = npt.NDArray[np.float64]
+Law = tuple[FloatArray, Feedforward | None]
+
+TRANSMISSIBILITY_SET = ("passive", "skyhook", "lqr_x", "lqr", "lqr_alpha1", "preview_lq")
+"""Laws of figure (a): linear and time invariant at every frequency."""
+FREQUENCY_RANGE_HZ = (0.1, 20.0)
+_UNITS = {
+    "body_acc": "heave acc / road acc",
+    "pitch_acc": "pitch acc / road acc (rad/m)",
+    "roll_acc": "roll acc / road acc (rad/m)",
+    "susp_defl": "susp. deflection / road (m/m)",
+    "tire_defl": "tyre deflection / road (m/m)",
+}
 
 
-def pyplot():
-    try:
-        import matplotlib
+def transmissibility_outputs(model: VehicleModel, track: int = 0) -> list[str]:
+    """The outputs of figure (a): every body acceleration, then the suspension and the
+    tyre deflection at the front and the rear contact of ``track``."""
+    v = model.vehicle
+    names = [o for o, k in zip(v.outputs, v.output_kinds, strict=True) if k.endswith("_acc")]
+    on_track = [c for c in range(v.n_contacts) if v.contacts[c].track == track]
+    front = min(on_track, key=lambda c: v.contacts[c].offset)
+    rear = max(on_track, key=lambda c: v.contacts[c].offset)
+    for kind in ("susp_defl", "tire_defl"):
+        index = v.outputs_of_kind(kind)
+        for c in dict.fromkeys((front, rear)):
+            names.append(v.outputs[int(index[c])])
+    return names
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as e:  # pragma: no cover - depends on the install
-        raise ImportError('figures need matplotlib: pip install "gym-suspension[plot]"') from e
-    return plt
 
-
-def write_all(
-    document: dict[str, Any],
-    env_kwargs: Mapping[str, Any],
-    out_dir: str | Path,
+def transmissibility_figure(
+    model: VehicleModel,
+    laws: Mapping[str, Law],
+    out: str | Path,
     *,
-    quick: bool = False,
-    progress: bool = True,
-) -> dict[str, str]:
-    """Every figure into ``out_dir``; adds ``document["robustness"]``; returns the paths."""
+    track: int = 0,
+    n_points: int = 300,
+) -> Path:
+    """Figure (a) into ``out/transmissibility.png``; ``laws`` name -> ``(K, feedforward)``."""
+    plt = pyplot()
+    v = model.vehicle
+    f = np.logspace(*np.log10(FREQUENCY_RANGE_HZ), n_points)
+    names = transmissibility_outputs(model, track)
+    curves = {
+        name: transmissibility(model, f, K, ff, track=track)
+        for name, (K, ff) in laws.items()
+        if name in TRANSMISSIBILITY_SET
+    }
+    if not curves:
+        raise ValueError(f"laws must hold one of {TRANSMISSIBILITY_SET}, got {sorted(laws)}")
+    cols = 2 if len(names) <= 6 else 3
+    rows = -(-len(names) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.9 * rows), layout="constrained")
+    axes = np.atleast_1d(axes).ravel()
+    handles = {}
+    for ax, output in zip(axes, names, strict=False):
+        kind = v.output_kinds[v.outputs.index(output)]
+        for law, curve in curves.items():
+            (handles[law],) = ax.loglog(f, curve[output], lw=1.1, label=law, **style(law))
+        ax.set_title(output, fontsize=9)
+        ax.set_xlabel("frequency (Hz)", fontsize=8)
+        ax.set_ylabel(_UNITS[kind], fontsize=8)
+        ax.set_xlim(*FREQUENCY_RANGE_HZ)
+        ax.grid(alpha=0.3, which="both")
+        plain_log_axis(ax.xaxis)
+        plain_log_axis(ax.yaxis)
+        ax.tick_params(labelsize=7, which="both")
+    for ax in axes[len(names) :]:
+        ax.set_visible(False)
+    road = "front road" if v.n_tracks == 1 else f"road of track {track} (other track flat)"
+    fig.suptitle(
+        f"{v.name}: exact closed-loop transmissibility to the {road}, every contact delayed "
+        f"(dt {model.dt:g} s, {model.speed:g} m/s)",
+        fontsize=10,
+    )
+    legend_below(fig, list(handles.values()), ncol=len(handles))
+    return Path(save_figure(fig, Path(out) / "transmissibility.png"))
+
+
+def psd_figure(
+    model: VehicleModel,
+    laws: Mapping[str, Law],
+    amplitudes: npt.ArrayLike,
+    out: str | Path,
+    *,
+    coherent_tracks: bool = False,
+    output: str | None = None,
+) -> Path:
+    """Figure (b) into ``out/psd_<output>.png``: exact PSD of ``output`` per law (by default
+    the body's vertical acceleration: ``heave_acc``, the quarter car's ``body_acc``)."""
+    output = output or vertical_acceleration(model)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.8), layout="constrained")
+    top = 0.0
+    for name, (K, ff) in laws.items():
+        f, psd = heave_acc_psd(model, K, ff, amplitudes, coherent_tracks, output=output)
+        ax.loglog(f, psd, lw=1.1, label=name, **style(name))
+        top = max(top, float(psd.max()))
+    ax.set_ylim(top * 1e-6, top * 3)
+    ax.set(xlabel="frequency (Hz)", ylabel=f"{output} PSD ((m/s²)²/Hz)")
+    ax.grid(alpha=0.3, which="both")
+    plain_log_axis(ax.xaxis)
+    plain_log_axis(ax.yaxis)
+    v = model.vehicle
+    tracks = (
+        ""
+        if v.n_tracks == 1
+        else (", identical tracks" if coherent_tracks else ", independent tracks")
+    )
+    ax.set_title(
+        f"{v.name}: exact {output} PSD, |H|² x road PSD at the road's harmonics{tracks}",
+        fontsize=10,
+    )
+    legend_below(fig, ax.get_lines(), ncol=min(len(laws), 5))
+    return Path(save_figure(fig, Path(out) / f"psd_{output}.png"))
+
+
+def vertical_acceleration(model: VehicleModel) -> str:
+    """The name of the vehicle's vertical body acceleration (its first output of that kind)."""
+    v = model.vehicle
+    return v.outputs[int(v.outputs_of_kind("body_acc")[0])]
+
+
+def write_all(document: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
+    """Both figures of an evaluation ``document`` holding ``"_policies"``; returns paths."""
+    policies = document.get("_policies", {})
+    laws = {name: p.linear_law for name, p in policies.items() if p.linear_law is not None}
+    if not laws:
+        raise ValueError("the document holds no policy with a stationary linear law")
+    any_policy = next(iter(policies.values()))
+    model, config = any_policy.model, any_policy.config
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    trajectories = document.get("_trajectories", {})
-    controllers = baseline_controllers()
-    first_seed = document["config"]["road_seeds"][0]
-    paper = {name: trajectories[name][0] for name in PAPER_SET if trajectories.get(name)}
-    missing = {n: controllers[n] for n in PAPER_SET if n not in paper}
-    if missing:
-        _, extra = evaluate_controllers(
-            missing, env_kwargs, [first_seed], progress=False, keep_trajectories=True
-        )
-        paper.update({name: runs[0] for name, runs in extra.items()})
-    paper = {name: paper[name] for name in PAPER_SET}
     paths = {}
-    paths.update(paper_figures(paper, out))
-    first = {name: runs[0] for name, runs in trajectories.items() if runs}
-    if first:
-        paths["psd_body_acc"] = str(psd_figure(first, make_config(env_kwargs).dt, out))
-    sweep = robustness_sweep(env_kwargs, quick=quick, progress=progress)
-    document["robustness"] = sweep
-    paths["robustness_ms"] = str(robustness_figure(sweep, out))
+    if any(name in TRANSMISSIBILITY_SET for name in laws):
+        paths["transmissibility"] = str(transmissibility_figure(model, laws, out))
+    paths[f"psd_{vertical_acceleration(model)}"] = str(
+        psd_figure(model, laws, config.amplitudes, out, coherent_tracks=config.coherent_tracks)
+    )
     return paths
 
 
-def paper_figures(paper: Mapping[str, Any], out: Path) -> dict[str, str]:
-    """Figs 2-6 of the paper: road, body acceleration, deflections, force."""
-    plt = pyplot()
-    reference = next(iter(paper.values()))
-    t = reference.time
-    paths = {}
-    fig, ax = plt.subplots(figsize=(8, 3), layout="constrained")
-    ax.plot(t, reference.road_height * 1e3, color="saddlebrown", lw=0.9)
-    ax.set(xlabel="time (s)", ylabel="road height (mm)", title="Fig. 2: road displacement")
-    ax.grid(alpha=0.3)
-    paths["fig2_road"] = save_figure(fig, out / "fig2_road.png")
-    panels = (
-        ("fig3_body_acc", "body_acc", 1.0, "sprung-mass acceleration (m/s²)", "Fig. 3"),
-        ("fig4_susp_defl", "susp_defl", 1e3, "suspension deflection (mm)", "Fig. 4"),
-        ("fig5_tire_defl", "tire_defl", 1e3, "wheel (tyre) deflection (mm)", "Fig. 5"),
-        ("fig6_force", "force", 1.0, "control force (N)", "Fig. 6"),
-    )
-    # The ordinary optimum is drawn last (on top), a little thicker, so that it stays
-    # visible among the lines it is compared with; the legend keeps the paper's order.
-    drawn = sorted(paper, key=lambda name: name == "optimal_alpha0")
-    for key, attr, scale, label, number in panels:
-        fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
-        lines = {}
-        for name in drawn:
-            if attr == "force" and name == "passive":
-                continue
-            traj = paper[name]
-            (lines[name],) = ax.plot(
-                traj.time,
-                getattr(traj, attr) * scale,
-                lw=1.3 if name == "optimal_alpha0" else 0.8,
-                label=PAPER_LABELS.get(name, name),
-                **controller_style(name),
-            )
-        ax.set(xlabel="time (s)", ylabel=label, title=f"{number}: {label}")
-        ax.grid(alpha=0.3)
-        shown = [lines[name] for name in paper if name in lines]
-        legend_below(fig, shown, ncol=len(shown))
-        paths[key] = save_figure(fig, out / f"{key}.png")
-    return paths
-
-
-def psd_figure(first: Mapping[str, Any], dt: float, out: Path) -> Path:
-    """PSD of body acceleration per controller, with the ISO 2631-1 Wk weighting."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(10, 4.8), layout="constrained")
-    for name, traj in first.items():
-        f, psd = comfort.acceleration_psd(traj.body_acc, dt)
-        keep = f > 0
-        ax.loglog(f[keep], psd[keep], lw=1.0, label=name, **controller_style(name))
-    top = max(np.max(comfort.acceleration_psd(t.body_acc, dt)[1]) for t in first.values())
-    # The road has no harmonics above its band: show five decades below the peak.
-    ax.set_ylim(top * 1e-5, top * 3)
-    ax.set(xlabel="frequency (Hz)", ylabel="body acceleration PSD ((m/s²)²/Hz)")
-    ax.grid(alpha=0.3, which="both")
-    wk = ax.twinx()
-    f = np.logspace(-1, np.log10(0.5 / dt), 200)
-    wk.semilogx(f, comfort.wk_weighting(f), color="0.6", lw=3.0, alpha=0.6, label="ISO 2631-1 Wk")
-    wk.set_ylabel("Wk weighting |W(f)|")
-    wk.set_ylim(0, 1.2)
-    ax.set_zorder(wk.get_zorder() + 1)  # the spectra above the weighting curve
-    ax.patch.set_visible(False)
-    fig.legend(handles=ax.get_lines() + wk.get_lines(), loc="outside right upper", fontsize=8)
-    ax.set_title("Body acceleration spectrum (first evaluation road)")
-    return Path(save_figure(fig, out / "psd_body_acc.png"))
-
-
-def robustness_sweep(
-    env_kwargs: Mapping[str, Any], *, quick: bool = False, progress: bool = True
-) -> dict[str, Any]:
-    """Sprung mass -20 %..+40 %, controllers designed for the nominal car.
-
-    The plant's ``ms`` is set through a degenerate ``param_ranges`` interval, so the
-    observation scaling and every controller stay those of the nominal configuration.
-    """
-    factors = [0.8, 1.0, 1.4] if quick else [0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]
-    seeds = [EVAL_SEED_BASE] if quick else [EVAL_SEED_BASE, EVAL_SEED_BASE + 1]
-    available = baseline_controllers()
-    controllers = {n: available[n] for n in ROBUSTNESS_SET}
-    nominal = make_config(env_kwargs).params
-    results: dict[str, Any] = {"ms_factor": factors, "controllers": {}}
-    for factor in factors:
-        kwargs = dict(env_kwargs)
-        ms = nominal.ms * factor
-        kwargs["param_ranges"] = {"ms": (ms, ms)}
-        metrics, _ = evaluate_controllers(controllers, kwargs, seeds, progress=False)
-        for name, episodes in metrics.items():
-            summary = summarize(episodes)
-            entry = results["controllers"].setdefault(name, {"mean_cost": [], "ratio": []})
-            entry["mean_cost"].append(summary["mean_cost"]["mean"])
-            entry["ratio"].append(summary["optimality_ratio"]["mean"])
-    return results
-
-
-def robustness_figure(sweep: Mapping[str, Any], out: Path) -> Path:
-    """Mean cost and J/J* against the sprung-mass change, one legend below both panels."""
-    plt = pyplot()
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.4), layout="constrained")
-    x = 100.0 * (np.asarray(sweep["ms_factor"]) - 1.0)
-    for name, entry in sweep["controllers"].items():
-        style = controller_style(name)
-        ax1.plot(x, entry["mean_cost"], marker="o", label=name, **style)
-        if name != "passive":
-            ax2.plot(x, entry["ratio"], marker="o", label=name, **style)
-    ax1.set(xlabel="sprung-mass change (%)", ylabel="mean stage cost", yscale="log")
-    ax2.set(xlabel="sprung-mass change (%)", ylabel="J / J* (optimum of the actual car)")
-    plain_log_axis(ax1.yaxis)
-    for ax in (ax1, ax2):
-        ax.grid(alpha=0.3, which="both")
-    handles = ax1.get_lines()
-    legend_below(fig, handles, ncol=len(handles))
-    fig.suptitle("Robustness: controllers designed for the nominal car")
-    return Path(save_figure(fig, out / "robustness_ms.png"))
-
-
-def plain_log_axis(axis: Any) -> None:
-    """Decimal tick labels ("0.05", "1", "3") on a log ``axis``, no ``2×10^0`` mathtext.
-
-    Major ticks are always labelled; minor ticks at 2, 3 and 5 times a power of ten when
-    the view spans at most 1.5 decades, every minor tick when it spans less than half a
-    decade, none beyond.
-    """
-    from matplotlib.ticker import FuncFormatter
-
-    def minor(value: float, _pos: Any = None) -> str:
-        low, high = sorted(axis.get_view_interval())
-        if value <= 0 or low <= 0 or high / low > 10**1.5:
-            return ""
-        mantissa = value / 10 ** np.floor(np.log10(value) + 1e-9)
-        if high / low < 10**0.5 or any(abs(mantissa - m) < 1e-6 for m in (2, 3, 5)):
-            return _decimal(value)
-        return ""
-
-    axis.set_major_formatter(FuncFormatter(_decimal))
-    axis.set_minor_formatter(FuncFormatter(minor))
-
-
-def _decimal(value: float, _pos: Any = None) -> str:
-    return f"{value:.6g}" if value > 0 else ""
-
-
-def legend_below(fig: Any, handles: Sequence[Any], ncol: int) -> Any:
-    """One legend under the axes of a constrained-layout ``fig``, clear of the data."""
-    return fig.legend(
-        handles=list(handles), loc="outside lower center", ncol=max(1, ncol), fontsize=8
-    )
-
-
-def save_figure(fig: Any, path: Path) -> str:
-    if fig.get_layout_engine() is None:
-        fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return str(path)
+__all__ = [
+    "FREQUENCY_RANGE_HZ",
+    "TRANSMISSIBILITY_SET",
+    "psd_figure",
+    "transmissibility_figure",
+    "transmissibility_outputs",
+    "vertical_acceleration",
+    "write_all",
+]

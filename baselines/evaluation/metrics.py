@@ -1,8 +1,9 @@
 """Per-episode metrics of a rollout, and their statistics over the paired episodes.
 
-The quarter car's own evaluation has a fixed set (:data:`METRICS`, from its scalar
-outputs); the family's has one per kind of output its vehicle has
-(:func:`metric_names`: RMS over time and over every output of that kind). Both summarise
+Every vehicle has one metric per kind of output it has (:func:`metric_names`,
+:func:`episode_metrics`: RMS over time and over every output of that kind); the quarter
+car's ``QuarterCar-v0`` table keeps its own set (:data:`METRICS`,
+:func:`quarter_episode_metrics`, with its comfort and tyre-load columns). Both summarise
 the episodes the same way (:func:`statistics`).
 """
 
@@ -15,8 +16,9 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from baselines.evaluation.rollout import Trajectory, VehicleTrajectory
+from baselines.evaluation.rollout import Trajectory
 from gym_suspension import comfort
+from gym_suspension.physics.quarter_dynamics import tire_force
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -35,7 +37,7 @@ METRICS = (
     "bump_stop_steps",
     "liftoff_steps",
 )
-"""The quarter car's per-episode metrics (:func:`episode_metrics`)."""
+"""The quarter car's per-episode metrics (:func:`quarter_episode_metrics`)."""
 
 BODY_METRICS = {"body_acc": "heave_acc", "pitch_acc": "pitch_acc", "roll_acc": "roll_acc"}
 """Output kind of a body acceleration -> its name in the family's metrics (``rms_<name>``)."""
@@ -67,25 +69,34 @@ SPREAD_SHOWN = ("mean_cost", "optimality_ratio", "constrained_ratio", "sa_best_r
 """The metrics whose tables cells add ``± std`` (when it is not 0)."""
 
 
-def episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
+def quarter_tire_force(traj: Trajectory, env: gym.Env) -> FloatArray:
+    """The quarter car's dynamic tyre force (T,) over an episode, N (positive unloading):
+    the env's own (its lift-off rule: above the static load), not a copy."""
+    p = env.unwrapped.episode_params
+    return np.asarray(tire_force(traj.states.T, traj.road_velocity[:, 0], p), dtype=float)
+
+
+def quarter_episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
     """The metrics of :data:`METRICS` for one episode of the quarter car."""
     unwrapped = env.unwrapped
     dt = unwrapped.dt
     p = unwrapped.episode_params
     mean_cost = float(np.mean(traj.cost))
-    acc = traj.body_acc
+    acc = traj.output("body_acc")
+    susp, tyre_defl, force = traj.states[:, 0], traj.states[:, 1], traj.force[:, 0]
+    tyre = quarter_tire_force(traj, env)
     return {
         "mean_cost": mean_cost,
         "optimality_ratio": mean_cost / traj.optimal_mean_cost,
         "rms_body_acc": float(comfort.rms(acc)),
         "wk_rms_body_acc": float(comfort.weighted_rms(acc, dt)),
         "vdv": float(comfort.vdv(acc, dt)),
-        "rms_susp_defl": float(comfort.rms(traj.susp_defl)),
-        "max_susp_defl": float(np.max(np.abs(traj.susp_defl))),
-        "rms_tire_defl": float(comfort.rms(traj.tire_defl)),
-        "rms_tire_load_ratio": float(comfort.rms(traj.tire_force / p.static_tire_load)),
-        "rms_force": float(comfort.rms(traj.force)),
-        "max_force": float(np.max(np.abs(traj.force))),
+        "rms_susp_defl": float(comfort.rms(susp)),
+        "max_susp_defl": float(np.max(np.abs(susp))),
+        "rms_tire_defl": float(comfort.rms(tyre_defl)),
+        "rms_tire_load_ratio": float(comfort.rms(tyre / p.static_tire_load)),
+        "rms_force": float(comfort.rms(force)),
+        "max_force": float(np.max(np.abs(force))),
         "bump_stop_steps": float(np.sum(traj.bump_stop)),
         # The env's info["tire_liftoff"] flags, i.e. tire_force > static load.
         "liftoff_steps": float(np.sum(traj.tire_liftoff)),
@@ -110,8 +121,9 @@ def metric_names(vehicle: Any) -> tuple[str, ...]:
     )
 
 
-def vehicle_episode_metrics(traj: VehicleTrajectory, vehicle: Any, dt: float) -> dict[str, float]:
+def episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
     """Metrics of :func:`metric_names`: RMS over time and over every output of a kind."""
+    vehicle, dt = env.unwrapped.vehicle, env.unwrapped.config.dt
     y = traj.outputs
     kinds = np.asarray(vehicle.output_kinds)
 
@@ -180,10 +192,11 @@ __all__ = [
     "METRICS",
     "SPREAD_SHOWN",
     "episode_metrics",
+    "quarter_episode_metrics",
+    "quarter_tire_force",
     "metric_columns",
     "metric_names",
     "statistics",
     "summarize",
-    "vehicle_episode_metrics",
     "with_metric",
 ]

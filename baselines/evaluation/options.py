@@ -1,9 +1,8 @@
-"""The command-line pieces both evaluations share: help, road and ``--env`` options, the
+"""The pieces of the command line: help, road and ``--env`` options, the
 ``--controllers`` check, and ``--policy`` / ``--model`` as controllers.
 
-The quarter car's command line (:mod:`baselines.evaluation.cli`) and the family's
-(:mod:`baselines.evaluation.vehicle_cli`) both import it; ``train.py`` reads its road and
-``--env`` options the same way.
+The command line (:mod:`baselines.evaluation.cli`) imports it; ``train.py`` reads its road
+and ``--env`` options the same way.
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ from baselines.evaluation.user_policy import POLICY_FORMS, load_policy, policy_c
 from gym_suspension.envs.quarter_config import OBS_MODES
 
 PROG = "python -m baselines.evaluate"
-"""The command both evaluations answer to (``python -m training.evaluate`` names its own)."""
+"""The command every evaluation answers to (``python -m training.evaluate`` names its own)."""
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):

@@ -16,16 +16,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.evaluation.common import markdown_header, markdown_row
-from baselines.evaluation.metrics import BODY_METRICS, metric_columns
-from baselines.lq import continuous_lq
-from baselines.vehicle_control import (
+from baselines.control import (
     exosystem_feedforward,
     stationary_rms,
     theorem1,
     vehicle_exosystem,
     without_pitch,
 )
+from baselines.evaluation.common import markdown_header, markdown_row
+from baselines.evaluation.metrics import BODY_METRICS, metric_columns
+from baselines.lq import continuous_lq
 from gym_suspension.physics.discrete import VehicleModel
 
 FloatArray = npt.NDArray[np.float64]
@@ -214,7 +214,7 @@ def stationary_section4(model: VehicleModel, amplitudes: FloatArray, coherent: b
     """Section 4 without start transients: exact stationary RMS of the laws on the road.
 
     The continuous Theorem 1 laws held over each step, analysed in the exact discrete
-    closed loop (:func:`baselines.vehicle_control.stationary_rms`). The published alpha = 1
+    closed loop (:func:`baselines.control.stationary_rms`). The published alpha = 1
     law fades its feedforward by ``exp(-t)``; its stationary limit is the LQ with alpha = 1.
     Returns ``{name: {"rms_<kind>": ..., "rms_force": ..., "cost": ...}}``.
     """

@@ -1,10 +1,13 @@
-"""The quarter car's own evaluation (``QuarterCar-v0``): paired rollouts, J*, J*_c, Theorem 1.
+"""The quarter car's ``QuarterCar-v0`` document: its table, J*, J*_c and Theorem 1.
 
-:func:`run_evaluation` returns the metrics document (what ``metrics.json`` holds:
-``{"config", "theorem1", "controllers": {NAME: {metric: {mean, std, min, max}}}, ...}``);
+The rollouts and yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`);
+what is the quarter car's own is its metric set (:data:`~baselines.evaluation.metrics.METRICS`),
+its configuration summary and the paper's Theorem 1 report. :func:`run_evaluation`
+returns the metrics document (what ``metrics.json`` holds: ``{"config", "theorem1",
+"controllers": {NAME: {metric: {mean, std, min, max}}}, ...}``);
 :mod:`baselines.evaluation.report` writes it, :mod:`baselines.evaluation.cli` is its
-command line. The family's evaluation (every other vehicle, and the quarter car with
-family-only options) is :mod:`baselines.evaluation.vehicles`.
+command line. Every other vehicle, and the quarter car with family-only options, has
+:mod:`baselines.evaluation.vehicles`.
 """
 
 from __future__ import annotations
@@ -13,87 +16,26 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from baselines.constrained import constrained_plan
 from baselines.evaluation.common import (
     EVAL_SEED_BASE,
     ControllerSpec,
-    Progress,
     resolve_params,
     road_seeds_of,
 )
-from baselines.evaluation.metrics import episode_metrics, summarize, with_metric
-from baselines.evaluation.rollout import Trajectory, make_env, rollout
+from baselines.evaluation.metrics import METRICS, quarter_episode_metrics, summarize
+from baselines.evaluation.paired import (
+    PairedRuns,
+    constrained_summary,
+    episode_yardsticks,
+    paired_rollouts,
+)
+from baselines.riccati import ClairvoyantSolution, matrix_clairvoyant_optimum
 from gym_suspension import ENV_ID
 from gym_suspension.envs.quarter_config import make_config
-
-
-def evaluate_controllers(
-    controllers: Mapping[str, ControllerSpec],
-    env_kwargs: Mapping[str, Any],
-    road_seeds: Sequence[int],
-    *,
-    progress: bool = True,
-    keep_trajectories: bool = False,
-) -> tuple[dict[str, list[dict[str, float]]], dict[str, list[Trajectory]]]:
-    """Run every controller on every road seed (paired); metrics per episode.
-
-    Returns ``(metrics, trajectories)``: ``metrics[name]`` is a list with one dict per
-    seed, ``trajectories[name]`` the rollouts when ``keep_trajectories``.
-    """
-    if not controllers:
-        raise ValueError("controllers must name at least one controller")
-    if len(road_seeds) == 0:
-        raise ValueError("road_seeds must hold at least one seed")
-    bar = Progress(len(controllers) * len(road_seeds), progress)
-    metrics: dict[str, list[dict[str, float]]] = {}
-    trajectories: dict[str, list[Trajectory]] = {}
-    for name, spec in controllers.items():
-        env = make_env(env_kwargs, spec.obs_mode)
-        policy = spec.build(env)
-        metrics[name] = []
-        trajectories[name] = []
-        for seed in road_seeds:
-            traj = rollout(env, policy, int(seed))
-            metrics[name].append(episode_metrics(traj, env))
-            if keep_trajectories:
-                trajectories[name].append(traj)
-            bar.update(1, name)
-        env.close()
-    bar.close()
-    return metrics, trajectories
-
-
-def constrained_yardstick(env_kwargs: Mapping[str, Any], seeds: Sequence[int]) -> dict | None:
-    """``J*_c`` per road seed when ``max_force`` binds on some road (None otherwise).
-
-    It binds when some force of the unconstrained ``J*`` exceeds the limit; then
-    :func:`baselines.constrained.constrained_plan` solves each road once. Returns
-    ``{"mean_cost": {seed: J*_c/T}, "solve_time_s": {...}, "n_force_active": {...}}``.
-    """
-    from baselines.policies import optimal_plan
-
-    env = make_env(env_kwargs, "state")
-    limit = float(env.unwrapped.config.max_force)
-    binds = False
-    for seed in seeds:
-        env.reset(seed=int(seed), options={"road_seed": int(seed)})
-        if np.abs(optimal_plan(env).forces).max() > limit:
-            binds = True
-            break
-    out = None
-    if binds:
-        from baselines.constrained import constrained_plan
-
-        out = {"mean_cost": {}, "solve_time_s": {}, "n_force_active": {}}
-        for seed in seeds:
-            env.reset(seed=int(seed), options={"road_seed": int(seed)})
-            plan = constrained_plan(env)
-            out["mean_cost"][int(seed)] = plan.mean_cost
-            out["solve_time_s"][int(seed)] = plan.solve_time
-            out["n_force_active"][int(seed)] = plan.n_force_active
-    env.close()
-    return out
 
 
 def run_evaluation(
@@ -110,44 +52,76 @@ def run_evaluation(
     """Evaluate ``controllers`` on ``episodes`` paired roads; the metrics.json document.
 
     The roads are ``road_seeds`` if given, else ``episodes`` consecutive seeds from
-    ``seed_base`` (:func:`baselines.evaluation.common.road_seeds_of`).
+    ``seed_base`` (:func:`baselines.evaluation.common.road_seeds_of`); the rollouts and
+    yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`), measured by
+    :func:`~baselines.evaluation.metrics.quarter_episode_metrics`.
 
-    When ``max_force`` binds (:func:`constrained_yardstick`), every controller also gets
-    ``constrained_ratio`` (J/J*_c, J*_c once per road) and the ``limited`` controllers
-    (e.g. :func:`baselines.evaluation.controllers.limited_controllers`) join.
+    When ``max_force`` binds, every controller also gets ``constrained_ratio`` (J/J*_c,
+    J*_c once per road) and the ``limited`` controllers (e.g.
+    :func:`baselines.evaluation.controllers.quarter_limited_controllers`) join.
     """
     env_kwargs = resolve_params(ENV_ID, env_kwargs or {})
     env_kwargs.pop("obs_mode", None)
     seeds = road_seeds_of(episodes, seed_base, road_seeds)
     config = make_config(env_kwargs)  # validates before any rollout
     start = time.perf_counter()
-    constrained = constrained_yardstick(env_kwargs, seeds)
+    yardsticks = episode_yardsticks(
+        ENV_ID, env_kwargs, seeds, optimum_of=quarter_optimum, constrained_of=constrained_plan
+    )
+    constrained = yardsticks["constrained"]
+    names: tuple[str, ...] = METRICS
     if constrained is not None:
         controllers = {**controllers, **{k: v for k, v in (limited or {}).items()
                                          if k not in controllers}}  # fmt: skip
-    per_episode, trajectories = evaluate_controllers(
-        controllers, env_kwargs, seeds, progress=progress, keep_trajectories=keep_trajectories
-    )
-    summaries = {name: summarize(eps) for name, eps in per_episode.items()}
-    if constrained is not None:
-        jc = [constrained["mean_cost"][s] for s in seeds]
-        for name, eps in per_episode.items():
-            ratios = [ep["mean_cost"] / j for ep, j in zip(eps, jc, strict=True)]
-            summaries[name] = with_metric(summaries[name], "constrained_ratio", ratios)
+        names = (*METRICS[:2], "constrained_ratio", *METRICS[2:])
+    runs = paired_rollouts(
+        ENV_ID, controllers, env_kwargs, seeds,
+        optimum=dict(yardsticks["optimum"]), constrained=constrained, progress=progress,
+        metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
+        keep_trajectories=keep_trajectories,
+    )  # fmt: skip
     document: dict[str, Any] = {
         "config": config_summary(config, seeds),
         "theorem1": theorem1_report(config),
-        "controllers": summaries,
+        "controllers": {name: summarize(eps, names) for name, eps in runs.per_episode.items()},
         "labels": {name: spec.label or name for name, spec in controllers.items()},
         "wall_time_s": time.perf_counter() - start,
     }
     if constrained is not None:
-        document["constrained_optimum"] = {
-            key: {str(s): v for s, v in values.items()} for key, values in constrained.items()
-        }
+        document["constrained_optimum"] = constrained_summary(yardsticks, seeds)
     if keep_trajectories:
-        document["_trajectories"] = trajectories
+        document["_trajectories"] = runs.trajectories
     return document
+
+
+def quarter_optimum(env: gym.Env) -> ClairvoyantSolution:
+    """``J*`` of a ``QuarterCar-v0`` episode on its plain quarter-car matrices.
+
+    The table's yardstick since v0: the optimum of :func:`baselines.policies.episode_optimum`
+    to rounding (about 1e-16 relative), kept so that the table's J/J* columns stay what they
+    were to the last digit (J*_c likewise: :func:`baselines.constrained.constrained_plan`).
+    """
+    u = env.unwrapped
+    m = u.model
+    d = u.episode_inputs.disturbance[: u.n_episode_steps]
+    return matrix_clairvoyant_optimum(m.Ad, m.Bd, m.Q, m.R, m.N, d, u.state)
+
+
+def quarter_rollouts(
+    controllers: Mapping[str, ControllerSpec],
+    env_kwargs: Mapping[str, Any],
+    road_seeds: Sequence[int],
+    *,
+    progress: bool = False,
+    keep_trajectories: bool = False,
+) -> PairedRuns:
+    """Paired rollouts of ``QuarterCar-v0`` on ``road_seeds``, measured by its table's
+    metrics (:func:`~baselines.evaluation.metrics.quarter_episode_metrics`)."""
+    return paired_rollouts(
+        ENV_ID, controllers, env_kwargs, road_seeds,
+        progress=progress, metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
+        keep_trajectories=keep_trajectories,
+    )  # fmt: skip
 
 
 def theorem1_report(config: Any, alphas: Sequence[float] = (0.0, 1.0)) -> dict[str, Any]:
@@ -204,8 +178,8 @@ def config_summary(config: Any, seeds: Sequence[int]) -> dict[str, Any]:
 
 __all__ = [
     "config_summary",
-    "constrained_yardstick",
-    "evaluate_controllers",
+    "quarter_optimum",
+    "quarter_rollouts",
     "run_evaluation",
     "theorem1_report",
 ]

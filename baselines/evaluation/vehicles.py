@@ -1,9 +1,9 @@
-"""The family's evaluation: every baseline of the half car, full car, tracked vehicle (and
-the quarter car with family-only options) on paired roads, against J* and J*_c.
+"""The evaluation of every vehicle (QuarterCar-v1, the half car, full car, tracked vehicle,
+and QuarterCar-v0 with family-only options): every baseline on paired roads, against J* and J*_c.
 
-Paired rollouts: every controller drives the same seeded roads
-(``reset(options={"road_seed": s})``). Each episode starts as the env starts it, at rest
-on its road (``LinearVehicle.at_rest_on``: ``-A^-1 Eh r(0)``, what the quarter car's
+Paired rollouts (:mod:`baselines.evaluation.paired`): every controller drives the same
+seeded roads (``reset(options={"road_seed": s})``). Each episode starts as the env starts
+it, at rest on its road (``LinearVehicle.at_rest_on``: ``-A^-1 Eh r(0)``, what the quarter car's
 ``x = 0`` is in its deflection coordinates); ``start="flat"`` sets ``x0 = 0`` instead, a
 body and wheels at height 0 on a road at ``r(0)`` (a step of up to a few centimetres under
 each wheel at t = 0 for vehicles in absolute coordinates).
@@ -11,7 +11,7 @@ each wheel at t = 0 for vehicles in absolute coordinates).
 :func:`run_evaluation` returns the metrics document (``{"config", "designs",
 "stationary_cost", "optimum", "controllers": {NAME: {metric: {mean, std, min, max}}},
 "section4", ...}``); :mod:`baselines.evaluation.report` writes it and
-:mod:`baselines.evaluation.vehicle_figures` draws its figures.
+:mod:`baselines.evaluation.figures` draws its figures.
 """
 
 from __future__ import annotations
@@ -20,71 +20,33 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
+from baselines.control import stationary_cost
 from baselines.evaluation.common import (
     EVAL_SEED_BASE,
     ControllerSpec,
-    Progress,
     env_id_vehicle,
     resolve_params,
     road_seeds_of,
 )
 from baselines.evaluation.controllers import (
+    baseline_controllers,
     is_semi_active,
+    limited_controllers,
     semi_active_evaluation_controllers,
-    vehicle_controllers,
-    vehicle_limited_controllers,
 )
-from baselines.evaluation.metrics import metric_names, summarize, vehicle_episode_metrics
+from baselines.evaluation.metrics import metric_names, summarize
+from baselines.evaluation.paired import constrained_summary, episode_yardsticks, paired_rollouts
 from baselines.evaluation.paper import PAPER_SET, section4, stationary_section4_report
-from baselines.evaluation.rollout import STARTS, reset_on_road, vehicle_rollout
-from baselines.semi_active import ACTIVE_REFERENCES, active_twin_kwargs, semi_active_controllers
-from baselines.vehicle_control import stationary_cost
-from baselines.vehicle_policies import (
-    VehicleFullInformationPolicy,
-    VehicleLQRPolicy,
-    VehiclePreviewPolicy,
-    VehicleSkyhookPolicy,
-    episode_optimum,
+from baselines.evaluation.rollout import STARTS
+from baselines.policies import (
+    FullInformationPolicy,
+    LQRPolicy,
+    PreviewPolicy,
+    SkyhookPolicy,
 )
-
-
-def episode_yardsticks(
-    env_id: str, env_kwargs: Mapping[str, Any], seeds: Sequence[int], start: str = "rest"
-) -> dict[str, Any]:
-    """Per road seed ``J*`` and, where ``max_force`` binds on some road, ``J*_c``.
-
-    ``max_force`` binds when some force of ``J*`` exceeds its actuator's limit on some
-    road; then ``J*_c`` (:func:`baselines.constrained.vehicle_constrained_plan`) is
-    computed once per road. Returns ``{"optimum": {seed: (J*/T, peak force)}, "binds":
-    bool, "constrained": {seed: J*_c/T} (None unless binding), "solve_time_s": {seed: s},
-    "n_force_active": {seed: forces at their limit}}``.
-    """
-    env = gym.make(env_id, obs_mode="state", **dict(env_kwargs))
-    limits = env.unwrapped.config.max_forces
-    optimum, binds = {}, False
-    for seed in seeds:
-        reset_on_road(env, seed, start)
-        solution = episode_optimum(env)
-        optimum[seed] = (solution.mean_cost, float(np.max(np.abs(solution.forces))))
-        binds = binds or bool(np.any(np.abs(solution.forces) > limits))
-    plans = {}
-    if binds:
-        from baselines.constrained import vehicle_constrained_plan
-
-        for seed in seeds:
-            reset_on_road(env, seed, start)
-            plans[seed] = vehicle_constrained_plan(env)
-    env.close()
-    return {
-        "optimum": optimum,
-        "binds": binds,
-        "constrained": {s: p.mean_cost for s, p in plans.items()} if binds else None,
-        "solve_time_s": {s: p.solve_time for s, p in plans.items()},
-        "n_force_active": {s: p.n_force_active for s, p in plans.items()},
-    }
+from baselines.semi_active import semi_active_controllers
 
 
 def selection(
@@ -96,7 +58,7 @@ def selection(
     """``(controllers, limited)`` of an evaluation: those given, else the defaults.
 
     The defaults are every vehicle baseline and, when ``max_force`` binds, the
-    :func:`~baselines.evaluation.controllers.vehicle_limited_controllers` (only with the
+    :func:`~baselines.evaluation.controllers.limited_controllers` (only with the
     default controllers); with semi-active dampers the semi-active laws and references and
     none that joins (MPC etc. command forces, not dampings), and with ``references`` the
     clairvoyant semi-active best.
@@ -109,8 +71,8 @@ def selection(
             best = semi_active_controllers()["semi_active_best"]
             controllers.setdefault("semi_active_best", best)
     if limited is None and controllers is None:
-        limited = vehicle_limited_controllers()
-    controllers = dict(vehicle_controllers() if controllers is None else controllers)
+        limited = limited_controllers()
+    controllers = dict(baseline_controllers() if controllers is None else controllers)
     if not controllers:
         raise ValueError("controllers must name at least one controller")
     return controllers, dict(limited or {})
@@ -155,12 +117,13 @@ def run_evaluation(
         for name, spec in limited.items():
             controllers.setdefault(name, spec)
     optimum: dict[int, tuple[float, float]] = dict(yardsticks["optimum"])
-    per_episode, policies, vehicle, config = paired_rollouts(
+    runs = paired_rollouts(
         env_id, controllers, kwargs, seeds,
         start=start, optimum=optimum, constrained=yardsticks["constrained"], progress=progress,
     )  # fmt: skip
+    per_episode, policies, config = runs.per_episode, runs.policies, runs.config
     semi = is_semi_active(kwargs)
-    names = ratio_columns(metric_names(vehicle), per_episode, yardsticks["constrained"], semi)
+    names = ratio_columns(metric_names(runs.vehicle), per_episode, yardsticks["constrained"], semi)
     document: dict[str, Any] = {
         "config": config_summary(env_id, config, seeds, start),
         "designs": design_summary(policies),
@@ -173,51 +136,6 @@ def run_evaluation(
     }
     add_references(document, config, yardsticks, seeds, semi)
     return document
-
-
-def paired_rollouts(
-    env_id: str,
-    controllers: Mapping[str, ControllerSpec],
-    env_kwargs: Mapping[str, Any],
-    seeds: Sequence[int],
-    *,
-    start: str,
-    optimum: dict[int, tuple[float, float]],
-    constrained: Mapping[int, float] | None,
-    progress: bool,
-) -> tuple[dict[str, list[dict[str, float]]], dict[str, Any], Any, Any]:
-    """Every controller on every road: ``(per_episode, policies, vehicle, config)``.
-
-    ``optimum`` (seed -> ``(J*/T, peak force)``) is read and completed; with
-    ``constrained`` (seed -> J*_c/T) every episode gets ``constrained_ratio``. With
-    semi-active dampers the active references drive the ideal-actuator twin; ``vehicle``
-    and ``config`` are those of the env asked for.
-    """
-    semi = is_semi_active(env_kwargs)
-    twin = active_twin_kwargs(env_id_vehicle(env_id), env_kwargs) if semi else env_kwargs
-    per_episode: dict[str, list[dict[str, float]]] = {}
-    policies: dict[str, Any] = {}
-    bar = Progress(len(controllers) * len(seeds), progress)
-    vehicle = config = None
-    for name, spec in controllers.items():
-        made = twin if semi and name in ACTIVE_REFERENCES else env_kwargs
-        env = gym.make(env_id, obs_mode=spec.obs_mode, **made)
-        if made is env_kwargs or config is None:
-            vehicle, config = env.unwrapped.vehicle, env.unwrapped.config
-        policy = spec.build(env)
-        policies[name] = policy
-        per_episode[name] = []
-        for seed in seeds:
-            traj = vehicle_rollout(env, policy, seed, start=start, optimum=optimum.get(seed))
-            optimum[seed] = (traj.optimal_mean_cost, traj.optimal_peak_force)
-            metrics = vehicle_episode_metrics(traj, vehicle, config.dt)
-            if constrained is not None:
-                metrics["constrained_ratio"] = metrics["mean_cost"] / constrained[seed]
-            per_episode[name].append(metrics)
-            bar.update(1, name)
-        env.close()
-    bar.close()
-    return per_episode, policies, vehicle, config
 
 
 def ratio_columns(
@@ -243,7 +161,7 @@ def ratio_columns(
 
 def stationary_costs(policies: Mapping[str, Any], config: Any) -> dict[str, float]:
     """The exact mean stage cost on the road spectrum of every policy with a linear,
-    time-invariant law (:func:`baselines.vehicle_control.stationary_cost`)."""
+    time-invariant law (:func:`baselines.control.stationary_cost`)."""
     model = config.vehicle_model
     stationary = {}
     for name, policy in policies.items():
@@ -288,13 +206,8 @@ def add_references(
             "over the clairvoyant semi-active best found, an upper reference; the true "
             "semi-active optimum lies between",
         }
-    constrained = yardsticks["constrained"]
-    if constrained is not None:
-        document["constrained_optimum"] = {
-            "mean_cost": {str(s): constrained[s] for s in seeds},
-            "solve_time_s": {str(s): yardsticks["solve_time_s"][s] for s in seeds},
-            "n_force_active": {str(s): yardsticks["n_force_active"][s] for s in seeds},
-        }
+    if yardsticks["constrained"] is not None:
+        document["constrained_optimum"] = constrained_summary(yardsticks, seeds)
     if config.nonlinear:
         document["nonlinear"] = nonlinear_summary(config)
     if all(name in document["controllers"] for name in PAPER_SET):
@@ -347,9 +260,9 @@ def design_summary(policies: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, p in policies.items():
         design = getattr(p, "design", None)
-        if isinstance(p, VehicleSkyhookPolicy):
+        if isinstance(p, SkyhookPolicy):
             out[name] = {"damping_N_s_per_m": p.damping}
-        elif isinstance(p, VehicleFullInformationPolicy) and p.form != "discrete":
+        elif isinstance(p, FullInformationPolicy) and p.form != "discrete":
             out[name] = {
                 "alpha": design.alpha,
                 "form": design.form,
@@ -357,9 +270,9 @@ def design_summary(policies: Mapping[str, Any]) -> dict[str, Any]:
                 "max_real_closed_loop_pole": float(np.max(design.poles.real)),
                 "sylvester_residual": design.residual,
             }
-        elif isinstance(p, VehiclePreviewPolicy):
+        elif isinstance(p, PreviewPolicy):
             out[name] = {"known_steps": design.steps, "preview_points": int(design.offsets.size)}
-        elif isinstance(p, VehicleLQRPolicy):
+        elif isinstance(p, LQRPolicy):
             poles = np.asarray(design.poles)
             out[name] = (
                 {"spectral_radius": float(np.max(np.abs(poles)))}
@@ -374,10 +287,8 @@ __all__ = [
     "add_references",
     "config_summary",
     "design_summary",
-    "episode_yardsticks",
     "nonlinear_summary",
     "optimum_summary",
-    "paired_rollouts",
     "ratio_columns",
     "run_evaluation",
     "selection",

@@ -1,4 +1,4 @@
-"""Analytic baselines of every vehicle of the family from one code (MIMO, delayed contacts).
+"""The discrete control laws of every vehicle from one code (MIMO, delayed contacts).
 
 Everything here works on a :class:`~gym_suspension.physics.discrete.VehicleModel`, the
 exact discrete model ``x_{k+1} = Ad x_k + Bd u_k + d_k`` of a
@@ -10,7 +10,7 @@ contacts on ``n_tracks`` tracks), with the stage cost at the start of step k
 ``r_k`` (q,) the road heights under the contacts (m). The vehicles in absolute coordinates
 (half, full, tracked) have ``Sxr != 0``: their tyre deflections ``z_u - r`` are outputs.
 The quarter car (deflection coordinates) is the special case ``Sxr = Sur = Srr = 0``; on it
-every law here reproduces :mod:`baselines.lq_discrete` and :mod:`baselines.lq` (tested).
+the continuous laws reproduce the paper's Theorem 1 of :mod:`baselines.lq` (tested).
 
 Road exosystem
 --------------
@@ -33,7 +33,7 @@ columns ``-w_j Im(g_jt)`` (on ``xi``) and ``Re(g_jt)`` (on ``dxi``), ``g = model
 Laws
 ----
 - :func:`vehicle_lqr`: discrete LQR on ``(Ad, Bd, Q, R, N)``
-  (:func:`baselines.lq_discrete.discrete_lqr`, MIMO).
+  (:func:`baselines.riccati.discrete_lqr`, MIMO).
 - :func:`clairvoyant_optimum`: exact finite-horizon minimum ``J*`` with the known
   ``d_k`` and ``r_k`` (backward Riccati recursion with affine terms).
 - :func:`discrete_full_information`: the stationary law ``u = -K x - Kw w``.
@@ -48,9 +48,10 @@ and the exact frequency-domain analysis of any law that is linear in ``x`` and t
 (:func:`closed_loop_response`, :func:`stationary_cost`, :func:`transmissibility`,
 :func:`heave_acc_psd`).
 
-Elsewhere: the LQG from the ``sensors`` observation (:mod:`baselines.vehicle_observer`),
-the force-constrained ``J*_c`` (:func:`baselines.constrained.vehicle_constrained_optimum`)
-and MPC under the force limits (:mod:`baselines.vehicle_mpc`); ``J*`` here is
+Elsewhere: the policies of these laws (:mod:`baselines.policies`), the LQG from the
+``sensors`` observation (:mod:`baselines.observer`), the force-constrained ``J*_c``
+(:func:`baselines.constrained.vehicle_constrained_optimum`) and MPC under the force
+limits (:mod:`baselines.mpc`); ``J*`` here is
 unconstrained, a lower bound on every clipped policy.
 """
 
@@ -496,7 +497,7 @@ def discrete_full_information(
         Kw  = Hu^-1 (gamma Bd'(P Gamma + Pxw Phi) + Sur H).
 
     The road-height terms add ``(Sxr - K'Sur) H`` to the Stein equation and ``Sur H`` to
-    the gain; with them zero this is :func:`baselines.lq_discrete.discrete_full_information`.
+    the gain; with them zero this is the plain-matrix law of the quarter car (tested).
     At ``gamma = 1`` the total cost diverges but ``Pxw`` is finite (Acl stable,
     ``|eig(Phi)| = 1``) and the law minimises the average cost.
 

@@ -1,8 +1,9 @@
-"""Discrete LQ baselines for ``x_{k+1} = Ad x_k + Bd u_k + d_k`` (exact ZOH quarter car).
+"""Reference syntheses of the discrete LQ laws on plain matrices, for the tests.
 
-Stage cost ``c_k = x_k'Q x_k + 2 x_k'N u_k + u_k'R u_k`` at the start of step k.  The laws
-differ in what they know of ``d``: nothing (LQR), an exosystem state (full information), a
-preview window, or everything (clairvoyant lower bound).
+The library's laws work on a vehicle model (:mod:`baselines.control`); these are the
+same laws written on ``(Ad, Bd, Q, R, N)`` alone, without the road-height terms, an
+independent route the tests check the library against on the quarter car.
+Stage cost ``c_k = x_k'Q x_k + 2 x_k'N u_k + u_k'R u_k`` at the start of step k.
 """
 
 from __future__ import annotations
@@ -14,15 +15,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from baselines.riccati import (
-    DiscreteLQ,
     as_matrix,
-    as_vector,
     checked_cost,
     checked_plant,
-    clear_gain_cache,
-    discrete_lqr,
     frozen,
-    gain_sequence,
     lqr_solution,
     solve_stein,
     symmetric,
@@ -133,93 +129,6 @@ def average_cost(
 
 
 @dataclass(frozen=True, eq=False)
-class ClairvoyantSolution:
-    """Exact minimum of a finite episode with a fully known disturbance sequence.
-
-    Attributes
-    ----------
-    forces : ndarray, shape (T,) for a scalar input, else (T, nu)
-        Optimal inputs ``u_0 .. u_{T-1}``.
-    states : ndarray, shape (T + 1, n)
-        States ``x_0 .. x_T``.
-    stage_costs : ndarray, shape (T,)
-        ``c_k`` for k = 0 .. T-1.
-    total_cost, mean_cost : float
-        ``J* = sum_k c_k`` and ``J* / T``.
-    """
-
-    forces: np.ndarray
-    states: np.ndarray
-    stage_costs: np.ndarray
-    total_cost: float
-    mean_cost: float
-
-
-def checked_episode_problem(
-    Ad: object, Bd: object, Q: object, R: object, N: object, disturbances: object, x0: object
-) -> tuple[np.ndarray, ...]:
-    """The data of one episode's optimum, validated: ``(Ad, Bd, Q, R, N, d (T, n), x0 (n,))``.
-
-    Shared by the unconstrained and the constrained clairvoyant optimum.
-    """
-    Ad, Bd = checked_plant(Ad, Bd)
-    n, nu = Bd.shape
-    Q, R, N = checked_cost(Q, R, N, n, nu)
-    d = as_matrix("disturbances", disturbances, cols=n, column=True)
-    x0 = as_vector("x0", x0)
-    if x0.size != n:
-        raise ValueError(f"x0 must have shape ({n},); got {x0.shape}")
-    return Ad, Bd, Q, R, N, d, x0
-
-
-def clairvoyant_optimum(
-    Ad: object, Bd: object, Q: object, R: object, N: object, disturbances: object, x0: object
-) -> ClairvoyantSolution:
-    """Minimum of ``J = sum_{k=0}^{T-1} c_k`` when ``d_0 .. d_{T-1}`` are known in advance.
-
-    Subject to ``x_{k+1} = Ad x_k + Bd u_k + d_k``, no terminal cost.  The cost-to-go is
-    ``x'P_k x + 2 s_k'x + const`` with the Riccati recursion for ``P_k`` and
-    ``s_k = Acl_k'(P_{k+1} d_k + s_{k+1})``, ``s_T = 0``, ``Acl_k = Ad - Bd K_k``; the
-    optimum is ``u_k = -K_k x_k - Hu_k^-1 Bd'(P_{k+1} d_k + s_{k+1})``.  ``J*`` bounds
-    from below the cost of every policy, causal or not, on the same episode.
-
-    Parameters
-    ----------
-    Ad, Bd, Q, R, N
-        As in :func:`discrete_lqr` (``N`` is positional here; pass None for zero).
-    disturbances : array_like, shape (T, n)
-        ``d_k`` in state units, T >= 1.
-    x0 : array_like, shape (n,)
-        Initial state.
-
-    Returns
-    -------
-    ClairvoyantSolution
-        ``forces``, ``states``, ``stage_costs``, ``total_cost`` and ``mean_cost``.
-    """
-    Ad, Bd, Q, R, N, d, x0 = checked_episode_problem(Ad, Bd, Q, R, N, disturbances, x0)
-    n, nu = Bd.shape
-    steps = d.shape[0]
-    K, Gff, P_next, AclT = gain_sequence(Ad, Bd, Q, R, N, steps)
-    # Only the two recursions are sequential; everything else is batched over k.
-    Pd, V, s = np.einsum("kij,kj->ki", P_next, d), np.empty((steps, n)), np.zeros(n)
-    for k in range(steps - 1, -1, -1):
-        V[k] = v = Pd[k] + s  # P_{k+1} d_k + s_{k+1}
-        s = AclT[k] @ v
-    feedforward = np.einsum("kij,kj->ki", Gff, V)
-    states, drive = np.empty((steps + 1, n)), d - feedforward @ Bd.T
-    states[0] = x = x0
-    for k in range(steps):
-        states[k + 1] = x = x @ AclT[k] + drive[k]
-    forces = -np.einsum("kij,kj->ki", K, states[:-1]) - feedforward
-    z = np.hstack([states[:-1], forces])
-    stage = np.einsum("ki,ij,kj->k", z, np.block([[Q, N], [N.T, R]]), z)
-    total = float(stage.sum())
-    forces = forces[:, 0] if nu == 1 else forces
-    return ClairvoyantSolution(forces, states, stage, total, total / steps)
-
-
-@dataclass(frozen=True, eq=False)
 class PreviewLQ:
     """Preview law ``u_k = -K x_k - sum_{i<H} Kp[i] v_{k+i}``.
 
@@ -286,18 +195,3 @@ def preview_lq(
         z[i], col = col, step @ col
     Kp = frozen(z @ np.linalg.solve(Hu, gamma * Bd.T).T)
     return PreviewLQ(lq.K, Kp, lq.P, lq.poles, gamma)
-
-
-__all__ = [  # the shared numerics stay importable from here (baselines.riccati)
-    "ClairvoyantSolution",
-    "DiscreteFullInformation",
-    "DiscreteLQ",
-    "PreviewLQ",
-    "average_cost",
-    "checked_episode_problem",
-    "clairvoyant_optimum",
-    "clear_gain_cache",
-    "discrete_full_information",
-    "discrete_lqr",
-    "preview_lq",
-]
