@@ -459,7 +459,7 @@ def test_vehicle_rattle_space_and_bad_limits() -> None:
 def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -> None:
     from baselines.evaluation.controllers import quarter_controllers, quarter_limited_controllers
     from baselines.evaluation.quarter import run_evaluation as quarter_evaluation
-    from baselines.evaluation.report import markdown_table
+    from baselines.evaluation.report import quarter_markdown_table
 
     base = quarter_controllers()
     controllers = {k: base[k] for k in ("passive", "lqr", "clairvoyant")}
@@ -476,11 +476,11 @@ def test_quarter_car_evaluation_reports_J_over_J_star_c_when_the_limit_binds() -
     for name, metrics in c.items():
         assert metrics["constrained_ratio"]["min"] >= 1.0 - 1e-9, name
     assert c["mpc_state"]["mean_cost"]["mean"] < c["lqr"]["mean_cost"]["mean"]
-    assert "| J/J*_c |" in markdown_table(doc)
+    assert "| J/J*_c |" in quarter_markdown_table(doc)
     free = quarter_evaluation({"lqr": base["lqr"]}, {}, episodes=1, progress=False,
                               limited=quarter_limited_controllers())  # fmt: skip
     assert set(free["controllers"]) == {"lqr"} and "constrained_optimum" not in free
-    assert "J/J*_c" not in markdown_table(free)
+    assert "J/J*_c" not in quarter_markdown_table(free)
 
 
 def test_vehicle_optimum_and_mpc_with_actuator_lag() -> None:

@@ -16,7 +16,7 @@ from baselines.evaluation.common import EVAL_SEED_BASE
 from baselines.evaluation.controllers import CAUSAL, quarter_controllers
 from baselines.evaluation.metrics import METRICS
 from baselines.evaluation.quarter import run_evaluation
-from baselines.evaluation.report import markdown_table, write_report
+from baselines.evaluation.report import quarter_markdown_table, write_quarter_report
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURES = (
@@ -112,12 +112,12 @@ def test_function_api_on_a_subset(tmp_path: Path, cli_run: tuple[Path, Any]) -> 
         ours = document["controllers"][name]["mean_cost"]["mean"]
         assert ours in (cli[name]["mean_cost"]["min"], cli[name]["mean_cost"]["max"]), name
 
-    out = write_report(document, tmp_path / "report", stem="subset")
+    out = write_quarter_report(document, tmp_path / "report", stem="subset")
     assert out == tmp_path / "report"
     written = json.loads((out / "subset.json").read_text())
     assert written["controllers"] == document["controllers"]
     text = (out / "subset.md").read_text()
-    table = markdown_table(document)
+    table = quarter_markdown_table(document)
     assert table in text
     for name in SUBSET:
         assert name in table

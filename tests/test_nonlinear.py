@@ -359,23 +359,23 @@ def test_pickled_env_continues_and_semi_active_combines() -> None:
 
 def test_evaluation_labels_the_linear_optimum_a_reference(tmp_path) -> None:
     from baselines.evaluation.controllers import baseline_controllers
-    from baselines.evaluation.report import vehicle_markdown_table as markdown_table
-    from baselines.evaluation.report import write_vehicle_report as write_report
+    from baselines.evaluation.report import markdown_table as quarter_markdown_table
+    from baselines.evaluation.report import write_report as write_quarter_report
     from baselines.evaluation.vehicles import run_evaluation
 
     kwargs = {**ROUGH, "bump_stops": True, "tire_contact": "unilateral", "road_length": 15.0}
     picked = {k: baseline_controllers()[k] for k in ("passive", "clairvoyant")}
     doc = run_evaluation("gym_suspension/HalfCar-v0", picked, kwargs, episodes=1, limited={})
     assert doc["nonlinear"]["tire_contact"] == "unilateral"
-    table = markdown_table(doc)
+    table = quarter_markdown_table(doc)
     assert "J/J* (linear reference)" in table and "| J/J* |" not in table
-    write_report(doc, tmp_path)
+    write_quarter_report(doc, tmp_path)
     assert "NOT a bound" in (tmp_path / "metrics.md").read_text()
     # the rollouts ran through the nonlinear step: the replayed linear optimum misses J*
     assert doc["controllers"]["clairvoyant"]["optimality_ratio"]["mean"] > 1.01
     linear = run_evaluation("gym_suspension/HalfCar-v0", picked, {**ROUGH, "road_length": 15.0},
                             episodes=1, limited={})  # fmt: skip
-    assert "nonlinear" not in linear and "linear reference" not in markdown_table(linear)
+    assert "nonlinear" not in linear and "linear reference" not in quarter_markdown_table(linear)
     assert linear["controllers"]["clairvoyant"]["optimality_ratio"]["mean"] == pytest.approx(1.0)
 
 

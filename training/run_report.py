@@ -28,7 +28,7 @@ from baselines.evaluation.controllers import (
     semi_active_evaluation_controllers,
 )
 from baselines.evaluation.quarter import run_evaluation
-from baselines.evaluation.report import markdown_table, vehicle_markdown_table, write_report
+from baselines.evaluation.report import markdown_table, quarter_markdown_table, write_quarter_report
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
@@ -152,7 +152,7 @@ def _evaluate_quarter_run(
 
     training_figures.learning_curve(document, out / "learning_curve.png")
     training_figures.time_history(document, trajectories, out / "time_history.png")
-    print(markdown_table(document))
+    print(quarter_markdown_table(document))
     _print_standing(document)
     return document
 
@@ -185,7 +185,7 @@ def _evaluate_vehicle_run(
     from training import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
-    print(vehicle_markdown_table(document))
+    print(markdown_table(document))
     _print_standing(document)
     return document
 
@@ -244,14 +244,14 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
     """report.json / report.md, the Markdown with a section on the training."""
     env_id = document.get("config", {}).get("env_id", ENV_ID)
     if "vehicle" not in document.get("config", {}):  # the quarter car's own evaluation
-        write_report(document, out_dir, stem="report")
+        write_quarter_report(document, out_dir, stem="report")
     else:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         public = {k: v for k, v in document.items() if not k.startswith("_")}
         (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + vehicle_markdown_table(document))
+        (out / "report.md").write_text(title + markdown_table(document))
     with (Path(out_dir) / "report.md").open("a") as f:
         f.write(training_markdown(document.get("training", {})))
 

@@ -50,12 +50,12 @@ from baselines.evaluation.options import (
     env_items,
     road_kwargs,
 )
-from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_paper_report
+from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_quarter_paper_report
 from baselines.evaluation.report import (
     markdown_table,
-    vehicle_markdown_table,
+    quarter_markdown_table,
+    write_quarter_report,
     write_report,
-    write_vehicle_report,
 )
 from baselines.evaluation.rollout import STARTS
 from gym_suspension import ENV_ID
@@ -105,7 +105,8 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         help="the paper's Section 4: its setting (paper grade D, 20 m/s, dt 0.01 s, 400 m, "
         "200 harmonics; other values are refused), every baseline, Figs. 2-6 (open loop, "
         "alpha = 0, alpha = 1 as published and exact), the PSD, the robustness sweep, "
-        "the Theorem 1 report and paper.md",
+        "the Theorem 1 report and paper.md (the family's evaluation: paper.md, the "
+        "Section 4 on that vehicle)",
     )
     parser.add_argument(
         "--controllers", nargs="+", default=None, metavar="NAME", help=controllers_help()
@@ -123,6 +124,11 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         "information mode",
     )
     _add_family_arguments(parser)
+    _add_output_arguments(parser)
+    return parser
+
+
+def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true", help="tables only")
     parser.add_argument(
         "--quick",
@@ -131,7 +137,6 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         "quarter car's own evaluation)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return parser
 
 
 def controllers_help() -> str:
@@ -292,11 +297,11 @@ def _write_quarter_outputs(
         document["figures"] = paper_figures.write_all(
             document, env_kwargs, out, quick=args.quick, progress=not args.no_progress
         )
-    write_report(document, out)
+    write_quarter_report(document, out)
     written = [out / "metrics.json", out / "metrics.md"]
     if args.paper:
-        written.append(write_paper_report(document, out))
-    print(markdown_table(document))
+        written.append(write_quarter_paper_report(document, out))
+    print(quarter_markdown_table(document))
     print(f"\nwrote {', '.join(map(str, written[:-1]))} and {written[-1]}")
 
 
@@ -382,8 +387,8 @@ def _write_vehicle_outputs(document: dict[str, Any], args: argparse.Namespace) -
         from baselines.evaluation import figures
 
         document["figures"] = figures.write_all(document, out)
-    written = write_vehicle_report(document, out)
-    print(vehicle_markdown_table(document))
+    written = write_report(document, out)
+    print(markdown_table(document))
     if "section4" in document:
         print("\n" + section4_markdown(document))
     print(f"\nwrote {', '.join(map(str, written))}" + (

@@ -1,6 +1,6 @@
 """The paper's Section 4: its setting and controllers, its claims, and ``paper.md``.
 
-For the quarter car's own evaluation :func:`write_paper_report` reads Section 4 off the
+For the QuarterCar-v0 table :func:`write_quarter_paper_report` reads Section 4 off the
 metrics document (the open loop, the ordinary optimal controller and both alpha = 1 forms,
 Theorem 1, the robustness sweep, the figures). For the family's, :func:`section4` tests
 the paper's claim on the vehicle, :func:`stationary_section4` repeats it without start
@@ -65,7 +65,7 @@ STATIONARY_SECTION4 = {
 
 
 # ----- the quarter car's own evaluation ----------------------------------------------------
-def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path:
+def write_quarter_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path:
     """Write ``paper.md``: the paper's Section 4 read off an evaluation ``document``.
 
     The open loop, the ordinary optimal controller (alpha = 0) and the proposed one
@@ -315,7 +315,7 @@ def section4_markdown(document: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_vehicle_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path:
+def write_paper_report(document: Mapping[str, Any], out_dir: str | Path) -> Path:
     """Write ``paper.md``: :func:`section4_markdown` of a family evaluation ``document``."""
     path = Path(out_dir) / "paper.md"
     path.write_text(
@@ -340,6 +340,6 @@ __all__ = [
     "stationary_section4",
     "stationary_section4_report",
     "theorem1_lines",
+    "write_quarter_paper_report",
     "write_paper_report",
-    "write_vehicle_paper_report",
 ]

@@ -3,9 +3,10 @@
 Both evaluations print the same table (a row per controller, worst first, mean ± standard
 deviation of the ratios over the episodes, the columns of
 :data:`baselines.evaluation.metrics.COLUMNS`) above notes saying what the ratios are over.
-The quarter car's own table is :func:`markdown_table`, the family's
-:func:`vehicle_markdown_table`; the family's ``metrics.md`` adds the paper's Section 4 on
-the vehicle when it ran (:mod:`baselines.evaluation.paper`).
+Every vehicle's table is :func:`markdown_table` (:func:`write_report` its files), the
+QuarterCar-v0 table :func:`quarter_markdown_table` (:func:`write_quarter_report`); every
+vehicle's ``metrics.md`` adds the paper's Section 4 on the vehicle when it ran
+(:mod:`baselines.evaluation.paper`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 
 from baselines.evaluation.common import markdown_header, markdown_row, public
 from baselines.evaluation.metrics import METRICS, SPREAD_SHOWN, metric_columns
-from baselines.evaluation.paper import section4_markdown, write_vehicle_paper_report
+from baselines.evaluation.paper import section4_markdown, write_paper_report
 
 Column = tuple[str, str, str, float]
 """``(metric, title, format, scale)``."""
@@ -74,7 +75,7 @@ def solve_times_ms(document: Mapping[str, Any]) -> str:
 
 
 # ----- the quarter car's own evaluation ----------------------------------------------------
-def markdown_table(document: Mapping[str, Any]) -> str:
+def quarter_markdown_table(document: Mapping[str, Any]) -> str:
     """The controllers' metrics (mean ± std over episodes) as a Markdown table.
 
     With a binding force limit (``constrained_ratio`` in the metrics) a J/J*_c column
@@ -86,7 +87,9 @@ def markdown_table(document: Mapping[str, Any]) -> str:
     return metrics_table(document["controllers"], metric_columns(names))
 
 
-def write_report(document: Mapping[str, Any], out_dir: str | Path, stem: str = "metrics") -> Path:
+def write_quarter_report(
+    document: Mapping[str, Any], out_dir: str | Path, stem: str = "metrics"
+) -> Path:
     """Write ``<stem>.json`` and ``<stem>.md`` to ``out_dir``; returns the folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -116,12 +119,14 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path, stem: str = "
             "Every controller's forces are clipped to the limit by the env; the clairvoyant "
             "oracle replays J*_c (J/J*_c = 1).\n\n"
         )
-    (out / f"{stem}.md").write_text(title + markdown_table(document) + notes + labels + "\n")
+    (out / f"{stem}.md").write_text(
+        title + quarter_markdown_table(document) + notes + labels + "\n"
+    )
     return out
 
 
 # ----- the family's evaluation -------------------------------------------------------------
-def vehicle_markdown_table(document: Mapping[str, Any]) -> str:
+def markdown_table(document: Mapping[str, Any]) -> str:
     """Every controller's metrics (mean ± std over episodes) and stationary cost as a
     Markdown table; on a nonlinear vehicle the ratios say they are over a linear reference."""
     controllers = document["controllers"]
@@ -134,7 +139,7 @@ def vehicle_markdown_table(document: Mapping[str, Any]) -> str:
     return metrics_table(controllers, columns, stationary)
 
 
-def write_vehicle_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
+def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
     """``metrics.json`` and ``metrics.md`` (and ``paper.md`` in paper mode) into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -145,7 +150,7 @@ def write_vehicle_report(document: Mapping[str, Any], out_dir: str | Path) -> li
         f"{cfg['road_class']} roads, {cfg['speed']} m/s, {len(cfg['road_seeds'])} paired "
         f"episodes (start: {cfg['start']})\n\n"
     )
-    body = title + vehicle_markdown_table(document) + vehicle_notes(document)
+    body = title + markdown_table(document) + report_notes(document)
     body += legend(document) + "\n"
     if "section4" in document:
         body += (
@@ -154,11 +159,11 @@ def write_vehicle_report(document: Mapping[str, Any], out_dir: str | Path) -> li
     (out / "metrics.md").write_text(body)
     written = [out / "metrics.json", out / "metrics.md"]
     if document.get("mode") == "paper":
-        written.append(write_vehicle_paper_report(document, out))
+        written.append(write_paper_report(document, out))
     return written
 
 
-def vehicle_notes(document: Mapping[str, Any]) -> str:
+def report_notes(document: Mapping[str, Any]) -> str:
     """The notes under the family's table: what J/J*, the stationary cost and the peak
     force of J* are, and what a binding limit, a nonlinear vehicle and semi-active
     dampers change."""
@@ -210,11 +215,11 @@ def vehicle_notes(document: Mapping[str, Any]) -> str:
 __all__ = [
     "jsonable",
     "legend",
-    "markdown_table",
+    "quarter_markdown_table",
     "metrics_table",
-    "vehicle_markdown_table",
-    "vehicle_notes",
+    "markdown_table",
+    "report_notes",
     "write_json",
+    "write_quarter_report",
     "write_report",
-    "write_vehicle_report",
 ]

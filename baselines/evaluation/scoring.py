@@ -32,7 +32,7 @@ from baselines.evaluation.controllers import (
     default_controllers,
     uses_family_evaluation,
 )
-from baselines.evaluation.report import markdown_table, vehicle_markdown_table
+from baselines.evaluation.report import markdown_table, quarter_markdown_table
 from baselines.evaluation.user_policy import policy_controller
 from gym_suspension import ENV_ID
 
@@ -73,7 +73,7 @@ class Score:
 
     def markdown(self) -> str:
         """The Markdown table the command line prints for this evaluation."""
-        table = vehicle_markdown_table if self.family else markdown_table
+        table = markdown_table if self.family else quarter_markdown_table
         return table(self.document)
 
     def __str__(self) -> str:
