@@ -1106,7 +1106,8 @@ def skyhook_gain(
     ``u_i = -c (body_velocity @ x)_i``: a damper from the body point above actuator i to
     the inertial "sky". ``c`` minimises the exact stationary mean cost
     (:func:`stationary_cost`) of the env's road, a bounded 1-D search on ``log c`` to
-    ``xatol`` (the quarter car's v1 design searched to scipy's default, 1e-5).
+    ``xatol`` (the QuarterCar-v0 table searches to scipy's default, 1e-5:
+    :data:`baselines.evaluation.controllers.QUARTER_SKYHOOK_TOLERANCE`).
 
     Returns ``(c, K (m, n))``.
     """

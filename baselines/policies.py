@@ -314,7 +314,7 @@ class ClairvoyantPolicy(BaselinePolicy):
     and plans the whole episode (:func:`baselines.control.clairvoyant_optimum`).
     By default the plan is unconstrained: where it exceeds ``max_force`` the env clips it
     and the replay costs more than ``J*`` (``J*`` stays a lower bound). With
-    ``within_limits=True`` (the quarter car's ``clairvoyant``) a plan that leaves the
+    ``within_limits=True`` (the QuarterCar-v0 table's ``clairvoyant``) a plan that leaves the
     force limits, or the suspension travel ``rattle_space`` (m) when given, is replaced
     by the constrained optimum ``J*_c`` (:func:`baselines.constrained.
     vehicle_constrained_plan`, PIQP); one within them is ``J*`` itself. Single env only.
