@@ -1,7 +1,9 @@
 """The quarter car's ``QuarterCar-v0`` document: its table, J*, J*_c and Theorem 1.
 
-The rollouts and yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`);
-what is the quarter car's own is its metric set (:data:`~baselines.evaluation.metrics.METRICS`),
+The paired rollouts and yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`);
+what is the quarter car's own is its metric set
+(:data:`~baselines.evaluation.metrics.METRICS`), its optima on the plain quarter-car
+matrices (:func:`quarter_optimum`; J*_c by :func:`baselines.constrained.constrained_plan`),
 its configuration summary and the paper's Theorem 1 report. :func:`run_evaluation`
 returns the metrics document (what ``metrics.json`` holds: ``{"config", "theorem1",
 "controllers": {NAME: {metric: {mean, std, min, max}}}, ...}``);
@@ -52,9 +54,10 @@ def run_evaluation(
     """Evaluate ``controllers`` on ``episodes`` paired roads; the metrics.json document.
 
     The roads are ``road_seeds`` if given, else ``episodes`` consecutive seeds from
-    ``seed_base`` (:func:`baselines.evaluation.common.road_seeds_of`); the rollouts and
-    yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`), measured by
-    :func:`~baselines.evaluation.metrics.quarter_episode_metrics`.
+    ``seed_base`` (:func:`baselines.evaluation.common.road_seeds_of`). The paired rollouts
+    and yardsticks are every vehicle's (:mod:`baselines.evaluation.paired`), measured by
+    :func:`~baselines.evaluation.metrics.quarter_episode_metrics`, with the table's own
+    optima: :func:`quarter_optimum` and :func:`baselines.constrained.constrained_plan`.
 
     When ``max_force`` binds, every controller also gets ``constrained_ratio`` (J/J*_c,
     J*_c once per road) and the ``limited`` controllers (e.g.
