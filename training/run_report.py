@@ -23,12 +23,12 @@ from baselines.evaluation.controllers import (
     baseline_controllers,
     is_semi_active,
     limited_controllers,
+    quarter_controllers,
+    quarter_limited_controllers,
     semi_active_evaluation_controllers,
-    vehicle_controllers,
-    vehicle_limited_controllers,
 )
 from baselines.evaluation.quarter import run_evaluation
-from baselines.evaluation.report import markdown_table, vehicle_markdown_table, write_report
+from baselines.evaluation.report import markdown_table, quarter_markdown_table, write_quarter_report
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
@@ -133,7 +133,7 @@ def _evaluate_quarter_run(
     training: Mapping[str, Any] | None,
 ) -> dict[str, Any]:
     """:func:`evaluate_run` for the quarter car: its baselines, the optimum and the agent."""
-    controllers = dict(baseline_controllers())
+    controllers = dict(quarter_controllers())
     controllers["agent"] = agent_spec
     document = run_evaluation(
         controllers,
@@ -142,7 +142,7 @@ def _evaluate_quarter_run(
         seed_base=seed_base,
         progress=progress,
         keep_trajectories=True,
-        limited=limited_controllers(),  # MPC and J/J*_c join when max_force binds
+        limited=quarter_limited_controllers(),  # MPC and J/J*_c join when max_force binds
     )
     trajectories = document.pop("_trajectories")
     document["per_road"] = per_road_costs(trajectories, document["config"]["road_seeds"])
@@ -152,7 +152,7 @@ def _evaluate_quarter_run(
 
     training_figures.learning_curve(document, out / "learning_curve.png")
     training_figures.time_history(document, trajectories, out / "time_history.png")
-    print(markdown_table(document))
+    print(quarter_markdown_table(document))
     _print_standing(document)
     return document
 
@@ -170,8 +170,8 @@ def _evaluate_vehicle_run(
     """:func:`evaluate_run` for the vehicle family: every vehicle baseline and the agent."""
     from baselines.evaluation import vehicles
 
-    controllers = {**vehicle_controllers(), "agent": agent_spec}
-    limited = vehicle_limited_controllers()  # MPC, J*_c replay: when max_force binds
+    controllers = {**baseline_controllers(), "agent": agent_spec}
+    limited = limited_controllers()  # MPC, J*_c replay: when max_force binds
     if is_semi_active(agent.env_kwargs):  # its laws and both references
         controllers = {**semi_active_evaluation_controllers(), "agent": agent_spec}
         limited = {}  # MPC commands forces, not dampings
@@ -185,7 +185,7 @@ def _evaluate_vehicle_run(
     from training import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
-    print(vehicle_markdown_table(document))
+    print(markdown_table(document))
     _print_standing(document)
     return document
 
@@ -244,14 +244,14 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
     """report.json / report.md, the Markdown with a section on the training."""
     env_id = document.get("config", {}).get("env_id", ENV_ID)
     if "vehicle" not in document.get("config", {}):  # the quarter car's own evaluation
-        write_report(document, out_dir, stem="report")
+        write_quarter_report(document, out_dir, stem="report")
     else:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         public = {k: v for k, v in document.items() if not k.startswith("_")}
         (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + vehicle_markdown_table(document))
+        (out / "report.md").write_text(title + markdown_table(document))
     with (Path(out_dir) / "report.md").open("a") as f:
         f.write(training_markdown(document.get("training", {})))
 

@@ -14,7 +14,7 @@ particular solution of the road, ``x_p(t) = Re(sum_j X_j e^{i w_j t})``,
 ``dz/dt = A_m z + B u + c_m`` and is one matrix exponential of the augmented matrix
 ``[[A_m, B, c_m], [0, 0, 0]]``, which needs no inverse of ``A_m`` (singular with a wheel in
 the air). A harmonic at a resonance of ``A_m`` (as in
-:func:`gym_suspension.physics.quarter_dynamics.harmonic_input_gains`) joins the augmented matrix as
+:func:`gym_suspension.physics.exact.harmonic_input_gains`) joins the augmented matrix as
 two
 exosystem states ``e^{+-i w t}`` instead.
 

@@ -45,7 +45,7 @@ class DiscreteModel:
     ``x_{k+1} = Ad x_k + Bd u_k + d_k`` where ``d_k`` is the exact integral of the road
     velocity over step k, ``y_c = C x + Du u``, stage cost ``x'Qx + 2x'Nu + u'Ru``.
     ``gains[j]`` maps harmonic j of the road velocity to ``d_k`` (see
-    :func:`gym_suspension.physics.quarter_dynamics.harmonic_input_gains`).
+    :func:`gym_suspension.physics.exact.harmonic_input_gains`).
     """
 
     params: QuarterCarParams
