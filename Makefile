@@ -4,17 +4,18 @@
 #   make train   - train the default agent and compare it with the analytic baselines
 #   make bench   - throughput/memory benchmarks (benchmarks/bench.py)
 #   make paper   - reproduce the paper's Section 4 (baselines.evaluate --paper)
+#   make docs    - build the documentation site into docs/_build/html (warnings are errors)
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-cpu-paths train bench paper lint clean
+.PHONY: install test test-cpu-paths train bench paper docs lint clean
 
 $(STAMP): pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[train,dev,render,zoo,sweep,jax]"
+	$(PY) -m pip install --quiet -c constraints-cpu.txt -e ".[train,dev,render,zoo,sweep,jax,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -42,9 +43,13 @@ bench: $(STAMP)
 paper: $(STAMP)
 	$(PY) -m baselines.evaluate --paper --out results/paper $(ARGS)
 
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache docs/_build

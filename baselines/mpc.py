@@ -40,7 +40,7 @@ interior-point solver (setup once, ``update`` of the gradient only) is used inst
 
 Why this solver: on this problem the active-set method needs one or two iterations per
 constrained step from its warm start, where an interior-point method needs eight or nine;
-``benchmarks/bench_mpc.py`` measures both (the numbers are in the README's table).
+``benchmarks/bench_mpc.py`` measures both.
 """
 
 from __future__ import annotations

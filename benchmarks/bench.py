@@ -395,7 +395,7 @@ def baselines(quick: bool) -> dict[str, float] | None:
 
 # ----- report ----------------------------------------------------------------------------------
 def cpu_model() -> str:
-    """The CPU's model name (as ``lscpu`` prints it), for the README's tables."""
+    """The CPU's model name (as ``lscpu`` prints it), for the tables it writes."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):

@@ -347,7 +347,7 @@ def software_versions() -> dict[str, Any]:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             versions[dist] = None
-    # The compiled and the Python step agree only to rounding (README, "Training agents").
+    # The compiled and the Python step agree only to rounding.
     versions["compiled_step"] = (
         importlib.util.find_spec("gym_suspension.physics._kernel") is not None
     )

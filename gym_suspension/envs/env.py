@@ -38,6 +38,12 @@ the step; ``info["damping"]`` holds ``c`` (see :mod:`gym_suspension.vehicles.sem
 ``-reward_scale * c_k`` with ``c_k = sum_i W_i y_i^2 + r |u_k|^2`` on the controlled
 outputs ``y = C x + Du u + Dr r`` (body accelerations, suspension and tyre deflections).
 
+## Starting State
+
+At rest in static equilibrium on the road (``x0 = 0``; override with
+``reset(options={"x0": ...})`` in SI units). The road is drawn from the env's generator,
+or fixed with ``options={"road_seed": int}`` or ``options={"road": TrackRoads}``.
+
 ## Episode End
 
 Truncation at the end of the road (``road_length / (speed dt)`` steps); termination only
@@ -47,7 +53,19 @@ when opted in (``terminate_on_bump_stop``, ``terminate_on_liftoff``).
 
 Those of ``QuarterCar-v0`` (see :class:`gym_suspension.envs.quarter_env.QuarterCarEnv`) with
 the vehicle's own ``params``, ``max_force`` as one limit or one per actuator, and, for the full
-car, ``track_coherence`` (0: independent tracks, 1: identical tracks).
+car, ``track_coherence`` (0: independent tracks, 1: identical tracks). Options of the family
+(``QuarterCar-v1`` and every other vehicle):
+
+| Parameter             | Default       | Description |
+|-----------------------|---------------|-------------|
+| actuator              | "ideal"       | "ideal", "lag" (first-order force lag) or "semi_active" (controllable dampers) |
+| actuator_time_constant| 0.02          | s, the lag's time constant (``actuator="lag"``) |
+| damping_range         | (300, 5000)   | N s/m, the dampers' range (``actuator="semi_active"``) |
+| bump_stops            | False         | stiff springs beyond ``rattle_space`` |
+| bump_stop_stiffness   | 10 ks         | N/m, one or one per station (``bump_stops=True``) |
+| tire_contact          | "bilateral"   | "unilateral": a tyre can lift off |
+| road                  | None          | a road scenario: events, measured profiles, spec strings |
+| cost_weighting        | "none"        | "iso2631": the body acceleration through ISO 2631-1's Wk filter |
 """
 
 from __future__ import annotations
@@ -150,7 +168,7 @@ class VehicleEnv(gym.Env):
     """One vehicle of the family on seeded random roads (see the module docstring).
 
     Every env of the family (the quarter car's included) has the same read-only surface
-    (README, "What every env exposes"): each configuration field (``dt``, ``speed``,
+    (the docs' environments page, "What every env exposes"): each configuration field (``dt``, ``speed``,
     ``max_force``, ...; assigning one raises), ``config``, ``params``, ``episode_params``,
     ``vehicle``, ``road``, ``state``, ``n_episode_steps``, ``max_forces`` and
     :meth:`cost_matrices`.

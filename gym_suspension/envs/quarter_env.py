@@ -65,7 +65,7 @@ class QuarterCarEnv(VehicleEnv):
     A quarter car (body mass ``ms`` on a spring ``ks`` and damper ``bs``, wheel mass ``mu``
     on a tyre ``kt``, ``bt``) with an actuator force ``u`` between body and wheel drives
     at constant speed over one pass of a random road. The model is the paper's eq. (6)
-    with its typos corrected (see README, "The paper's errata")::
+    with its typos corrected (see the errata page of the docs)::
 
         dx/dt = A x + B u + D dxr/dt,   x = [xs - xu, xu - xr, dxs/dt, dxu/dt]
 
@@ -136,6 +136,8 @@ class QuarterCarEnv(VehicleEnv):
     | rattle_space            | float            | 0.08               | m, bump-stop threshold |
     | terminate_on_bump_stop  | bool             | False              | end the episode at a bump stop |
     | terminate_on_liftoff    | bool             | False              | end the episode at tyre lift-off |
+    | road                    | scenario or None | None               | road events or a measured profile, alone or on the random road |
+    | cost_weighting          | str              | "none"             | "iso2631": weigh the body acceleration by ISO 2631-1's Wk |
     | render_mode             | str or None      | None               | "rgb_array" or "human" |
 
     ```python

@@ -37,10 +37,8 @@ def default_threads(environ: Mapping[str, str] | None = None) -> int:
     """Threads the compiled vector step may use for 1024 or more vehicles: 1 or 2.
 
     ``GYM_SUSPENSION_THREADS=2`` asks for a second thread; by default, or with ``1``, the
-    step runs on the calling thread. Two threads pay where a second core is free and stays
-    free: on the 2-vCPU virtual machine of the README's table a step of 4096 full cars
-    took from 0.7x to 1.6x the time of one thread, run to run (a helper that the host
-    preempts holds up the step it works on).
+    step runs on the calling thread. Two threads pay only where a second core is free and
+    stays free: a helper thread that the host preempts holds up the step it works on.
     """
     environ = os.environ if environ is None else environ
     given = environ.get(THREADS_VARIABLE)

@@ -168,7 +168,7 @@ class CostWeights:
     and ``force`` > 0 (the LQ problem needs R > 0).
     The defaults are ``W = I`` in SI units and ``r = 1e-6``: body acceleration dominates,
     and on the default road the optimal controller still improves all three outputs over
-    the passive car (see README, "Cost and reward").
+    the passive car (see the docs' environments page, "Reward and cost").
     """
 
     body_acc: float = 1.0
