@@ -1,25 +1,38 @@
-"""Every command and snippet README.md and the Makefile show, run in a cheap form.
+"""Every command and snippet that README.md and the docs pages show, run in a cheap form.
 
-A command that a user copies from the README must work (a broken `make paper` once
-reached main because nothing ran it). Each README command maps to the cheap run below;
-a command added to the README without one fails `test_every_readme_command_has_a_cheap_run`.
+A command that a user copies from the README or the docs must work (a broken `make paper`
+once reached main because nothing ran it). Each shell command of README.md and of
+`docs/**/*.md` (``bash`` blocks and inline `python|make|pip|tensorboard ...` spans) maps
+to a cheap run below; a command shown without one fails
+`test_every_shown_command_has_a_cheap_run`. Every ``python`` block runs as it is.
+
+Most cheap runs call the script's or module's ``__main__`` in the test process (runpy,
+one import of torch and SB3 for all of them); the Quickstart's `make train`, one `train.py`
+run, the make targets, pip, sweeps and the searches run as real subprocesses, and so does
+every python block (a fresh interpreter, as a user has).
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
+import io
 import json
 import os
 import re
+import runpy
 import shlex
+import shutil
 import subprocess
 import sys
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
+DOCS = ROOT / "docs"
 MAKEFILE = (ROOT / "Makefile").read_text()
 PY = sys.executable
 STAMP = ".venv/.installed"  # make -o: never (re)install; run with this interpreter
@@ -28,25 +41,58 @@ TRAIN_CHEAP = (
     "--total-timesteps 512 --n-envs 2 --final-episodes 1 --eval-freq 1000000 "
     "--no-progress --no-tensorboard"
 )
+EVAL_CHEAP = "--episodes 1 --road-length 10 --no-figures --no-progress"
 
 
-def fenced_blocks(language: str) -> list[str]:
-    return re.findall(rf"```{language}\n(.*?)```", README, flags=re.DOTALL)
+def _generated() -> tuple[str, ...]:
+    spec = importlib.util.spec_from_file_location("gen_pages", DOCS / "_scripts" / "gen_pages.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return tuple(module.GENERATED)
 
 
-def readme_commands() -> set[str]:
-    """Shell lines of the ```bash blocks and inline `python|make|pip ...` spans."""
+def shown_pages() -> dict[str, str]:
+    """README.md and every hand-written docs page (not the build, not generated pages)."""
+    generated = _generated()
+    pages = {"README.md": (ROOT / "README.md").read_text()}
+    for path in sorted(DOCS.rglob("*.md")):
+        rel = path.relative_to(DOCS).as_posix()
+        if rel.startswith(("_build/", "_")) or rel.startswith(generated):
+            continue
+        pages[f"docs/{rel}"] = path.read_text()
+    return pages
+
+
+PAGES = shown_pages()
+README = PAGES["README.md"]
+
+
+def fenced_blocks(language: str, text: str) -> list[str]:
+    return re.findall(rf"```{language}\n(.*?)```", text, flags=re.DOTALL)
+
+
+def page_commands(text: str) -> set[str]:
+    """Shell lines of the ```bash blocks and inline `python|make|pip|tensorboard ...` spans."""
     commands = set()
-    for block in fenced_blocks("bash"):
+    for block in fenced_blocks("bash", text):
         for line in block.splitlines():
             line = line.split("  #")[0].strip()
             if line:
                 commands.add(line)
-    for span in re.findall(r"`((?:python|make|pip|tensorboard) [^`]*)`", README):
+    for span in re.findall(r"`((?:python|make|pip|tensorboard) [^`]*)`", text):
         commands.add(" ".join(span.split()))
     return commands
 
 
+def shown_commands() -> set[str]:
+    return set().union(*(page_commands(text) for text in PAGES.values()))
+
+
+PYTHON_BLOCKS = sorted({b for text in PAGES.values() for b in fenced_blocks("python", text)})
+
+
+# ----- two ways to run: a subprocess, or the command's __main__ in this process -----------
 def run(argv: list[str], cwd: Path, timeout: float = TIMEOUT) -> subprocess.CompletedProcess:
     env = {**os.environ, "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy"}
     result = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
@@ -57,42 +103,88 @@ def run(argv: list[str], cwd: Path, timeout: float = TIMEOUT) -> subprocess.Comp
     return result
 
 
+@contextlib.contextmanager
+def _as_a_process(argv: list[str], cwd: Path) -> Iterator[None]:
+    """sys.argv, the working folder, warnings and torch's threads as a fresh process has them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    torch = sys.modules.get("torch")
+    threads = torch.get_num_threads() if torch is not None else None
+    saved_argv, saved_cwd, saved_path = sys.argv, os.getcwd(), list(sys.path)
+    sys.argv = argv
+    sys.path.insert(0, str(cwd))
+    os.chdir(cwd)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")  # printed, as a process prints them
+            yield
+    finally:
+        sys.argv, sys.path[:] = saved_argv, saved_path
+        os.chdir(saved_cwd)
+        if threads is not None:
+            torch.set_num_threads(threads)
+
+
+def run_here(command: str, cwd: Path = ROOT) -> str:
+    """``python script.py ARGS`` or ``python -m module ARGS`` run in this process; its stdout."""
+    argv = shlex.split(command)
+    assert argv[0] == "python", command
+    out, err = io.StringIO(), io.StringIO()
+    code: object = 0
+    module = argv[2] if argv[1] == "-m" else None
+    target = module or str((cwd / argv[1]) if not Path(argv[1]).is_absolute() else argv[1])
+    process_argv = [target, *argv[3:]] if module else [target, *argv[2:]]
+    with _as_a_process(process_argv, cwd), contextlib.redirect_stdout(out), \
+            contextlib.redirect_stderr(err):  # fmt: skip
+        try:
+            if module:
+                runpy.run_module(module, run_name="__main__", alter_sys=True)
+            else:
+                runpy.run_path(target, run_name="__main__")
+        except SystemExit as e:
+            code = e.code
+    assert code in (0, None), (
+        f"{command} exited {code}:\n{out.getvalue()[-3000:]}\n{err.getvalue()[-3000:]}"
+    )
+    return out.getvalue()
+
+
 def make(target: str, args: str = "") -> list[str]:
     argv = ["make", "-C", str(ROOT), "-o", STAMP, target, f"PY={PY}"]
     return [*argv, f"ARGS={args}"] if args else argv
 
 
-# ----- the cheap runs, by README command -------------------------------------------------
+# ----- the cheap runs, by command -----------------------------------------------------
 def train(extra: str) -> Callable[[Path], None]:
     def check(tmp: Path) -> None:
-        out = run([PY, "train.py", *shlex.split(extra), *shlex.split(TRAIN_CHEAP), "--out",
-                   str(tmp)], ROOT)  # fmt: skip
-        assert "run folder:" in out.stdout
+        out = run_here(f"python train.py {extra} {TRAIN_CHEAP} --out {tmp}")
+        assert "run folder:" in out
         (run_dir,) = tmp.iterdir()
         assert (run_dir / "report.json").is_file() and (run_dir / "model.zip").is_file()
 
     return check
 
 
-def train_jax(tmp: Path) -> None:
-    """Two seeds in one call (the README shows five), each a run folder with its report."""
-    pytest.importorskip("rejax")
-    extra = "--backend jax --seeds 0-1 --hyperparams '{\"n_steps\": 256}'"
-    run([PY, "train.py", *shlex.split(extra), *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
+def train_subprocess(tmp: Path) -> None:
+    """One train.py run as a real process (the others run in this one)."""
+    run([PY, "train.py", "--obs-mode", "preview", *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
         ROOT)  # fmt: skip
-    runs = sorted(tmp.iterdir())
-    assert len(runs) == 2 and all((r / "report.json").is_file() for r in runs)
-    assert all((r / "model.npz").is_file() for r in runs)
+    (run_dir,) = tmp.iterdir()
+    assert "preview" in run_dir.name and (run_dir / "report.json").is_file()
 
 
-def train_jax_sac(tmp: Path) -> None:
-    """rejax SAC, two seeds in one call, each a run folder with its report."""
-    pytest.importorskip("rejax")
-    extra = "--backend jax --algo sac --seeds 0-1 --hyperparams '{\"learning_starts\": 128}'"
-    run([PY, "train.py", *shlex.split(extra), *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
-        ROOT)  # fmt: skip
-    runs = sorted(tmp.iterdir())
-    assert len(runs) == 2 and all((r / "model.npz").is_file() for r in runs)
+def train_jax(extra: str) -> Callable[[Path], None]:
+    """Two seeds in one call (the docs show up to five), each a run folder with its report."""
+
+    def check(tmp: Path) -> None:
+        pytest.importorskip("rejax")
+        run_here(f"python train.py --backend jax --seeds 0-1 {extra} {TRAIN_CHEAP} --out {tmp}")
+        runs = sorted(tmp.iterdir())
+        assert len(runs) == 2 and all((r / "report.json").is_file() for r in runs)
+        assert all((r / "model.npz").is_file() for r in runs)
+
+    return check
 
 
 def make_train(tmp: Path) -> None:
@@ -102,16 +194,17 @@ def make_train(tmp: Path) -> None:
 
 
 def make_train_preview(tmp: Path) -> None:
-    run(make("train", f"--obs-mode preview {TRAIN_CHEAP} --out {tmp}"), ROOT)
-    (run_dir,) = tmp.iterdir()
-    assert "preview" in run_dir.name
+    # make train's ARGS reach train.py (make_train runs the target itself)
+    (target,) = re.findall(r"^train: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
+    assert target == "$(PY) train.py $(ARGS)"
+    train("--obs-mode preview")(tmp)
 
 
 def eval_only(tmp: Path) -> None:
     train("")(tmp)
     (run_dir,) = tmp.iterdir()
-    out = run([PY, "train.py", "--eval-only", str(run_dir)], ROOT)
-    assert str(run_dir / "reevaluation") in out.stdout
+    out = run_here(f"python train.py --eval-only {run_dir}")
+    assert str(run_dir / "reevaluation") in out
     assert (run_dir / "reevaluation" / "report.json").is_file()
 
 
@@ -121,125 +214,89 @@ def make_paper(tmp: Path) -> None:
         assert (tmp / name).is_file(), name
 
 
-def evaluate(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--episodes", "1", "--no-figures", "--no-progress",
-         "--out", str(tmp)], ROOT)  # fmt: skip
-    assert "clairvoyant" in (tmp / "metrics.md").read_text()
+def paper_command(tmp: Path) -> None:
+    (target,) = re.findall(r"^paper: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
+    assert target == "$(PY) -m baselines.evaluate --paper --out results/paper $(ARGS)"
+
+
+def evaluate(args: str, *expected: str) -> Callable[[Path], None]:
+    """``python -m baselines.evaluate ARGS`` on one road (10 m unless ARGS say otherwise);
+    metrics.md holds ``expected``."""
+
+    def check(tmp: Path) -> None:
+        run_here(f"python -m baselines.evaluate {EVAL_CHEAP} {args} --out {tmp}")
+        report = (tmp / "metrics.md").read_text()
+        for text in expected:
+            assert text in report, text
+
+    return check
 
 
 def evaluate_help(tmp: Path) -> None:
-    assert "(default: 10)" in run([PY, "-m", "baselines.evaluate", "--help"], ROOT).stdout
+    assert "(default: 10)" in run_here("python -m baselines.evaluate --help")
 
 
 def train_help(tmp: Path) -> None:
-    assert "--total-timesteps" in run([PY, "train.py", "--help"], ROOT).stdout
+    assert "--total-timesteps" in run_here("python train.py --help")
 
 
-def evaluate_half_car(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--episodes",
-         "1", "--road-length", "40", "--no-progress", "--out", str(tmp)], ROOT)  # fmt: skip
-    assert "clairvoyant" in (tmp / "metrics.md").read_text()
-    assert (tmp / "transmissibility.png").is_file()
-
-
-def evaluate_max_force(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--max-force", "150", "--episodes", "1",
-         "--controllers", "lqr", "clairvoyant", "mpc_state", "--no-figures", "--no-progress",
-         "--out", str(tmp)], ROOT)  # fmt: skip
-    report = (tmp / "metrics.md").read_text()
-    assert "| J/J*_c |" in report and "mpc_state" in report
-
-
-def evaluate_half_car_max_force(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--max-force",
-         "300", "--episodes", "1", "--road-length", "20", "--n-harmonics", "10", "--no-figures",
-         "--no-progress", "--out", str(tmp)], ROOT)  # fmt: skip
-    report = (tmp / "metrics.md").read_text()
-    assert "J/J*_c" in report and "mpc_full" in report and "sensor_lqg" in report
-
-
-def evaluate_semi_active(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--env",
-         "actuator=semi_active", "--episodes", "1", "--road-length", "10", "--no-figures",
-         "--no-progress", "--out", str(tmp)], ROOT)  # fmt: skip
-    report = (tmp / "metrics.md").read_text()
-    assert "J/J_sa_best (upper ref.)" in report and "LOWER" in report
-    assert "clipped_lqr" in report and "semi_active_best" in report
-
-
-def evaluate_quarter_semi_active(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--env", "actuator=semi_active", "--episodes", "1",
-         "--road-length", "10", "--no-figures", "--no-progress", "--out", str(tmp)],
-        ROOT)  # fmt: skip
-    report = (tmp / "metrics.md").read_text()
-    assert "gym_suspension/QuarterCar-v0" in report and "semi_active_best" in report
+def evaluate_nonlinear(tmp: Path) -> None:
+    evaluate("--env-id gym_suspension/HalfCar-v0 --env bump_stops=true tire_contact=unilateral "
+             "--controllers passive lqr clairvoyant",
+             "J/J* (linear reference)", "NOT a bound")(tmp)  # fmt: skip
+    assert json.loads((tmp / "metrics.json").read_text())["nonlinear"]["bump_stops"] is True
 
 
 def evaluate_with_agent(tmp: Path) -> None:
-    run([PY, "train.py", *shlex.split(TRAIN_CHEAP), "--env", "road_length=10",
-         "--out", str(tmp), "--run-name", "agent"], ROOT)  # fmt: skip
-    run([PY, "-m", "training.evaluate", "--model", str(tmp / "agent" / "model.zip"),
-         "--episodes", "1", "--quick", "--no-figures", "--no-progress",
-         "--controllers", "passive", "lqr", "--out", str(tmp / "eval")], ROOT)  # fmt: skip
+    run_here(f"python train.py {TRAIN_CHEAP} --env road_length=10 --out {tmp} --run-name agent")
+    run_here(f"python -m training.evaluate --model {tmp / 'agent' / 'model.zip'} --quick "
+             f"--controllers passive lqr {EVAL_CHEAP} --out {tmp / 'eval'}")  # fmt: skip
     assert "agent:agent" in (tmp / "eval" / "metrics.md").read_text()
 
 
-def readme_skyhook() -> str:
-    """The README's hand-written controller: the ``skyhook`` function of its snippet."""
-    (block,) = [b for b in fenced_blocks("python") if "def skyhook(" in b]
+def shown_skyhook() -> str:
+    """The pages' hand-written controller: the ``skyhook`` function of their snippet."""
+    block = next(b for b in PYTHON_BLOCKS if "def skyhook(" in b)
     body = block.split("def skyhook(", 1)[1].split("\n\n", 1)[0]
     return "import numpy as np\n\n\ndef skyhook(" + body + "\n"
 
 
 def evaluate_policy_half_car(tmp: Path) -> None:
-    (tmp / "my_policy.py").write_text(readme_skyhook())
-    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--policy",
-         "my_policy:skyhook", "--controllers", "passive", "lqr", "--episodes", "1",
-         "--road-length", "20", "--no-figures", "--no-progress", "--out", str(tmp / "eval")],
-        tmp)  # fmt: skip
+    (tmp / "my_policy.py").write_text(shown_skyhook())
+    policy = "--policy my_policy:skyhook --controllers passive lqr"
+    run_here(f"python -m baselines.evaluate {HALF} {policy} {EVAL_CHEAP} --out eval", tmp)
     assert "| policy:skyhook |" in (tmp / "eval" / "metrics.md").read_text()
 
 
+TRAIN_TINY_HALF_CAR = """
+import gymnasium as gym, gym_suspension
+from stable_baselines3 import PPO
+env = gym.make('gym_suspension/HalfCar-v0', road_length=10.0)
+agent = PPO('MlpPolicy', env, n_steps=128, batch_size=64, n_epochs=1, seed=0, device='cpu')
+agent.learn(256).save('agent.zip')
+"""
+
+
 def evaluate_model_half_car(tmp: Path) -> None:
-    train_tiny = (
-        "import gymnasium as gym, gym_suspension\n"
-        "from stable_baselines3 import PPO\n"
-        "env = gym.make('gym_suspension/HalfCar-v0', road_length=20.0)\n"
-        "PPO('MlpPolicy', env, n_steps=128, batch_size=64, n_epochs=1, seed=0, device='cpu')"
-        ".learn(256).save('agent.zip')\n"
-    )
-    run([PY, "-c", train_tiny], tmp)
-    run([PY, "-m", "training.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--model",
-         "agent.zip", "--controllers", "lqr", "--episodes", "1", "--road-length", "20",
-         "--no-figures", "--no-progress", "--out", str(tmp / "eval")], tmp)  # fmt: skip
+    (tmp / "train_tiny.py").write_text(TRAIN_TINY_HALF_CAR)
+    run_here("python train_tiny.py", tmp)
+    run_here("python -m training.evaluate --env-id gym_suspension/HalfCar-v0 --model agent.zip "
+             f"--controllers lqr {EVAL_CHEAP} --out eval", tmp)  # fmt: skip
     assert "| agent:agent |" in (tmp / "eval" / "metrics.md").read_text()
 
 
-def evaluate_nonlinear(tmp: Path) -> None:
-    run([PY, "-m", "baselines.evaluate", "--env-id", "gym_suspension/HalfCar-v0", "--env",
-         "bump_stops=true", "tire_contact=unilateral", "--episodes", "1", "--road-length", "10",
-         "--controllers", "passive", "lqr", "clairvoyant", "--no-figures", "--no-progress",
-         "--out", str(tmp)], ROOT)  # fmt: skip
-    report = (tmp / "metrics.md").read_text()
-    assert "J/J* (linear reference)" in report and "NOT a bound" in report
-    assert json.loads((tmp / "metrics.json").read_text())["nonlinear"]["bump_stops"] is True
-
-
 def sweep_help(tmp: Path) -> None:
-    out = run([PY, "sweep.py", "--help"], ROOT).stdout
+    out = run_here("python sweep.py --help")
     assert "--tasks" in out and "--aggregate" in out
 
 
 def sweep_tasks(tmp: Path) -> None:
-    out = run([PY, "sweep.py", "--list-tasks"], ROOT).stdout
-    assert "quarter-state" in out
+    assert "quarter-state" in run_here("python sweep.py --list-tasks")
 
 
 def aggregate_committed_leaderboard(tmp: Path) -> None:
-    import shutil
-
     shutil.copytree(ROOT / "results" / "leaderboard", tmp / "board")  # never rewrite results/
-    run([PY, "sweep.py", "--aggregate", str(tmp / "board"), "--bootstrap-reps", "200"], ROOT)
+    run_here(f"python sweep.py --aggregate {tmp / 'board'} --bootstrap-reps 200")
     board = json.loads((tmp / "board" / "leaderboard.json").read_text())
     assert {(r["task"], r["algo"]) for r in board["rows"]} >= {
         ("quarter-state", "ppo"), ("quarter-preview", "ppo")}  # fmt: skip
@@ -249,7 +306,7 @@ def sweep_and_aggregate(tmp: Path) -> None:
     out = tmp / "sweep"
     run([PY, "sweep.py", "--tasks", "quarter-state", "--algos", "ppo", "--seeds", "1",
          "--total-timesteps", "1024", "--out", str(out)], ROOT)  # fmt: skip
-    run([PY, "sweep.py", "--aggregate", str(out)], ROOT)
+    run_here(f"python sweep.py --aggregate {out}")
     board = json.loads((out / "leaderboard.json").read_text())
     rows = board["rows"] if isinstance(board, dict) else board
     assert any(r["task"] == "quarter-state" and r["algo"] == "ppo" for r in rows)
@@ -265,11 +322,25 @@ def make_lint(tmp: Path) -> None:
     run(make("lint"), ROOT)
 
 
+def make_docs(tmp: Path) -> None:
+    # tests/test_docs.py runs `make docs` itself and opens the pages; CI runs it too.
+    (target,) = re.findall(r"^docs: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
+    assert "sphinx -W" in target and "docs docs/_build/html" in target
+    assert "make docs" in (ROOT / "tests" / "test_docs.py").read_text()
+    assert re.search(r"^make docs$", (ROOT / ".ci" / "run").read_text(), flags=re.MULTILINE)
+
+
 def make_test(tmp: Path) -> None:
     # The suite itself is this run; CI's entry point must be the README's test command.
     ci = (ROOT / ".ci" / "run").read_text()
     assert re.search(r"^make test$", ci, flags=re.MULTILINE)
     assert re.search(r"^test: \$\(STAMP\)\n\t\$\(PY\) -m pytest", MAKEFILE, flags=re.MULTILINE)
+
+
+def make_install(tmp: Path) -> None:
+    out = run(["make", "-C", str(ROOT), "-o", STAMP, "install", f"PY={PY}"], ROOT)
+    assert "pip" not in out.stdout  # a fresh stamp: nothing to do
+    assert '-e ".[train,dev,render,zoo,sweep,jax,docs]"' in MAKEFILE
 
 
 def make_test_cpu_paths(tmp: Path) -> None:
@@ -308,16 +379,15 @@ def tensorboard(tmp: Path) -> None:
 
 
 def rl_zoo(tmp: Path) -> None:
-    (command,) = [c for c in readme_commands() if c.startswith("python -m rl_zoo3.train")]
+    (command,) = [c for c in shown_commands() if c.startswith("python -m rl_zoo3.train")]
     argv = shlex.split(command)
     assert argv[argv.index("--log-folder") + 1] == "runs/zoo"
     ignored = subprocess.run(["git", "check-ignore", "-q", "runs/zoo/x"], cwd=ROOT)
     assert ignored.returncode == 0 or not (ROOT / ".git").exists(), "runs/zoo is not ignored"
-    argv[0] = PY
     argv[argv.index("--log-folder") + 1] = str(tmp)
     argv[argv.index("-conf") + 1] = str(ROOT / "hyperparams" / "ppo.yml")
     argv += ["-n", "1024", "--hyperparams", "n_envs:2", "n_steps:256", "--eval-freq", "-1"]
-    run(argv, tmp)
+    run_here(shlex.join(argv), tmp)
     assert list(tmp.glob("ppo/gym_suspension-QuarterCar-v0_*/*.zip"))
 
 
@@ -335,59 +405,76 @@ def tune_search(tmp: Path) -> None:
 
 
 def bench_training(tmp: Path) -> None:
-    out = run([PY, "benchmarks/bench_training.py", "--n-envs", "8", "--rollouts", "1",
-               "--sac-n-envs", "4", "--sac-steps", "64", "--markdown", str(tmp / "t.md")],
-              ROOT)  # fmt: skip
-    assert "CPU:" in out.stdout
+    out = run_here("python benchmarks/bench_training.py --n-envs 8 --rollouts 1 --sac-n-envs 4 "
+                   f"--sac-steps 64 --markdown {tmp / 't.md'}")  # fmt: skip
+    assert "CPU:" in out
     assert "| ppo | 8 |" in (tmp / "t.md").read_text()
 
 
+HALF = "--env-id gym_suspension/HalfCar-v0"
 CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make train": make_train,
     'make train ARGS="--obs-mode preview"': make_train_preview,
     "make test": make_test,
     "make test-cpu-paths": make_test_cpu_paths,
+    "make install": make_install,
+    "make docs": make_docs,
     "make paper": make_paper,
     'make paper ARGS="--episodes 1 --quick"': make_paper,
+    "python -m baselines.evaluate --paper --out results/paper": paper_command,
     "make bench": make_bench,
     'make bench ARGS="--markdown docs/performance.md"': make_bench,
     "make lint": make_lint,
     "python train.py": make_train,  # make train runs this command itself
     "python train.py --help": train_help,
-    "python train.py --obs-mode preview": make_train_preview,  # the same, through make
+    "python train.py --obs-mode preview": train_subprocess,
     "python train.py --algo sac": train("--algo sac"),
     "python train.py --algo td3": train("--algo td3"),
     "python train.py --eval-only runs/<run>": eval_only,
-    "python train.py --backend jax --seeds 0-4": train_jax,
-    "python train.py --backend jax --algo sac --seeds 0-1": train_jax_sac,
-    "python train.py --env-id gym_suspension/HalfCar-v0": train(
-        "--env-id gym_suspension/HalfCar-v0"
+    "python train.py --backend jax --seeds 0-4": train_jax("--hyperparams '{\"n_steps\": 256}'"),
+    "python train.py --backend jax --algo sac --seeds 0-1": train_jax(
+        "--algo sac --hyperparams '{\"learning_starts\": 128}'"
     ),
-    "python -m baselines.evaluate": evaluate,
-    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 --env bump_stops=true "
-    "tire_contact=unilateral": evaluate_nonlinear,
-    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 --env actuator=semi_active": (
-        evaluate_semi_active
+    f"python train.py {HALF}": train(f"{HALF} --env road_length=40"),
+    f"python train.py {HALF} --env actuator=semi_active": train(
+        f"{HALF} --env actuator=semi_active road_length=10"
     ),
-    "python train.py --env-id gym_suspension/HalfCar-v0 --env actuator=semi_active": train(
-        "--env-id gym_suspension/HalfCar-v0 --env actuator=semi_active road_length=10"
-    ),
-    "python -m baselines.evaluate --env actuator=semi_active": evaluate_quarter_semi_active,
     "python train.py --env actuator=semi_active": train(
         "--env actuator=semi_active road_length=10"
     ),
-    "python -m training.evaluate --model PATH": evaluate_with_agent,
-    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 "
-    "--policy my_policy:skyhook": evaluate_policy_half_car,
-    "python -m training.evaluate --env-id gym_suspension/HalfCar-v0 --model agent.zip": (
-        evaluate_model_half_car
+    "python train.py --algo sac --hyperparams " + HYPERPARAMS_EXAMPLE: train(
+        "--algo sac --hyperparams " + HYPERPARAMS_EXAMPLE
     ),
+    "python -m baselines.evaluate": evaluate("", "clairvoyant"),
     "python -m baselines.evaluate --help": evaluate_help,
-    "python -m baselines.evaluate --max-force 150": evaluate_max_force,
-    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 --max-force 300": (
-        evaluate_half_car_max_force
+    f"python -m baselines.evaluate {HALF}": evaluate(HALF, "clairvoyant", "sensor_lqg"),
+    f"python -m baselines.evaluate {HALF} --env bump_stops=true tire_contact=unilateral": (
+        evaluate_nonlinear
     ),
-    "python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0": evaluate_half_car,
+    f"python -m baselines.evaluate {HALF} --env actuator=semi_active": evaluate(
+        f"{HALF} --env actuator=semi_active",
+        "J/J_sa_best (upper ref.)",
+        "LOWER",
+        "clipped_lqr",
+        "semi_active_best",
+    ),  # fmt: skip
+    "python -m baselines.evaluate --env actuator=semi_active": evaluate(
+        "--env actuator=semi_active", "gym_suspension/QuarterCar-v0", "semi_active_best"
+    ),
+    "python -m baselines.evaluate --max-force 150": evaluate(
+        "--max-force 150 --road-length 400 --controllers lqr clairvoyant mpc_state",
+        "| J/J*_c |",
+        "mpc_state",
+    ),
+    f"python -m baselines.evaluate {HALF} --max-force 300": evaluate(
+        f"{HALF} --max-force 300 --road-length 20 --n-harmonics 10",
+        "J/J*_c",
+        "mpc_full",
+        "sensor_lqg",
+    ),
+    f"python -m baselines.evaluate {HALF} --policy my_policy:skyhook": evaluate_policy_half_car,
+    "python -m training.evaluate --model PATH": evaluate_with_agent,
+    f"python -m training.evaluate {HALF} --model agent.zip": evaluate_model_half_car,
     "python sweep.py --help": sweep_help,
     "python sweep.py": sweep_and_aggregate,
     "python sweep.py --aggregate DIR": sweep_and_aggregate,
@@ -396,21 +483,24 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     'pip install -e ".[train]"': pip_editable,
     'pip install "gym-suspension[train] @ git+<repository URL>"': pip_git,
     "tensorboard --logdir runs": tensorboard,
-    "python train.py --algo sac --hyperparams " + HYPERPARAMS_EXAMPLE: train(
-        "--algo sac --hyperparams " + HYPERPARAMS_EXAMPLE
-    ),
     "python tune.py --task quarter-state --algo sac --trials 12 --max-steps 150000 "
     "--grace-steps 30000 --eval-freq 15000": tune_search,
     "python benchmarks/bench_training.py": bench_training,
 }
 
 
-def test_every_readme_command_has_a_cheap_run() -> None:
-    commands = readme_commands()
+def test_every_shown_command_has_a_cheap_run() -> None:
+    commands = shown_commands()
     missing = {c for c in commands if c not in CHEAP_RUNS and not c.startswith("python -m rl_")}
-    assert not missing, f"README commands without a cheap run in this file: {sorted(missing)}"
+    assert not missing, f"commands shown without a cheap run in this file: {sorted(missing)}"
     unused = set(CHEAP_RUNS) - commands
-    assert not unused, f"cheap runs of commands the README no longer shows: {sorted(unused)}"
+    assert not unused, f"cheap runs of commands no page shows: {sorted(unused)}"
+
+
+def test_readme_stays_short_and_links_into_the_docs() -> None:
+    assert len(README.splitlines()) <= 250
+    for link in re.findall(r"\]\((docs/[^)#]+)", README):
+        assert (ROOT / link).is_file(), link
 
 
 # Commands that map to the same run are run once.
@@ -419,30 +509,24 @@ UNIQUE = sorted({id(f): name for name, f in CHEAP_RUNS.items()}.values())
 
 @pytest.mark.slow
 @pytest.mark.parametrize("command", UNIQUE)
-def test_readme_command_runs(command: str, tmp_path: Path) -> None:
+def test_shown_command_runs(command: str, tmp_path: Path) -> None:
     CHEAP_RUNS[command](tmp_path)
 
 
 @pytest.mark.slow
-def test_readme_rl_zoo_command_runs(tmp_path: Path) -> None:
+def test_shown_rl_zoo_command_runs(tmp_path: Path) -> None:
     rl_zoo(tmp_path)
 
 
-@pytest.mark.parametrize("index", range(len(fenced_blocks("python"))))
-def test_readme_python_snippet_runs(index: int, tmp_path: Path) -> None:
-    code = fenced_blocks("python")[index]
-    run([PY, "-c", code], tmp_path, timeout=300)
+@pytest.mark.parametrize("index", range(len(PYTHON_BLOCKS)))
+def test_shown_python_snippet_runs(index: int, tmp_path: Path) -> None:
+    run([PY, "-c", PYTHON_BLOCKS[index]], tmp_path, timeout=300)
 
 
 def test_every_makefile_target_is_exercised() -> None:
     (phony,) = re.findall(r"^\.PHONY: (.*)$", MAKEFILE, flags=re.MULTILINE)
     covered = {c.split()[1] for c in CHEAP_RUNS if c.startswith("make ")}
-    assert set(phony.split()) - covered == {"install", "clean"}  # run below
-
-
-def test_make_install_with_a_fresh_stamp_does_nothing() -> None:
-    out = run(["make", "-C", str(ROOT), "-o", STAMP, "install", f"PY={PY}"], ROOT)
-    assert "pip" not in out.stdout
+    assert set(phony.split()) - covered == {"clean"}  # run below
 
 
 def test_make_clean_removes_the_venv_and_caches(tmp_path: Path) -> None:

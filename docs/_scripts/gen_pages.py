@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import io
 import json
 import re
-import shutil
 import sys
 import warnings
 from pathlib import Path
@@ -38,6 +38,13 @@ loop can `jax.jit` and `jax.vmap` it whole. Observations and rewards are jax arr
 envs do not render, and refuse what is not ported (bump stops, `tire_contact="unilateral"`,
 `param_ranges`, road scenarios, `cost_weighting`, roads whose length is not a whole number
 of steps) with a `ValueError` that says so."""
+
+
+def write(path: Path, content: str | bytes) -> None:
+    """Write ``content`` unless the file holds it already (so Sphinx rereads only changes)."""
+    data = content.encode() if isinstance(content, str) else content
+    if not path.is_file() or path.read_bytes() != data:
+        path.write_bytes(data)
 
 
 def env_ids() -> list[str]:
@@ -140,7 +147,9 @@ def write_frame(env_id: str, path: Path) -> None:
     env.reset(seed=0)
     for _ in range(60):
         env.step(np.zeros(env.action_space.shape, np.float32))
-    Image.fromarray(env.render()).save(path, optimize=True)
+    buffer = io.BytesIO()
+    Image.fromarray(env.render()).save(buffer, format="png", optimize=True)
+    write(path, buffer.getvalue())
     env.close()
 
 
@@ -156,9 +165,14 @@ def vehicle_names(env_id: str) -> list[str]:
 def env_card(env_id: str, rows: list[tuple[str, Any, Any]], image: str) -> str:
     found = card_sections(env_id)
     twin = numpy_twin(env_id)
-    caption = f"drawn by its numpy twin `{twin}`" if twin else "`render_mode=\"rgb_array\"`"
-    lines = [f"# {env_id.split('/', 1)[1]}", "", f"`gym.make(\"{env_id}\")`", ""]
-    lines += [f"![{env_id}]({image})", "", f"*One frame, {caption}, 0.6 s into a passive drive.*", ""]
+    caption = f"drawn by its numpy twin `{twin}`" if twin else '`render_mode="rgb_array"`'
+    lines = [f"# {env_id.split('/', 1)[1]}", "", f'`gym.make("{env_id}")`', ""]
+    lines += [
+        f"![{env_id}]({image})",
+        "",
+        f"*One frame, {caption}, 0.6 s into a passive drive.*",
+        "",
+    ]
     lines += ["| obs_mode | observation space | action space |", "|---|---|---|"]
     lines += [f"| `{m}` | `Box{o}`, float32 | `Box(-1, 1, {a})`, float32 |" for m, o, a in rows]
     lines += ["", "Spaces at the defaults but `n_harmonics=20`; `preview` grows with",
@@ -172,8 +186,8 @@ def env_card(env_id: str, rows: list[tuple[str, Any, Any]], image: str) -> str:
 def env_pages() -> None:
     """docs/envs/: one card per id and an index with every id's spaces."""
     ENVS.mkdir(exist_ok=True)
-    table = ["| id | obs (`state`) | obs (`preview`) | obs (`full`, 20 harmonics) | obs (`sensors`) | action |",
-             "|---|---|---|---|---|---|"]  # fmt: skip
+    head = " | ".join(f"obs (`{mode}`)" for mode in OBS_MODES)
+    table = [f"| id | {head} | action |", "|---|---|---|---|---|---|"]
     for env_id in env_ids():
         rows = space_rows(env_id)
         name = slug(env_id)
@@ -181,12 +195,12 @@ def env_pages() -> None:
         image = f"{slug(twin) if twin else name}.png"
         if twin is None:
             write_frame(env_id, ENVS / image)
-        (ENVS / f"{name}.md").write_text(env_card(env_id, rows, image))
+        write(ENVS / f"{name}.md", env_card(env_id, rows, image))
         shapes = " | ".join(f"{o}" for _, o, _ in rows)
         table.append(f"| [`{env_id}`]({name}.md) | {shapes} | {rows[0][2]} |")
     toc = "\n".join(slug(i) for i in env_ids())
     index = ENV_INDEX.format(table="\n".join(table), toc=toc)
-    (ENVS / "index.md").write_text(index)
+    write(ENVS / "index.md", index)
 
 
 ENV_INDEX = """# Environments
@@ -214,8 +228,8 @@ def task_table() -> list[str]:
     from training.tasks import SUITE, SUITE_VERSION
 
     lines = [f"Task suite version {SUITE_VERSION} (`python sweep.py --list-tasks`):", "",
-             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick | what |",
-             "|---|---|---|---:|---:|---|---|---|"]  # fmt: skip
+             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick "
+             "| what |", "|---|---|---|---:|---:|---|---|---|"]  # fmt: skip
     for task in SUITE.values():
         lines.append(
             f"| `{task.name}` | `{task.env_id}` | `{task.obs_mode}` | {task.budget('ppo')} | "
@@ -238,14 +252,15 @@ def leaderboard_page() -> None:
     """docs/leaderboard.md from results/leaderboard/ (figures copied beside it)."""
     board = (LEADERBOARD / "leaderboard.md").read_text()
     figures = DOCS / "_leaderboard_figures"
-    shutil.rmtree(figures, ignore_errors=True)
-    shutil.copytree(LEADERBOARD / "figures", figures)
+    figures.mkdir(exist_ok=True)
+    for figure in sorted((LEADERBOARD / "figures").glob("*.png")):
+        write(figures / figure.name, figure.read_bytes())
     board = board.replace("](figures/", "](_leaderboard_figures/")
     board = re.sub(r"^# Leaderboard\n", "## The table\n", board, flags=re.MULTILINE)
     page = ["# Leaderboard", "", LEADERBOARD_INTRO, "", "## The tasks", "", *task_table(), "",
             board.strip(), "", "## What produced these numbers", "", LEADERBOARD_MACHINE,
             "", *trial_versions(), ""]  # fmt: skip
-    (DOCS / "leaderboard.md").write_text("\n".join(page))
+    write(DOCS / "leaderboard.md", "\n".join(page))
 
 
 LEADERBOARD_INTRO = """Generated at every docs build from `results/leaderboard/`, which

@@ -56,16 +56,16 @@ the vehicle's own ``params``, ``max_force`` as one limit or one per actuator, an
 car, ``track_coherence`` (0: independent tracks, 1: identical tracks). Options of the family
 (``QuarterCar-v1`` and every other vehicle):
 
-| Parameter             | Default       | Description |
-|-----------------------|---------------|-------------|
-| actuator              | "ideal"       | "ideal", "lag" (first-order force lag) or "semi_active" (controllable dampers) |
-| actuator_time_constant| 0.02          | s, the lag's time constant (``actuator="lag"``) |
-| damping_range         | (300, 5000)   | N s/m, the dampers' range (``actuator="semi_active"``) |
-| bump_stops            | False         | stiff springs beyond ``rattle_space`` |
-| bump_stop_stiffness   | 10 ks         | N/m, one or one per station (``bump_stops=True``) |
-| tire_contact          | "bilateral"   | "unilateral": a tyre can lift off |
-| road                  | None          | a road scenario: events, measured profiles, spec strings |
-| cost_weighting        | "none"        | "iso2631": the body acceleration through ISO 2631-1's Wk filter |
+| Parameter              | Default     | Description |
+|------------------------|-------------|-------------|
+| actuator               | "ideal"     | "ideal", "lag" (force lag), "semi_active" (dampers) |
+| actuator_time_constant | 0.02        | s, the lag's time constant (``actuator="lag"``) |
+| damping_range          | (300, 5000) | N s/m, the dampers' range (``"semi_active"``) |
+| bump_stops             | False       | stiff springs beyond ``rattle_space`` |
+| bump_stop_stiffness    | 10 ks       | N/m, one or one per station (``bump_stops=True``) |
+| tire_contact           | "bilateral" | "unilateral": a tyre can lift off |
+| road                   | None        | a road scenario: events, measured profiles, specs |
+| cost_weighting         | "none"      | "iso2631": the body acceleration through Wk |
 """
 
 from __future__ import annotations
@@ -168,10 +168,10 @@ class VehicleEnv(gym.Env):
     """One vehicle of the family on seeded random roads (see the module docstring).
 
     Every env of the family (the quarter car's included) has the same read-only surface
-    (the docs' environments page, "What every env exposes"): each configuration field (``dt``, ``speed``,
-    ``max_force``, ...; assigning one raises), ``config``, ``params``, ``episode_params``,
-    ``vehicle``, ``road``, ``state``, ``n_episode_steps``, ``max_forces`` and
-    :meth:`cost_matrices`.
+    (the docs' environments page, "What every env exposes"): each configuration field
+    (``dt``, ``speed``, ``max_force``, ...; assigning one raises), ``config``, ``params``,
+    ``episode_params``, ``vehicle``, ``road``, ``state``, ``n_episode_steps``,
+    ``max_forces`` and :meth:`cost_matrices`.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
