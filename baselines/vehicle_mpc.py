@@ -256,8 +256,8 @@ class VehicleMPCPolicy(VehiclePolicy):
         while len(self._warm) < obs.shape[0]:
             self._warm.append(None)
         out = np.empty((obs.shape[0], self.vehicle.n_inputs))
-        # One BLAS thread: the active-set solves are small, and competing OpenBLAS threads
-        # on a loaded machine made them up to 30x slower (measured on the tracked vehicle).
+        # One BLAS thread: the active-set solves are small, and OpenBLAS threads that compete
+        # with other work for the cores make them many times slower.
         with single_blas_thread():
             for i in range(obs.shape[0]):
                 forces, self._warm[i] = self.mpc.plan(

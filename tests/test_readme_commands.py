@@ -1,7 +1,6 @@
 """Every command and snippet that README.md and the docs pages show, run in a cheap form.
 
-A command that a user copies from the README or the docs must work (a broken `make paper`
-once reached main because nothing ran it). Each shell command of README.md and of
+A command that a user copies from the README or the docs must work. Each shell command of README.md and of
 `docs/**/*.md` (``bash`` blocks and inline `python|make|pip|tensorboard ...` spans) maps
 to a cheap run below; a command shown without one fails
 `test_every_shown_command_has_a_cheap_run`. Every ``python`` block runs as it is.

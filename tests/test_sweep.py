@@ -2,7 +2,7 @@
 
 The sweeps here are tiny (a few thousand steps of 2 cars on 100 m roads, 2 test roads:
 about 6 s per train.py run) and share one local Ray instance (2 CPUs, no dashboard),
-started once for the module: starting Ray takes about 5 s on this machine. The
+started once for the module: starting Ray takes a few seconds. The
 tests that need no Ray (bad input, the suite, aggregation of synthetic trials) do not
 start it.
 """

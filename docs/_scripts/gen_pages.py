@@ -174,7 +174,8 @@ def env_card(env_id: str, rows: list[tuple[str, Any, Any]], image: str) -> str:
         "",
     ]
     lines += ["| obs_mode | observation space | action space |", "|---|---|---|"]
-    lines += [f"| `{m}` | `Box{o}`, float32 | `Box(-1, 1, {a})`, float32 |" for m, o, a in rows]
+    lines += [f"| `{m}` | float32, shape `{o}` | float32 in [-1, 1], shape `{a}` |"
+              for m, o, a in rows]  # fmt: skip
     lines += ["", "Spaces at the defaults but `n_harmonics=20`; `preview` grows with",
               "`preview_points`, `full` by two entries per harmonic and track.", ""]  # fmt: skip
     lines += [*vehicle_names(env_id), ""]
@@ -203,7 +204,7 @@ def env_pages() -> None:
     write(ENVS / "index.md", index)
 
 
-ENV_INDEX = """# Environments
+ENV_INDEX = """# Environment cards
 
 Every id registered by `import gym_suspension`, each with its card. The observation
 shapes (float32) are at the defaults but `n_harmonics=20`: the `full` observation holds
@@ -228,13 +229,16 @@ def task_table() -> list[str]:
     from training.tasks import SUITE, SUITE_VERSION
 
     lines = [f"Task suite version {SUITE_VERSION} (`python sweep.py --list-tasks`):", "",
-             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick "
-             "| what |", "|---|---|---|---:|---:|---|---|---|"]  # fmt: skip
+             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick |",
+             "|---|---|---|---:|---:|---|---|"]  # fmt: skip
     for task in SUITE.values():
         lines.append(
-            f"| `{task.name}` | `{task.env_id}` | `{task.obs_mode}` | {task.budget('ppo')} | "
-            f"{task.budget('sac')} | `{task.reference}` | {task.yardstick} | {task.description} |"
+            f"| `{task.name}` | `{task.env_id.split('/')[1]}` | `{task.obs_mode}` | "
+            f"{task.budget('ppo'):,} | {task.budget('sac'):,} | `{task.reference}` | "
+            f"{task.yardstick} |"
         )
+    lines.append("")
+    lines += [f"- `{task.name}`: {task.description}" for task in SUITE.values()]
     return lines
 
 
@@ -257,8 +261,8 @@ def leaderboard_page() -> None:
         write(figures / figure.name, figure.read_bytes())
     board = board.replace("](figures/", "](_leaderboard_figures/")
     board = re.sub(r"^# Leaderboard\n", "## The table\n", board, flags=re.MULTILINE)
-    page = ["# Leaderboard", "", LEADERBOARD_INTRO, "", "## The tasks", "", *task_table(), "",
-            board.strip(), "", "## What produced these numbers", "", LEADERBOARD_MACHINE,
+    page = ["# Leaderboard", "", LEADERBOARD_INTRO, "", board.strip(), "", "## The tasks", "",
+            *task_table(), "", "## What produced these numbers", "", LEADERBOARD_MACHINE,
             "", *trial_versions(), ""]  # fmt: skip
     write(DOCS / "leaderboard.md", "\n".join(page))
 
