@@ -1,8 +1,8 @@
 """Every command and snippet that README.md and the docs pages show, run in a cheap form.
 
-A command that a user copies from the README or the docs must work. Each shell command of README.md and of
-`docs/**/*.md` (``bash`` blocks and inline `python|make|pip|tensorboard ...` spans) maps
-to a cheap run below; a command shown without one fails
+A command that a user copies from the README or the docs must work. Each shell command
+of README.md and of `docs/**/*.md` (``bash`` blocks and inline `python|make|pip|tensorboard
+...` spans) maps to a cheap run below; a command shown without one fails
 `test_every_shown_command_has_a_cheap_run`. Every ``python`` block runs as it is.
 
 Most cheap runs call the script's or module's ``__main__`` in the test process (runpy,
@@ -342,6 +342,15 @@ def make_install(tmp: Path) -> None:
     assert '-e ".[train,dev,render,zoo,sweep,jax,docs]"' in MAKEFILE
 
 
+def make_clean(tmp: Path) -> None:
+    """Run in a scratch folder: it removes the venv and the caches there."""
+    for name in ("venv", ".pytest_cache", ".ruff_cache"):
+        (tmp / name).mkdir()
+    run(["make", "-f", str(ROOT / "Makefile"), "-C", str(tmp), "clean", "VENV=venv"],
+        tmp)  # fmt: skip
+    assert list(tmp.iterdir()) == []
+
+
 def make_test_cpu_paths(tmp: Path) -> None:
     # CI runs it after `make test`; here, that it is wired to the CPU paths it claims.
     ci = (ROOT / ".ci" / "run").read_text()
@@ -417,6 +426,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make test": make_test,
     "make test-cpu-paths": make_test_cpu_paths,
     "make install": make_install,
+    "make clean": make_clean,
     "make docs": make_docs,
     "make paper": make_paper,
     'make paper ARGS="--episodes 1 --quick"': make_paper,
@@ -525,12 +535,4 @@ def test_shown_python_snippet_runs(index: int, tmp_path: Path) -> None:
 def test_every_makefile_target_is_exercised() -> None:
     (phony,) = re.findall(r"^\.PHONY: (.*)$", MAKEFILE, flags=re.MULTILINE)
     covered = {c.split()[1] for c in CHEAP_RUNS if c.startswith("make ")}
-    assert set(phony.split()) - covered == {"clean"}  # run below
-
-
-def test_make_clean_removes_the_venv_and_caches(tmp_path: Path) -> None:
-    for name in ("venv", ".pytest_cache", ".ruff_cache"):
-        (tmp_path / name).mkdir()
-    run(["make", "-f", str(ROOT / "Makefile"), "-C", str(tmp_path), "clean", "VENV=venv"],
-        tmp_path)  # fmt: skip
-    assert list(tmp_path.iterdir()) == []
+    assert set(phony.split()) <= covered
