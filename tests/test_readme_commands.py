@@ -196,7 +196,7 @@ def make_train_preview(tmp: Path) -> None:
     # make train's ARGS reach train.py (make_train runs the target itself)
     (target,) = re.findall(r"^train: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
     assert target == "$(PY) train.py $(ARGS)"
-    train("--obs-mode preview")(tmp)
+    train("--obs-mode preview --env road_length=40")(tmp)
 
 
 def eval_only(tmp: Path) -> None:
@@ -413,8 +413,10 @@ def tune_search(tmp: Path) -> None:
 
 
 def bench_training(tmp: Path) -> None:
+    # The SB3 rows at one size each; the JAX rows (compile-bound) are skipped here.
     out = run_here("python benchmarks/bench_training.py --n-envs 8 --rollouts 1 --sac-n-envs 4 "
-                   f"--sac-steps 64 --markdown {tmp / 't.md'}")  # fmt: skip
+                   "--sac-steps 64 --td3-n-envs --jax-seeds --jax-off-policy "
+                   f"--markdown {tmp / 't.md'}")  # fmt: skip
     assert "CPU:" in out
     assert "| ppo | 8 |" in (tmp / "t.md").read_text()
 
