@@ -1,6 +1,6 @@
 """One public surface: the same read-only ``env.unwrapped`` attributes for every env id.
 
-Walks the README's table ("What every env exposes") for the four ids through
+Walks the docs' table ("What every env exposes", docs/environments.md) for every id through
 ``gym.make``: each attribute's type, its value against the resolved configuration, that
 it cannot be assigned, and that ``cost_matrices()`` are the matrices the reward is made of.
 """
@@ -247,11 +247,12 @@ def test_cost_matrices_give_the_reward(env_id: str, actuator: str) -> None:
 
 
 def readme_surface() -> list[str]:
-    """The attribute names of the README's table "What every env exposes"."""
+    """The attribute names of the docs' table "What every env exposes"."""
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    table = text.split("**What every env exposes**", 1)[1].split("\n\n", 2)[1]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
+    section = text.split("## What every env exposes", 1)[1]
+    table = next(block for block in section.split("\n\n") if block.startswith("|"))
     names = []
     for row in table.splitlines()[2:]:
         first = row.split("|")[1]
@@ -260,7 +261,7 @@ def readme_surface() -> list[str]:
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_every_attribute_of_the_readme_table_exists(env_id: str) -> None:
+def test_every_attribute_of_the_docs_table_exists(env_id: str) -> None:
     names = readme_surface()
     assert {"dt", "max_force", "max_forces", "config", "state", "cost_matrices"} <= set(names)
     env = make(env_id)
