@@ -23,7 +23,6 @@ copyright = "2026, the gym-suspension authors"  # noqa: A001
 extensions = ["myst_parser"]
 source_suffix = {".md": "markdown"}
 exclude_patterns = ["_build", "_scripts", "README.md"]
-myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 html_theme = "furo"
 html_title = "gym-suspension"
