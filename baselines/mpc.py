@@ -47,7 +47,7 @@ interior-point solver (setup once, ``update`` of the gradient only) is used inst
 
 Why this solver: on this problem the active-set method needs one or two iterations per
 constrained step from its warm start, where an interior-point method needs eight or nine;
-``benchmarks/bench_mpc.py`` measures both (the numbers are in the README's table).
+``benchmarks/bench_mpc.py`` measures both.
 """
 
 from __future__ import annotations
@@ -275,8 +275,8 @@ class MPCPolicy(BaselinePolicy):
         while len(self._warm) < obs.shape[0]:
             self._warm.append(None)
         out = np.empty((obs.shape[0], self.vehicle.n_inputs))
-        # One BLAS thread: the active-set solves are small, and competing OpenBLAS threads
-        # on a loaded machine made them up to 30x slower (measured on the tracked vehicle).
+        # One BLAS thread: the active-set solves are small, and OpenBLAS threads that compete
+        # with other work for the cores make them many times slower.
         with single_blas_thread():
             for i in range(obs.shape[0]):
                 forces, self._warm[i] = self.mpc.plan(

@@ -28,9 +28,10 @@ class CostWeights:
     vehicles' body angular accelerations) in (rad/s^2)^-2. Every output of a vehicle takes
     the weight of its kind. All must be finite, >= 0 and <= :data:`WEIGHT_LIMIT` (1e6),
     and ``force`` > 0 (the LQ problem needs R > 0).
-    The defaults are ``W = I`` in SI units and ``r = 1e-6``: body acceleration dominates,
-    and on the default road the optimal controller still improves all three outputs over
-    the passive car (see README, "Cost and reward").
+    The defaults are ``W = I`` in SI units and ``r = 1e-6``: body acceleration dominates.
+    On the quarter car's default road the optimal controller then improves all three
+    outputs over the passive car (the docs' environments page, "Reward and cost"); on the
+    half car, full car and tracked vehicle it trades some tyre deflection for comfort.
     """
 
     body_acc: float = 1.0
