@@ -15,7 +15,7 @@ reported as failed. On a multi-node cluster every node needs this repository at 
 same path with the project installed, and ``--out`` on a shared file system.
 
 Needs the ``sweep`` extra: ``pip install -e ".[sweep]"``. The task suite is
-:data:`training.tasks.SUITE` (``--list-tasks`` prints it).
+:data:`training.protocol.tasks.SUITE` (``--list-tasks`` prints it).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from training.cli import dataclass_parser, option
-from training.tasks import SUITE, SUITE_VERSION, Task
+from training.protocol.tasks import SUITE, SUITE_VERSION, Task
 
 
 @dataclass
@@ -129,12 +129,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.list_tasks:
         _print_suite()
         return 0
-    from training.sweep import run_sweep
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
+    from training.sweep.driver import run_sweep
 
     try:
         if args.aggregate is not None:
-            from training.leaderboard import write_leaderboard
+            from training.sweep.leaderboard import write_leaderboard
 
             board = write_leaderboard(args.aggregate, reps=args.bootstrap_reps)
             print((Path(args.aggregate) / "leaderboard.md").read_text())

@@ -31,7 +31,12 @@ from typing import Any
 
 from gym_suspension import ENV_ID
 from training.cli import dataclass_parser, option
-from training.presets import PRESETS, TRAINABLE_ALGORITHMS, TRAINABLE_ENV_IDS, TRAINABLE_OBS_MODES
+from training.run.presets import (
+    PRESETS,
+    TRAINABLE_ALGORITHMS,
+    TRAINABLE_ENV_IDS,
+    TRAINABLE_OBS_MODES,
+)
 
 
 @dataclass
@@ -158,7 +163,7 @@ def _stop_on_sigterm(signum: int, frame: Any) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    from training import runs as training
+    from training.run import session as training
 
     try:
         if args.eval_only and args.hyperparams is not None:
@@ -180,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     start = time.perf_counter()
     if plans[0].backend == "jax":
-        from training import jax_backend
+        from training.run import jax_backend
 
         for run_dir in jax_backend.train_runs(plans):
             _print_jax_summary(run_dir)

@@ -4,9 +4,9 @@
     python tune.py --task quarter-state --algo td3 --trials 12 --resume
 
 Each trial is an ordinary train.py run with ``--hyperparams`` sampled by Optuna's TPE
-from the algorithm's space (training/search_space.py); ASHA stops trials whose
+from the algorithm's space (training/sweep/search_space.py); ASHA stops trials whose
 validation J/J* falls behind. The record (``search.json``, ``search.md``) goes to
-``--out`` (default ``results/tuning/ALGO-TASK``); see training/tune.py.
+``--out`` (default ``results/tuning/ALGO-TASK``); see training/sweep/tune.py.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from training.tune import (
+from training.sweep.tune import (
     DEFAULT_EVAL_EPISODES,
     DEFAULT_EVAL_FREQ,
     DEFAULT_GRACE_STEPS,
@@ -25,8 +25,8 @@ from training.tune import (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from training.search_space import SEARCH_SPACES
-    from training.tasks import SUITE
+    from training.protocol.tasks import SUITE
+    from training.sweep.search_space import SEARCH_SPACES
 
     p = argparse.ArgumentParser(
         prog="tune.py",
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
 
     args = build_parser().parse_args(argv)
     out = Path(args.out or f"results/tuning/{args.algo}-{args.task}")

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from training.presets import PRESETS  # noqa: E402
+from training.run.presets import PRESETS  # noqa: E402
 
 PPO_ROLLOUT = 8 * 2048
 """Transitions per PPO rollout in ``ppo-state`` (8 cars x 2048 steps), kept at every size."""
@@ -123,7 +123,7 @@ def env_rate(n_envs: int, min_steps: int = 20_000) -> float:
 
 def train_rate(algo: str, n_envs: int, steps: int, hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Train ``steps`` steps; training steps/s and the share of time in env.step."""
-    from training.agents import algorithm_class
+    from training.run.agents import algorithm_class
 
     venv = _timed(_vec_env(n_envs))
     preset = PRESETS[f"{algo}-state"]
@@ -166,7 +166,7 @@ def off_policy_hyperparams(algo: str, n_envs: int) -> dict[str, Any]:
 
 def sac_row(n_envs: int, steps: int, algo: str = "sac") -> dict[str, Any]:
     """SB3's SAC (or TD3) at ``n_envs``: see :func:`off_policy_hyperparams`."""
-    from training.presets import sb3_kwargs
+    from training.run.presets import sb3_kwargs
 
     hyper = off_policy_hyperparams(algo, n_envs)
     result = train_rate(algo, n_envs, steps, sb3_kwargs(hyper, 1))  # TD3's action noise
@@ -188,7 +188,7 @@ def library_versions() -> dict[str, str | None]:
 
 def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
     """rejax PPO (train.py's JAX backend) at ``ppo-state``: ``n_seeds`` in one vmapped call."""
-    from training import jax_backend
+    from training.run import jax_backend
 
     preset = PRESETS["ppo-state"]
     n_envs = preset["n_envs"]
@@ -208,7 +208,7 @@ def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
 
 def jax_off_policy_row(algo: str, n_envs: int, steps: int) -> dict[str, Any]:
     """rejax SAC or TD3 (train.py's JAX backend) with the SB3 row's hyperparameters."""
-    from training import jax_backend
+    from training.run import jax_backend
 
     hyper = off_policy_hyperparams(algo, n_envs)
     made = jax_backend.make_algo(

@@ -1,4 +1,4 @@
-"""training.bootstrap: the leaderboard's CIs, computed for all replications at once, equal
+"""training.sweep.bootstrap: the leaderboard's CIs, computed for all replications at once, equal
 rliable's (``get_interval_estimates``, percentile method) on the same data and seed.
 
 The reference is rliable itself, called as the leaderboard called it before: numpy's global
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from training import bootstrap
+from training.sweep import bootstrap
 
 pytest.importorskip("rliable")
 

@@ -15,7 +15,7 @@ from baselines.evaluation import figures  # noqa: E402
 from baselines.evaluation.common import EVAL_SEED_BASE  # noqa: E402
 from baselines.evaluation.controllers import baseline_controllers  # noqa: E402
 from baselines.evaluation.quarter import evaluate_controllers  # noqa: E402
-from training import figures as training_figures  # noqa: E402
+from training.run import figures as training_figures  # noqa: E402
 
 SHORT_ROAD = {"road_length": 40.0}  # 200 steps: cheap trajectories with the real shapes
 TIME_HISTORIES = ("fig3_body_acc", "fig4_susp_defl", "fig5_tire_defl", "fig6_force")

@@ -129,6 +129,6 @@ def test_the_graph_reads_deferred_and_relative_imports() -> None:
     graph = import_graph()
     # The command line imports the figures inside a function.
     assert "baselines.evaluation.figures" in graph["baselines.evaluation.cli"]
-    assert "baselines.evaluation.common" in graph["training.agents"]
+    assert "baselines.evaluation.common" in graph["training.run.agents"]
     # A compiled extension is a module of its own, not its package.
     assert "gym_suspension" not in graph["gym_suspension.physics.kernel"]

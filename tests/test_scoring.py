@@ -212,8 +212,8 @@ def test_cli_model_scores_a_tiny_ppo_on_the_half_car(tmp_path: Path) -> None:
 @pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "td3", "ddpg"])
 def test_the_algorithm_is_read_from_the_zip(algo: str, tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
-    from training.agents import algorithm_class
     from training.evaluate import zip_algorithm
+    from training.run.agents import algorithm_class
 
     model = algorithm_class(algo)("MlpPolicy", gym.make(HALF, **SHORT), device="cpu")
     model.save(tmp_path / "model.zip")
@@ -267,7 +267,7 @@ def test_help_names_its_own_program_and_every_choice(
 
 def test_algo_choices_are_the_loaders() -> None:
     from baselines.evaluation.options import ALGORITHM_CHOICES
-    from training.agents import ALGORITHMS
+    from training.run.agents import ALGORITHMS
 
     assert ALGORITHM_CHOICES == ALGORITHMS
 

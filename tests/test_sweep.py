@@ -22,7 +22,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from training.tasks import PASSIVE, SUITE, SUITE_VERSION, YARDSTICK, Task, check_task, run_scores
+from training.protocol.tasks import (
+    PASSIVE,
+    SUITE,
+    SUITE_VERSION,
+    YARDSTICK,
+    Task,
+    check_task,
+    run_scores,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = dataclasses.replace(
@@ -73,7 +81,7 @@ def _cli() -> Any:
 
 
 def _sweep(out: Path, **kwargs: Any) -> Any:
-    from training.sweep import run_sweep
+    from training.sweep.driver import run_sweep
 
     options = {"algos": ["ppo"], "seeds": 2, "verbose": 0, "bootstrap_reps": REPS}
     return run_sweep(out, suite=TEST_SUITE, **{**options, **kwargs})
@@ -226,8 +234,8 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(
 
 
 def test_unknown_names_and_counts_are_refused_with_what_exists(tmp_path: Path) -> None:
-    from training.sweep import plan_sweep
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
+    from training.sweep.driver import plan_sweep
 
     with pytest.raises(ValueError, match=r"unknown task 'nope'.*quarter-state, quarter-preview"):
         plan_sweep(tmp_path / "a", tasks=["nope"])
@@ -241,7 +249,7 @@ def test_unknown_names_and_counts_are_refused_with_what_exists(tmp_path: Path) -
 
 
 def _synthetic_sweep(out: Path, algos: list[str], costs: dict[str, list[float]]) -> None:
-    from training.trial_files import SPEC_FILE, SweepSpec
+    from training.protocol.trial_files import SPEC_FILE, SweepSpec
 
     spec = SweepSpec(tasks={"tiny-state": TINY}, algos=algos, seeds=[0, 1])
     out.mkdir(parents=True)
@@ -257,8 +265,8 @@ def _synthetic_sweep(out: Path, algos: list[str], costs: dict[str, list[float]])
 
 def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
     pytest.importorskip("rliable")
-    from training.leaderboard import write_leaderboard
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
+    from training.sweep.leaderboard import write_leaderboard
 
     _synthetic_sweep(tmp_path / "board" / "ppo", ["ppo"], {"ppo": [0.2, 0.2]})
     _synthetic_sweep(tmp_path / "board" / "off", ["sac", "td3"],
@@ -311,7 +319,7 @@ def test_help_documents_every_flag_with_its_default(capsys: pytest.CaptureFixtur
 
 
 def _sweep_folder(tmp_path: Path, **overrides: Any) -> Path:
-    from training.trial_files import SPEC_FILE, SweepSpec
+    from training.protocol.trial_files import SPEC_FILE, SweepSpec
 
     out = tmp_path / "existing"
     (out / "trials").mkdir(parents=True)
@@ -321,8 +329,8 @@ def _sweep_folder(tmp_path: Path, **overrides: Any) -> Path:
 
 
 def test_a_folder_with_a_different_sweep_is_refused_and_left_alone(tmp_path: Path) -> None:
-    from training.sweep import plan_sweep
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
+    from training.sweep.driver import plan_sweep
 
     out = _sweep_folder(tmp_path)
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
@@ -353,8 +361,8 @@ def test_a_folder_with_a_different_sweep_is_refused_and_left_alone(tmp_path: Pat
 
 def test_an_unreachable_address_is_reported_before_anything_is_written(tmp_path: Path) -> None:
     pytest.importorskip("ray")
-    from training.sweep import run_sweep
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
+    from training.sweep.driver import run_sweep
 
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -373,7 +381,7 @@ def test_an_unreachable_address_is_reported_before_anything_is_written(tmp_path:
 
 
 def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path: Path) -> None:
-    from training import runs as training
+    from training.run import session as training
 
     train = _load("train_script", REPO / "train.py")
 
@@ -494,8 +502,8 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
     tmp_path: Path,
 ) -> None:
     pytest.importorskip("rliable")
-    from training.leaderboard import write_leaderboard
-    from training.trial_files import SPEC_FILE, SweepSpec
+    from training.protocol.trial_files import SPEC_FILE, SweepSpec
+    from training.sweep.leaderboard import write_leaderboard
 
     out = tmp_path / "sweep"
     spec = SweepSpec(tasks={"tiny-state": TINY}, algos=["ppo", "sac"], seeds=[0, 1, 2])
@@ -534,8 +542,8 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
 
 def test_leaderboard_rows_of_a_semi_active_task_show_both_references(tmp_path: Path) -> None:
     pytest.importorskip("rliable")
-    from training.leaderboard import write_leaderboard
-    from training.trial_files import SPEC_FILE, SweepSpec
+    from training.protocol.trial_files import SPEC_FILE, SweepSpec
+    from training.sweep.leaderboard import write_leaderboard
 
     semi = dataclasses.replace(TINY, name="tiny-semi", env_kwargs={"actuator": "semi_active"},
                                yardstick="semi_active_best", reference="clipped_lqr")  # fmt: skip
@@ -570,7 +578,7 @@ def test_bootstrap_intervals_do_not_depend_on_numpys_global_generator() -> None:
     the global generator holds, and it is left as it was."""
     from scipy import stats
 
-    from training import bootstrap
+    from training.sweep import bootstrap
 
     scores = np.array([[1.09], [1.10], [1.08], [1.12], [1.095]])
     intervals = []
@@ -585,7 +593,7 @@ def test_bootstrap_intervals_do_not_depend_on_numpys_global_generator() -> None:
 
 def test_importing_the_env_package_stays_light() -> None:
     code = (
-        "import sys, gym_suspension, training, training.tasks; "
+        "import sys, gym_suspension, training, training.protocol.tasks; "
         "heavy = {'ray', 'rliable', 'optuna', 'torch', 'matplotlib'} & set(sys.modules); "
         "assert not heavy, heavy"
     )
@@ -593,7 +601,7 @@ def test_importing_the_env_package_stays_light() -> None:
 
 
 def test_a_trial_is_the_same_run_from_another_checkout_or_folder() -> None:
-    from training.trial_process import same_run
+    from training.sweep.trial_process import same_run
 
     here = ["/a/python", "/a/train.py", "--seed", "1", "--out", "/a/sw/trials/x", "--no-progress"]
     there = ["/b/python", "/b/train.py", "--seed", "1", "--out", "/b/s/trials/x", "--no-progress"]

@@ -317,7 +317,7 @@ def test_run_config_and_report(bank: RunBank, key: str) -> None:
 @pytest.mark.parametrize("key", ["sac-novector", "td3-vector"])
 def test_off_policy_runs_pass_learning_starts(bank: RunBank, key: str) -> None:
     """The budget is above the presets' learning_starts, so the networks were updated."""
-    from training.agents import algorithm_class
+    from training.run.agents import algorithm_class
 
     run = bank.get(key)
     config = run.json("run_config.json")
@@ -337,7 +337,7 @@ def _observations(n: int = 64) -> np.ndarray:
 
 @pytest.mark.parametrize("key", ["ppo-novector", "sac-novector", "td3-vector"])
 def test_reloaded_agent_reproduces_the_saved_model(bank: RunBank, key: str) -> None:
-    from training.agents import AgentPolicy, algorithm_class
+    from training.run.agents import AgentPolicy, algorithm_class
 
     run = bank.get(key)
     obs = _observations()
@@ -455,7 +455,7 @@ def test_same_seed_gives_identical_models(bank: RunBank, key: str) -> None:
     (train.py pins --torch-threads 1): reductions run in a different order on other thread
     counts, and results differ across PyTorch releases, platforms and CPU vs GPU.
     """
-    from training.agents import algorithm_class
+    from training.run.agents import algorithm_class
 
     a, b = bank.get(key), bank.get(f"{key}-twin")
     for name in ("model.zip", "final_model.zip"):
@@ -473,13 +473,13 @@ def test_same_seed_gives_identical_models(bank: RunBank, key: str) -> None:
 # ----- VecNormalize only when something is normalised ---------------------------------------------
 @pytest.mark.parametrize("key", ["ppo-vector", "ppo-novector", "sac-novector", "ppo-short"])
 def test_vecnormalize_is_saved_only_when_used(bank: RunBank, key: str) -> None:
-    from training.agents import AgentPolicy
+    from training.run.agents import AgentPolicy
 
     run = bank.get(key)
     config = run.json("run_config.json")
     used = config["norm_obs"] or config["norm_reward"]
     assert config["vecnormalize"] is used
-    from training.presets import PRESETS
+    from training.run.presets import PRESETS
 
     spec = RUNS[key]
     preset = PRESETS[f"{spec.args[spec.args.index('--algo') + 1]}-state"]
@@ -529,7 +529,7 @@ def test_validation_points_are_printed_as_they_happen(bank: RunBank) -> None:
 # ----- the real budget, and agents that never learned ---------------------------------------------
 def test_the_real_budget_is_recorded(bank: RunBank) -> None:
     """3000 requested steps train one whole PPO rollout of 2 x 2048 = 4096 steps."""
-    from training.agents import algorithm_class
+    from training.run.agents import algorithm_class
 
     run = bank.get("ppo-short")
     model = algorithm_class("ppo").load(run.dir / "final_model.zip", device="cpu")
@@ -590,7 +590,7 @@ def test_budget_rounding_and_initial_policy_warning(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     """The reported case without training: 4096 steps on the preset's 8 cars train 16384."""
-    from training import runs as training
+    from training.run import session as training
 
     train = _train_module(monkeypatch)
     plan = training.plan_run(
@@ -649,7 +649,7 @@ def test_help_states_each_default_once(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_offered_algorithms_are_exactly_those_with_presets(monkeypatch: pytest.MonkeyPatch) -> None:
-    from training.presets import PRESETS, TRAINABLE_OBS_MODES, resolve_preset
+    from training.run.presets import PRESETS, TRAINABLE_OBS_MODES, resolve_preset
 
     train = _train_module(monkeypatch)
     proc = _run("--help", timeout=60)
@@ -723,8 +723,8 @@ def test_existing_run_folder_is_not_overwritten(tmp_path: Path) -> None:
 
 # ----- --hyperparams, per-road costs, a clean stop on SIGTERM ------------------------------------
 def test_hyperparams_merge_over_the_preset_and_are_recorded(bank: RunBank) -> None:
-    from training.agents import algorithm_class
-    from training.presets import PRESETS
+    from training.run.agents import algorithm_class
+    from training.run.presets import PRESETS
 
     run = bank.get("td3-hyper")
     preset = PRESETS["td3-state"]["hyperparams"]
@@ -811,7 +811,7 @@ def test_rl_zoo_files_are_the_state_presets(algo: str) -> None:
 
     import yaml
 
-    from training.presets import ACTION_NOISE_STD, PRESETS
+    from training.run.presets import ACTION_NOISE_STD, PRESETS
 
     preset = PRESETS[f"{algo}-state"]
     (zoo,) = yaml.safe_load((REPO / "hyperparams" / f"{algo}.yml").read_text()).values()

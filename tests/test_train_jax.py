@@ -74,7 +74,7 @@ def test_eval_only_reproduces_a_jax_run(two_seeds: list[Path]) -> None:
 def test_exported_policy_equals_the_jax_policy() -> None:
     import jax
 
-    from training import jax_backend
+    from training.run import jax_backend
 
     hp = {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"log_std_init": -2.0}}
     algo = jax_backend.make_algo("quarter", {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
@@ -119,7 +119,7 @@ def test_unsupported_options_are_clear_errors(
 def test_fast_permutation_equals_jax_permutation(n: int) -> None:
     import jax
 
-    from training.jax_shuffle import permutation
+    from training.run.jax_shuffle import permutation
 
     for seed in range(20):
         key = jax.random.PRNGKey(seed)
@@ -156,7 +156,7 @@ def test_exported_off_policy_equals_the_jax_policy(algo: str) -> None:
     import jax
     import jax.numpy as jnp
 
-    from training import jax_backend
+    from training.run import jax_backend
 
     hp = {"buffer_size": 64, "policy_kwargs": {"net_arch": [16, 8]}}
     made = jax_backend.make_algo("quarter", {"road_length": 100.0, "n_harmonics": 50}, 2, hp,

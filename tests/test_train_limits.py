@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from training.tasks import SUITE, run_scores
+from training.protocol.tasks import SUITE, run_scores
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -78,7 +78,7 @@ def test_train_py_on_the_semi_active_quarter_car_reports_its_laws_and_references
     assert min(ratios.values()) >= 1.0 - 1e-9  # the active optimum bounds them all
     # The suite's semi-active task scores such a report against the semi-active best found
     # (upper reference), with the active optimum beside it as the lower bound.
-    from training.tasks import SUITE, run_scores
+    from training.protocol.tasks import SUITE, run_scores
 
     task = SUITE["quarter-semi-active"]
     assert task.train_args("ppo", 0)[-2:] == ["--env", 'actuator="semi_active"']

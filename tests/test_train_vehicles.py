@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from training.presets import resolve_preset
-from training.tasks import SUITE, run_scores
+from training.protocol.tasks import SUITE, run_scores
+from training.run.presets import resolve_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--total-timesteps", "1024", "--n-envs", "2", "--final-episodes", "1",

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from training.tasks import SUITE
+from training.protocol.tasks import SUITE
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = dataclasses.replace(
@@ -45,8 +45,8 @@ def _cli() -> Any:
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_every_point_of_a_space_is_an_accepted_hyperparams_json(algo: str) -> None:
     """Each choice (and the bounds) decodes to --hyperparams that train.py accepts."""
-    from training.presets import PRESETS, merge_hyperparams, parse_hyperparams
-    from training.search_space import SEARCH_SPACES, decode, preset_point
+    from training.run.presets import PRESETS, merge_hyperparams, parse_hyperparams
+    from training.sweep.search_space import SEARCH_SPACES, decode, preset_point
 
     space = SEARCH_SPACES[algo]
     base = preset_point(algo)
@@ -75,15 +75,15 @@ def test_every_point_of_a_space_is_an_accepted_hyperparams_json(algo: str) -> No
 
 
 def test_decode_refuses_a_point_of_another_space() -> None:
-    from training.search_space import decode, preset_point
+    from training.sweep.search_space import decode, preset_point
 
     with pytest.raises(ValueError, match=r"missing \['action_noise_std'"):
         decode("td3", preset_point("sac"))
 
 
 def test_bad_input_is_refused_with_what_exists(tmp_path: Path) -> None:
-    from training.trial_files import SweepError
-    from training.tune import plan_search
+    from training.protocol.trial_files import SweepError
+    from training.sweep.tune import plan_search
 
     with pytest.raises(SweepError, match=r"--task: unknown task 'nope'.*quarter-state"):
         plan_search(tmp_path / "a", task="nope", algo="sac", trials=2)
@@ -136,7 +136,7 @@ def test_tiny_search_records_every_trial(tmp_path: Path, monkeypatch: pytest.Mon
     pytest.importorskip("optuna")
     import ray
 
-    from training.tune import run_search
+    from training.sweep.tune import run_search
 
     out = tmp_path / "search"
     monkeypatch.setenv("RAY_kill_child_processes_on_worker_exit", "false")  # as tune.py
@@ -153,7 +153,7 @@ def test_tiny_search_records_every_trial(tmp_path: Path, monkeypatch: pytest.Mon
     rows = doc["trial_rows"]
     assert len(rows) == 2
     assert doc["space"]["update"]["choices"] == ["4/4", "8/8", "16/16", "8/4", "16/8"]
-    from training.search_space import preset_point
+    from training.sweep.search_space import preset_point
 
     assert preset_point("td3") in [r["config"] for r in rows]
     for row in rows:
@@ -186,7 +186,7 @@ def test_tiny_search_records_every_trial(tmp_path: Path, monkeypatch: pytest.Mon
     assert md.count("\n| ") == 1 + 2 and "## Best configuration" in md
     assert json.dumps(rows[0]["hyperparams"], sort_keys=True) in md
     # The same search again without --resume is refused; the record stays.
-    from training.trial_files import SweepError
+    from training.protocol.trial_files import SweepError
 
     with pytest.raises(SweepError, match="pass --resume"):
         run_search(out, task="tiny-state", algo="td3", trials=2, max_steps=1024,

@@ -210,7 +210,7 @@ def test_family_quarter_run_trains_on_randomised_cars(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, actuator: str
 ) -> None:
     from gym_suspension.envs.sb3 import SuspensionVecEnv
-    from training import runs
+    from training.run import session as runs
 
     env = [f'actuator="{actuator}"', 'param_ranges={"ms": [300, 3000]}']
     args = _train_args(monkeypatch, ["--env", *env, "--n-envs", "3", "--out", str(tmp_path)])

@@ -24,7 +24,7 @@ from typing import Any
 
 from baselines.evaluation.cli import main as evaluate_main
 from baselines.evaluation.common import ControllerSpec
-from training.agents import AgentPolicy, agent_controller, algorithm_class
+from training.run.agents import AgentPolicy, agent_controller, algorithm_class
 
 PROG = "python -m training.evaluate"
 

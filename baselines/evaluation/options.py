@@ -130,7 +130,7 @@ def add_policy_arguments(parser: argparse.ArgumentParser, *, agents: bool) -> No
 
 
 ALGORITHM_CHOICES = ("ppo", "sac", "td3", "a2c", "ddpg")
-"""``--algo``'s choices (:data:`training.agents.ALGORITHMS`, which a test holds equal)."""
+"""``--algo``'s choices (:data:`training.run.agents.ALGORITHMS`, which a test holds equal)."""
 
 
 def cli_controllers(

@@ -2,7 +2,7 @@
 
 Built from the trial folders (``trial.json``, the ``train.py`` run's ``report.json`` and
 ``learning_curve.json``) and Ray Tune's last result of each trial; see
-:mod:`training.tune` for the layout.
+:mod:`training.sweep.tune` for the layout.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from training.search_space import decode
-from training.trial_files import RUN_NAME, TRIAL_FILE, TRIALS_DIR
+from training.protocol.trial_files import RUN_NAME, TRIAL_FILE, TRIALS_DIR
+from training.sweep.search_space import decode
 
 SEARCH_FILE = "search.json"
 SEARCH_MD = "search.md"
@@ -119,7 +119,7 @@ def _report(run: Path) -> tuple[dict[str, Any], str]:
 
 def _test_scores(report: Mapping[str, Any], task: Any) -> dict[str, Any]:
     """The trial's scores on the task's test roads, against the task's reference."""
-    from training.tasks import run_scores
+    from training.protocol.tasks import run_scores
 
     training = report.get("training", {})
     return {
@@ -134,7 +134,7 @@ _LINE = "validation at "
 
 
 def _curve_from_log(log: Path) -> list[dict[str, Any]]:
-    from training.trial_process import validation_metrics
+    from training.sweep.trial_process import validation_metrics
 
     if not log.is_file():
         return []

@@ -36,7 +36,7 @@ from rejax.algos.td3 import TD3
 from rejax.buffers import Minibatch
 from rejax.networks import DeterministicPolicy, QNetwork, SquashedGaussianPolicy
 
-from training.jax_agents import ACTIVATIONS
+from training.run.jax_agents import ACTIVATIONS
 
 SB3_LOG_STD_RANGE = (-20.0, 2.0)
 """SB3 SAC's clip of the policy's log std (``LOG_STD_MIN``, ``LOG_STD_MAX``)."""

@@ -23,7 +23,7 @@ from rejax.algos.algorithm import register_init
 from rejax.algos.ppo import PPO
 from rejax.networks import GaussianPolicy
 
-from training.jax_shuffle import permutation
+from training.run.jax_shuffle import permutation
 
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu}
 
@@ -113,7 +113,7 @@ class SB3PPO(PPO):
 
     def shuffle_and_split(self, data: Any, rng: jax.Array) -> Any:
         """rejax's minibatches (the same permutation of the rollout, cut into equal parts)
-        with :func:`training.jax_shuffle.permutation`, a faster sort of the same numbers."""
+        with :func:`training.run.jax_shuffle.permutation`, a faster sort of the same numbers."""
         order = permutation(rng, self.iteration_size)
 
         def split(x: jax.Array) -> jax.Array:

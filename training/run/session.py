@@ -1,7 +1,7 @@
 """The work behind train.py: plan a run, train it with SB3, re-evaluate a saved one.
 
 The final comparison against the baselines, and the report it writes, are
-:mod:`training.run_report`'s.
+:mod:`training.run.report`'s.
 
 Roads: the training cars draw their roads from their own generators (seeded by the run
 seed); periodic validation uses road seeds from ``VALIDATION_SEED_BASE`` and the final
@@ -34,8 +34,8 @@ from baselines.evaluation.quarter import evaluate_controllers
 from gym_suspension import ENV_ID
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.quarter_config import make_config
-from training.agents import AgentPolicy, algorithm_class
-from training.presets import (
+from training.run.agents import AgentPolicy, algorithm_class
+from training.run.presets import (
     TRAINABLE_ALGORITHMS,
     TRAINABLE_ENV_IDS,
     TRAINABLE_OBS_MODES,
@@ -44,7 +44,7 @@ from training.presets import (
     resolve_preset,
     sb3_kwargs,
 )
-from training.run_report import (
+from training.run.report import (
     DEFAULT_FINAL_EPISODES,
     REEVALUATION_DIR,
     evaluate_run,
@@ -222,7 +222,7 @@ def _check_backend(
     if backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "jax":
-        from training import jax_options
+        from training.run import jax_options
 
         jax_options.check_supported(algo, hyperparams, env_kwargs)
         jax_options.rollout_size(n_envs, hyperparams)
@@ -668,8 +668,8 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
         "versions": software_versions(),
     }
     if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
-        from training.jax_options import library_versions
-        from training.numpy_policy import MODEL_FILE
+        from training.run.jax_options import library_versions
+        from training.run.numpy_policy import MODEL_FILE
 
         config.update(backend="jax", library="rejax")
         config["final_evaluation"]["model"] = MODEL_FILE

@@ -1,6 +1,6 @@
 """Hyperparameter search of one algorithm on one task: Ray Tune, Optuna's TPE and ASHA.
 
-Each trial is an ordinary ``train.py`` run (the machinery of :mod:`training.sweep`) with
+Each trial is an ordinary ``train.py`` run (the machinery of :mod:`training.sweep.driver`) with
 the sampled hyperparameters given as ``--hyperparams`` JSON over the algorithm's preset.
 The validation J/J* that ``train.py`` prints every ``eval_freq`` steps is reported to
 Tune; ASHA stops trials whose validation J/J* is not among the best ``1/reduction``
@@ -34,12 +34,25 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from training.search_record import SEARCH_FILE, score_summary, write_record
-from training.search_space import SEARCH_SPACES, decode, describe_space, preset_point, tune_space
-from training.sweep import can_restore, ray_session
-from training.tasks import SUITE, Task, run_scores, select_tasks
-from training.trial_files import RUN_NAME, TRAIN_SCRIPT, TRIAL_FILE, TRIALS_DIR, SweepError, require
-from training.trial_process import execute_train_py
+from training.protocol.tasks import SUITE, Task, run_scores, select_tasks
+from training.protocol.trial_files import (
+    RUN_NAME,
+    TRAIN_SCRIPT,
+    TRIAL_FILE,
+    TRIALS_DIR,
+    SweepError,
+    require,
+)
+from training.sweep.driver import can_restore, ray_session
+from training.sweep.search_record import SEARCH_FILE, score_summary, write_record
+from training.sweep.search_space import (
+    SEARCH_SPACES,
+    decode,
+    describe_space,
+    preset_point,
+    tune_space,
+)
+from training.sweep.trial_process import execute_train_py
 
 TUNE_NAME = "tune"
 METRIC = "validation_ratio"

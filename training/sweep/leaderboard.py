@@ -4,7 +4,7 @@ Per task and algorithm, over the finished seeds: the IQM and mean of J/J* (lower
 better, 1 optimal) and of the normalised score (higher is better, 1 optimal, 0 passive),
 each with a 95 % stratified bootstrap CI (rliable's estimator: percentile method, a fixed
 random state so that a rebuilt leaderboard is identical; computed for all replications at
-once by :mod:`training.bootstrap`, to the same numbers as
+once by :mod:`training.sweep.bootstrap`, to the same numbers as
 :func:`rliable.library.get_interval_estimates`).
 With fewer than two seeds a CI is undefined: the row says so (``ci_note``) and its CIs
 are null. Between algorithms: the probability of improvement ``P(X > Y)`` of the
@@ -33,9 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from training import bootstrap
-from training.bootstrap import CONFIDENCE
-from training.trial_files import (
+from training.protocol.trial_files import (
     SPEC_FILE,
     TRIAL_FILE,
     TRIALS_DIR,
@@ -45,6 +43,8 @@ from training.trial_files import (
     require,
     trial_name,
 )
+from training.sweep import bootstrap
+from training.sweep.bootstrap import CONFIDENCE
 
 DEFAULT_REPS = 10_000
 """Bootstrap replications of every CI (rliable's own default is 50 000)."""
@@ -100,7 +100,7 @@ def combined_spec(specs: Sequence[SweepSpec], names: Sequence[str]) -> SweepSpec
                         f"{owner[task_name, algo]} and {name}: keep one"
                     )
                 owner[task_name, algo] = name
-    from training.presets import TRAINABLE_ALGORITHMS
+    from training.run.presets import TRAINABLE_ALGORITHMS
 
     algos = list(dict.fromkeys(a for spec in specs for a in spec.algos))
     known = list(TRAINABLE_ALGORITHMS)

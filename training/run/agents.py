@@ -21,7 +21,7 @@ from baselines.evaluation.common import ControllerSpec
 
 ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """SB3 algorithms whose saved models load here. train.py trains only those with a preset
-(:data:`training.presets.TRAINABLE_ALGORITHMS`)."""
+(:data:`training.run.presets.TRAINABLE_ALGORITHMS`)."""
 
 
 def _sb3() -> Any:
@@ -80,7 +80,7 @@ class AgentPolicy:
             )
         mode = obs_mode or run_config.get("obs_mode", "state")
         if run_config.get("backend") == "jax":  # train.py --backend jax: an exported policy
-            from training.numpy_policy import MODEL_FILE, NumpyPolicy
+            from training.run.numpy_policy import MODEL_FILE, NumpyPolicy
 
             path = run_dir / MODEL_FILE if path.is_dir() else path
             return cls(

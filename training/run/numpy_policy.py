@@ -1,6 +1,6 @@
 """A policy trained by the JAX backend, as numpy: SB3's ``predict`` without JAX or rejax.
 
-The JAX backend (:mod:`training.jax_backend`) writes its networks' weights to
+The JAX backend (:mod:`training.run.jax_backend`) writes its networks' weights to
 ``model.npz``; :class:`NumpyPolicy` reads them and evaluates the deterministic action,
 so the exact numpy evaluation and ``--eval-only`` score JAX runs like SB3 runs.
 """

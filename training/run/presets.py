@@ -169,7 +169,7 @@ def allowed_hyperparams(algo: str) -> list[str]:
     """
     import inspect
 
-    from training.agents import algorithm_class
+    from training.run.agents import algorithm_class
 
     if algo not in EXTRA_HYPERPARAMS:
         raise ValueError(f"algo must be one of {sorted(EXTRA_HYPERPARAMS)}, got {algo!r}")

@@ -32,11 +32,11 @@ from baselines.evaluation.report import markdown_table, vehicle_markdown_table, 
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
-from training.agents import AgentPolicy
+from training.run.agents import AgentPolicy
 
 DEFAULT_FINAL_EPISODES = 10
 REEVALUATION_DIR = "reevaluation"
-"""Sub-folder of a run that receives the output of :func:`training.runs.reevaluate_run`."""
+"""Sub-folder of a run that receives the output of :func:`training.run.session.reevaluate_run`."""
 
 
 FAMILY_ONLY_OPTIONS = frozenset(f.name for f in dataclasses.fields(VehicleConfig)) - frozenset(
@@ -148,7 +148,7 @@ def _evaluate_quarter_run(
     document["per_road"] = per_road_costs(trajectories, document["config"]["road_seeds"])
     _attach_training(document, run_dir, training)
     write_run_report(document, out)
-    from training import figures as training_figures
+    from training.run import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
     training_figures.time_history(document, trajectories, out / "time_history.png")
@@ -182,7 +182,7 @@ def _evaluate_vehicle_run(
     document.pop("_policies", None)
     _attach_training(document, run_dir, training)
     write_run_report(document, out)
-    from training import figures as training_figures
+    from training.run import figures as training_figures
 
     training_figures.learning_curve(document, out / "learning_curve.png")
     print(vehicle_markdown_table(document))

@@ -1,8 +1,8 @@
 """Tasks x algorithms x seeds as Ray Tune trials, each an ordinary ``train.py`` run.
 
-The sweep folder's layout is :mod:`training.trial_files`; each trial is one ``train.py``
-run supervised by :mod:`training.trial_process`; the leaderboard is written by
-:func:`training.leaderboard.write_leaderboard` at the end (and by ``--aggregate``).
+The sweep folder's layout is :mod:`training.protocol.trial_files`; each trial is one ``train.py``
+run supervised by :mod:`training.sweep.trial_process`; the leaderboard is written by
+:func:`training.sweep.leaderboard.write_leaderboard` at the end (and by ``--aggregate``).
 
 A trial runs ``python train.py ... --out trials/NAME --run-name run`` as a subprocess,
 so ``trial.json``'s command reproduces any trial alone. Each validation point that
@@ -30,9 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from training.leaderboard import write_leaderboard
-from training.tasks import SUITE, Task, select_tasks
-from training.trial_files import (
+from training.protocol.tasks import SUITE, Task, select_tasks
+from training.protocol.trial_files import (
     RUN_NAME,
     SPEC_FILE,
     TRIAL_FILE,
@@ -47,7 +46,8 @@ from training.trial_files import (
     trial_name,
     write_json,
 )
-from training.trial_process import execute_train_py
+from training.sweep.leaderboard import write_leaderboard
+from training.sweep.trial_process import execute_train_py
 
 DEFAULT_SEEDS = 5
 DEFAULT_MAX_FAILURES = 1
@@ -70,7 +70,7 @@ def _differences(stored: Mapping[str, Any], wanted: Mapping[str, Any]) -> list[s
 
 
 def _check_algos(algos: Sequence[str]) -> list[str]:
-    from training.presets import TRAINABLE_ALGORITHMS
+    from training.run.presets import TRAINABLE_ALGORITHMS
 
     algos = list(dict.fromkeys(a.lower() for a in algos))
     if not algos:
@@ -215,7 +215,7 @@ def _new_spec(
     suite: Mapping[str, Task],
 ) -> SweepSpec:
     """The sweep the options ask for, with the defaults for those left out."""
-    from training.presets import TRAINABLE_ALGORITHMS
+    from training.run.presets import TRAINABLE_ALGORITHMS
 
     return SweepSpec(
         tasks={t.name: t for t in select_tasks(tasks, suite)},
@@ -250,7 +250,7 @@ def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any
         When ``train.py`` fails; ``trial.json`` then holds status ``failed`` and the
         error, and Tune retries the trial up to ``max_failures`` times.
     """
-    from training.tasks import run_scores
+    from training.protocol.tasks import run_scores
 
     task, algo, seed = str(config["task"]), str(config["algo"]), int(config["seed"])
     folder = Path(out) / TRIALS_DIR / trial_name(task, algo, seed)

@@ -13,7 +13,7 @@ mean the same here:
 - rewards normalised by the running std of the discounted return (VecNormalize's rule,
   with the preset's gamma) when the preset normalises them.
 
-SAC and TD3 run SB3's off-policy loop on rejax's networks (:mod:`training.jax_offpolicy`).
+SAC and TD3 run SB3's off-policy loop on rejax's networks (:mod:`training.run.jax_offpolicy`).
 
 What rejax's PPO does its own way: it clips the value update to ``clip_range`` and treats the
 road's end as terminal (SB3 bootstraps there). Snapshots of the policy are taken every
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from training.jax_options import (
+from training.run.jax_options import (
     HYPERPARAMS,
     PPO_HYPERPARAMS,
     ent_coef_start,
@@ -42,7 +42,7 @@ from training.jax_options import (
     policy_kwargs,
     rollout_size,
 )
-from training.numpy_policy import MODEL_FILE, NumpyPolicy
+from training.run.numpy_policy import MODEL_FILE, NumpyPolicy
 
 
 @dataclass(frozen=True)
@@ -78,13 +78,13 @@ def make_algo(
     clip_value: bool = False,
     algo: str = "ppo",
 ) -> Any:
-    """rejax's ``algo`` (PPO with SB3's networks, :class:`training.jax_agents.SB3PPO`; SAC
-    and TD3 with SB3's loops, :mod:`training.jax_offpolicy`) on the JAX env.
+    """rejax's ``algo`` (PPO with SB3's networks, :class:`training.run.jax_agents.SB3PPO`; SAC
+    and TD3 with SB3's loops, :mod:`training.run.jax_offpolicy`) on the JAX env.
 
     ``hyperparams`` take SB3's names (the presets'); ``env_kwargs`` include ``obs_mode``.
     """
     from gym_suspension.functional.gymnax_env import SuspensionGymnax
-    from training.jax_agents import BootstrapTruncation
+    from training.run.jax_agents import BootstrapTruncation
 
     env = SuspensionGymnax(vehicle, **env_kwargs)
     params = env.default_params
@@ -99,7 +99,7 @@ def make_algo(
 
 
 def _make_ppo(common: dict[str, Any], hyperparams: dict[str, Any], clip_value: bool) -> Any:
-    from training.jax_agents import SB3PPO
+    from training.run.jax_agents import SB3PPO
 
     hp = {**PPO_HYPERPARAMS, **hyperparams}
     policy = policy_kwargs("ppo", hyperparams)
@@ -120,8 +120,8 @@ def _make_ppo(common: dict[str, Any], hyperparams: dict[str, Any], clip_value: b
 
 
 def _make_off_policy(algo: str, common: dict[str, Any], hyperparams: dict[str, Any]) -> Any:
-    """SB3's SAC or TD3 loop (:mod:`training.jax_offpolicy`) with the SB3 hyperparameters."""
-    from training.jax_offpolicy import OFF_POLICY_CLASSES
+    """SB3's SAC or TD3 loop (:mod:`training.run.jax_offpolicy`) with the SB3 hyperparameters."""
+    from training.run.jax_offpolicy import OFF_POLICY_CLASSES
 
     hp = {**HYPERPARAMS[algo], **hyperparams}
     policy = policy_kwargs(algo, hyperparams)
@@ -248,7 +248,7 @@ def _same_but_seed(plans: Sequence[Any]) -> None:
 
 def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
     """Train the plans' seeds in one call (what :func:`train_runs` scores and reports)."""
-    from training.run_report import vehicle_of
+    from training.run.report import vehicle_of
 
     _same_but_seed(plans)
     plan = plans[0]
@@ -292,7 +292,7 @@ def _validate(plan: Any, candidates: list[Any]) -> tuple[list[dict[str, Any]], i
 
     Without validation (``--eval-freq 0``) the curve is empty and the final policy chosen.
     """
-    from training import runs
+    from training.run import session as runs
 
     if not plan.eval_freq:
         return [], len(candidates) - 1
@@ -360,7 +360,8 @@ def _jax_device() -> str:
 def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_seeds: int) -> Path:
     """Seed ``index``'s run folder: validation, models, run_config, the exact final report."""
     from baselines.evaluation.common import EVAL_SEED_BASE
-    from training import run_report, runs
+    from training.run import report as run_report
+    from training.run import runs
 
     start = time.perf_counter()
     activation = policy_kwargs(plan.algo, plan.hyperparams)["activation_fn"]
@@ -391,7 +392,7 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
 
 def train_runs(plans: Sequence[Any]) -> list[Path]:
     """``train.py --backend jax``: every seed in one call, then a run folder per seed."""
-    from training import runs
+    from training.run import session as runs
 
     for plan in plans:
         plan.run_dir.mkdir(parents=True, exist_ok=True)

@@ -51,7 +51,7 @@ SEARCH_SPACES: dict[str, dict[str, tuple[str, Any]]] = {
 choice."""
 
 _PRESET_POINTS: dict[str, dict[str, Any]] = {
-    # training/presets.py's sac-state / td3-state before the search; TD3's preset had no
+    # training/run/presets.py's sac-state / td3-state before the search; TD3's preset had no
     # exploration noise (SB3's default), the nearest point of the space is the smallest.
     "sac": {"log_std_init": -2.0, "ent_coef": "auto"},
     "td3": {"action_noise_std": 0.1, "target_policy_noise": 0.2},

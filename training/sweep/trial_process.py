@@ -1,10 +1,11 @@
 """One ``train.py`` run as a trial: started as a subprocess, watched, retried, recorded.
 
 :func:`execute_train_py` runs (or reuses) the run of one trial folder (the layout is
-:mod:`training.trial_files`): it appends the run's output to ``train.log`` /
+:mod:`training.protocol.trial_files`): it appends the run's output to ``train.log`` /
 ``train.err``, reports each validation line as it appears, ends a run an interrupted
 attempt left behind, and records every attempt and its error in ``trial.json``. The sweep
-(:mod:`training.sweep`) and the searches (:mod:`training.tune`) both run their trials here.
+(:mod:`training.sweep.driver`) and the searches (:mod:`training.sweep.tune`) both run their
+trials here.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from gym_suspension.physics.kernel import THREADS_VARIABLE
-from training.trial_files import REPO, RUN_NAME, TRIAL_FILE, now, read_json, write_json
+from training.protocol.trial_files import REPO, RUN_NAME, TRIAL_FILE, now, read_json, write_json
 
 _VALIDATION = re.compile(
     r"^validation at (?P<steps>\d+) steps \((?P<updates>\d+) updates\): "

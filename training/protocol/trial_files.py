@@ -11,10 +11,10 @@ A sweep folder ``OUT`` holds:
   ``train.log`` / ``train.err`` (the run's stdout / stderr, appended per attempt) and
   ``run/``, the ``train.py`` run folder (models, ``report.json``, checkpoints, figures).
 - ``results.json``, ``leaderboard.json``, ``leaderboard.md``, ``figures/``: written by
-  :func:`training.leaderboard.write_leaderboard`.
+  :func:`training.sweep.leaderboard.write_leaderboard`.
 
-This module is a leaf of the training protocol: the sweep driver (:mod:`training.sweep`),
-the trial supervisor (:mod:`training.trial_process`), the searches and the leaderboard all
+This module is a leaf of the training protocol: the sweep driver (:mod:`training.sweep.driver`),
+the trial supervisor (:mod:`training.sweep.trial_process`), the searches and the leaderboard all
 read the layout from here, and it imports none of them.
 """
 
@@ -28,7 +28,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from training.tasks import SUITE_VERSION, Task
+from training.protocol.tasks import SUITE_VERSION, Task
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN_SCRIPT = REPO / "train.py"
@@ -80,7 +80,7 @@ class SweepSpec:
     torch_threads : int
         ``train.py --torch-threads`` of every trial.
     suite_version : str
-        :data:`training.tasks.SUITE_VERSION` when the sweep was created.
+        :data:`training.protocol.tasks.SUITE_VERSION` when the sweep was created.
     """
 
     tasks: dict[str, Task]

@@ -333,7 +333,7 @@ def check_task(task: Task) -> Task:
 
 def _check_env_and_reference(task: Task, where: str) -> None:
     """Refuse an env id or obs mode train.py cannot train, or a reference of another obs mode."""
-    from training.presets import TRAINABLE_ENV_IDS, TRAINABLE_OBS_MODES
+    from training.run.presets import TRAINABLE_ENV_IDS, TRAINABLE_OBS_MODES
 
     if task.env_id not in TRAINABLE_ENV_IDS:
         raise ValueError(

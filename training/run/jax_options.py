@@ -2,8 +2,8 @@
 
 The options of the JAX backend (its algorithms, the SB3 hyperparameters it translates, the
 env options the JAX env does not port) and their checks, apart from the training itself
-(:mod:`training.jax_backend`), so that planning a run (:mod:`training.runs`) can refuse an
-impossible one without importing JAX.
+(:mod:`training.run.jax_backend`), so that planning a run (:mod:`training.run.session`)
+can refuse an impossible one without importing JAX.
 """
 
 from __future__ import annotations

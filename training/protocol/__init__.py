@@ -1,0 +1,1 @@
+"""The benchmark protocol: the task suite and the on-disk layout of a sweep's trials."""
