@@ -226,7 +226,7 @@ vector envs) is described in [the environments guide](../environments.md).
 
 
 def task_table() -> list[str]:
-    from training.tasks import SUITE, SUITE_VERSION
+    from training.protocol.tasks import SUITE, SUITE_VERSION
 
     lines = [f"Task suite version {SUITE_VERSION} (`python sweep.py --list-tasks`):", "",
              "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick |",
