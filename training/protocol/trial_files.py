@@ -30,7 +30,7 @@ from typing import Any
 
 from training.protocol.tasks import SUITE_VERSION, Task
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TRAIN_SCRIPT = REPO / "train.py"
 SPEC_FILE = "sweep.json"
 TUNE_NAME = "tune"

@@ -361,7 +361,7 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
     """Seed ``index``'s run folder: validation, models, run_config, the exact final report."""
     from baselines.evaluation.common import EVAL_SEED_BASE
     from training.run import report as run_report
-    from training.run import runs
+    from training.run import session as runs
 
     start = time.perf_counter()
     activation = policy_kwargs(plan.algo, plan.hyperparams)["activation_fn"]

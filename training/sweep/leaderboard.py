@@ -43,8 +43,8 @@ from training.protocol.trial_files import (
     require,
     trial_name,
 )
-from training.sweep.bootstrap import CONFIDENCE
 from training.sweep import bootstrap
+from training.sweep.bootstrap import CONFIDENCE
 
 DEFAULT_REPS = 10_000
 """Bootstrap replications of every CI (rliable's own default is 50 000)."""
