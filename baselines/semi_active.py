@@ -2,7 +2,9 @@
 
 For an env with ``actuator="semi_active"`` (:mod:`gym_suspension.vehicles.semi_active`):
 each law picks a damping ``c_i`` per station from the state it observes and returns the
-action of that ``c`` (:func:`~gym_suspension.vehicles.semi_active.action_of_damping`).
+action of that ``c`` (:func:`~gym_suspension.vehicles.semi_active.action_of_damping`:
+under ``damper_command="force"`` the demand of the force ``-c_i v_i``, which the damper
+realises with the same ``c_i``, so every law costs the same under either command).
 Most are written as the force they want; the damper realises the dissipative force
 closest to it, ``c = clip(-f_wanted / v, c_min, c_max)``
 (:func:`baselines.semi_active_best.closest_damping`), ``v`` the relative velocity across
@@ -83,7 +85,8 @@ class SemiActivePolicy(VehiclePolicy):
         raise NotImplementedError
 
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
-        return action_of_damping(self.damper, self.damping(obs, steps))
+        v, _ = self.velocities(obs)  # damper_command="force": the demand of the force -c v
+        return action_of_damping(self.damper, self.damping(obs, steps), v)
 
 
 class SemiActivePassivePolicy(SemiActivePolicy):

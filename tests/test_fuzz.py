@@ -48,7 +48,7 @@ from gym_suspension.physics.quarter_dynamics import CostWeights
 from gym_suspension.road.random_phase import ROAD_STANDARDS, RoadProfile, road_classes
 from gym_suspension.vehicles.elements import TIRE_CONTACTS
 from gym_suspension.vehicles.registry import VEHICLES
-from gym_suspension.vehicles.semi_active import DAMPER_FIELDS
+from gym_suspension.vehicles.semi_active import DAMPER_COMMANDS, DAMPER_FIELDS
 
 # ----- the package's tables ------------------------------------------------------------------
 VEHICLE_NAMES = tuple(VEHICLES)
@@ -125,6 +125,8 @@ def configurations(
     if actuator == "semi_active" and draw(st.booleans()):
         c_max = draw(positive(1.0, 1e4))
         kw["damping_range"] = (draw(positive(0.0, c_max)), c_max)
+    if actuator == "semi_active" and draw(st.booleans()):
+        kw["damper_command"] = draw(st.sampled_from(DAMPER_COMMANDS))
     if draw(st.booleans()):
         kw["max_force"] = draw(per_actuator(m, positive(1.0, 1e4)))
     if nonlinear:
@@ -631,6 +633,7 @@ def _families() -> dict[str, tuple[tuple[str, ...], dict[str, Any], tuple, tuple
     f["damping_range"] = (every, {"actuator": "semi_active"},
                           (*bad_pair()[0], (10.0, 1.0), (0.0, 0.0)),
                           bad_pair()[1])  # fmt: skip
+    f["damper_command"] = (every, {"actuator": "semi_active"}, *bad_choice())
     f["sensor_noise"] = (every, {"obs_mode": "sensors"}, bad_pair()[0],
                          (*bad_pair()[1], 1e200, np.array(0.1)))  # fmt: skip
     f["cost_weights"] = (every, {}, ("abc", 5, None, _Opaque(), {"nope": 1.0}, {"force": 0.0},
@@ -731,6 +734,8 @@ def inert_combinations() -> list[tuple[str, dict[str, Any], str]]:
             if actuator != "semi_active":
                 out.append((vehicle, {"actuator": actuator, "damping_range": (100.0, 900.0)},
                             "damping_range"))  # fmt: skip
+                out.append((vehicle, {"actuator": actuator, "damper_command": "force"},
+                            "damper_command"))  # fmt: skip
         out.append((vehicle, {"bump_stop_stiffness": 1e5}, "bump_stop_stiffness"))
         if tracks != 2:
             out.append((vehicle, {"track_coherence": 0.0}, "track_coherence"))

@@ -41,6 +41,7 @@ from gym_suspension.vehicles.semi_active import (
     DAMPER_FIELDS,
     DEFAULT_DAMPING_RANGE,
     SemiActiveDamper,
+    check_damper_command,
     check_damping_range,
     semi_active_vehicle,
 )
@@ -93,12 +94,16 @@ class VehicleConfig(EnvConfig):
     description is the vehicle with that passive damping set to zero), force
     ``-c (v_body - v_wheel)`` computed from the state at the start of the step and held
     over it, ``c`` in ``damping_range = (c_min, c_max)`` (N s/m, default
-    :data:`~gym_suspension.vehicles.semi_active.DEFAULT_DAMPING_RANGE`, (300, 5000)); the
-    action maps affinely to ``c`` (-1: c_min, 1: c_max), ``max_force`` also bounds the
-    force. ``damping_range`` with another actuator is an error, as is ``param_ranges``
-    drawing the passive damping the dampers replace. The state observation keeps the units
-    of the passive vehicle (its RMS with the nominal dampers), so zero tyre damping is
-    allowed: the model without the passive dampers is then undamped, the dampers close it.
+    :data:`~gym_suspension.vehicles.semi_active.DEFAULT_DAMPING_RANGE`, (300, 5000));
+    ``max_force`` also bounds the force. ``damper_command`` says what the action sets:
+    "damping" (default) maps it affinely to ``c`` (-1: c_min, 1: c_max); "force" reads it
+    as a force demand ``a max_force`` and sets ``c = clip(-a max_force / v, c_min, c_max)``,
+    the damping of the dissipative force closest to it (docs/semi_active.md).
+    ``damping_range`` or ``damper_command`` with another actuator is an error, as is
+    ``param_ranges`` drawing the passive damping the dampers replace. The state
+    observation keeps the units of the passive vehicle (its RMS with the nominal dampers),
+    so zero tyre damping is allowed: the model without the passive dampers is then
+    undamped, the dampers close it.
 
     Nonlinear elements (off by default; see docs/nonlinear.md): ``bump_stops=True`` adds a
     stop spring at every station beyond ``rattle_space``, ``bump_stop_stiffness`` N/m (one
@@ -116,6 +121,7 @@ class VehicleConfig(EnvConfig):
     actuator: str = "ideal"
     actuator_time_constant: float | None = None
     damping_range: Any = None
+    damper_command: Any = None
     bump_stops: bool = False
     bump_stop_stiffness: Any = None
     tire_contact: str = "bilateral"
@@ -205,11 +211,13 @@ class VehicleConfig(EnvConfig):
     def _check_actuator(self) -> None:
         if not isinstance(self.actuator, str) or self.actuator not in ACTUATOR_MODELS:
             raise ValueError(f"actuator must be one of {ACTUATOR_MODELS}, got {self.actuator!r}")
-        if self.actuator != "semi_active" and self.damping_range is not None:
-            raise ValueError(
-                "damping_range is an option of actuator='semi_active'; got "
-                f"damping_range={self.damping_range!r} with actuator={self.actuator!r}"
-            )
+        if self.actuator != "semi_active":
+            for name in ("damping_range", "damper_command"):
+                if getattr(self, name) is not None:
+                    raise ValueError(
+                        f"{name} is an option of actuator='semi_active'; got "
+                        f"{name}={getattr(self, name)!r} with actuator={self.actuator!r}"
+                    )
         tau = self.actuator_time_constant
         if self.actuator == "semi_active":
             if tau is not None:
@@ -220,6 +228,9 @@ class VehicleConfig(EnvConfig):
             given = self.damping_range
             pair = DEFAULT_DAMPING_RANGE if given is None else check_damping_range(given)
             object.__setattr__(self, "damping_range", pair)
+            command = self.damper_command
+            command = "damping" if command is None else check_damper_command(command)
+            object.__setattr__(self, "damper_command", command)
             return
         if self.actuator == "ideal":
             if tau is not None:
@@ -323,7 +334,7 @@ class VehicleConfig(EnvConfig):
         passive = semi_active_vehicle(self.vehicle, self.params)[1]
         c_min, c_max = self.damping_range
         return SemiActiveDamper(self.description.actuator_velocity, c_min, c_max,
-                                self.max_forces.copy(), passive)  # fmt: skip
+                                self.max_forces.copy(), passive, self.damper_command)  # fmt: skip
 
     @cached_property
     def passive_model(self) -> VehicleModel:

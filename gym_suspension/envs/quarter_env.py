@@ -55,6 +55,8 @@ def v1_only_options(config: Any) -> list[str]:
         given.append(f"road={config.road!r}")
     if config.cost_weighting != "none":
         given.append(f"cost_weighting={config.cost_weighting!r}")
+    if config.damper_command == "force":
+        given.append(f"damper_command={config.damper_command!r}")
     return given
 
 

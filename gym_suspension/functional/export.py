@@ -139,6 +139,11 @@ def check_ported(config: VehicleConfig) -> int:
             "param_ranges (domain randomisation) is numpy-only: the JAX env runs one "
             f"discrete model; got param_ranges={config.param_ranges!r}"
         )
+    if config.damper_command == "force":
+        raise ValueError(
+            "damper_command='force' is numpy-only: the JAX env's semi-active dampers take "
+            f"the damping command; got damper_command={config.damper_command!r}"
+        )
     if config.road is not None or config.cost_weighting != "none":
         raise ValueError(
             "road scenarios and cost_weighting are numpy-only: the JAX env drives the random "

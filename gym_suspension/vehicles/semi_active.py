@@ -19,8 +19,21 @@ damper's force acts where the actuator's force acted, so it enters as the force 
 of each step and held over the step, as the active force is (a zero-order hold at the
 control rate): within a step the true relative velocity changes while the force does
 not, so the dissipation inequality holds at the sampling instants, where the env reports
-it. The action ``a_i`` in [-1, 1] maps affinely to ``c_i``, ``-1 -> c_min``,
-``1 -> c_max`` (:func:`damping_of_action`).
+it.
+
+What the action commands is the env option ``damper_command`` (:data:`DAMPER_COMMANDS`):
+
+- ``"damping"`` (default): ``a_i`` in [-1, 1] maps affinely to ``c_i``, ``-1 -> c_min``,
+  ``1 -> c_max`` (:func:`damping_of_action`).
+- ``"force"``: ``a_i`` is a force demand ``a_i max_force_i`` and the damper realises the
+  dissipative force closest to it, ``c_i = clip(-a_i max_force_i / v_i, c_min, c_max)``
+  (``c_min`` where ``v_i = 0``; :func:`damping_of_force_demand`), the rule of the clipped
+  laws (continuous skyhook, clipped LQR). Every force the damper can apply,
+  ``clip(-c v, -max_force, max_force)`` for some ``c`` in range, is the one of some action
+  (:func:`action_of_damping`), so this command reaches what ``"damping"`` reaches; but a
+  policy linear in the state is now a linear force law, where under ``"damping"`` it is a
+  damping odd in the state, to which the road's sign symmetry leaves no first-order gain
+  (docs/semi_active.md).
 
 :func:`semi_active_forces` is the one place the force is computed; the single env and the
 vector env both call it, on a trailing axis of B vehicles.
@@ -52,6 +65,9 @@ DAMPER_FIELDS: dict[str, tuple[str, ...]] = {
     "tracked": ("bs",),
 }
 """The parameter fields of each vehicle holding its stations' passive suspension damping."""
+
+DAMPER_COMMANDS = ("damping", "force")
+"""The ``damper_command`` options: what a semi-active env's action sets (module docstring)."""
 
 _RESIDUAL_TOL = 1e-9  # relative: the passive damping must be a damper across each station
 
@@ -95,6 +111,13 @@ def check_damping_range(value: object) -> tuple[float, float]:
     return c_min, c_max
 
 
+def check_damper_command(value: object) -> str:
+    """``value`` if it is one of :data:`DAMPER_COMMANDS`, else a ValueError naming it."""
+    if not isinstance(value, str) or value not in DAMPER_COMMANDS:
+        raise ValueError(f"damper_command must be one of {DAMPER_COMMANDS}, got {value!r}")
+    return value
+
+
 @dataclass(frozen=True, eq=False)
 class SemiActiveDamper:
     """The semi-active dampers of a vehicle: what :func:`semi_active_forces` needs.
@@ -109,6 +132,8 @@ class SemiActiveDamper:
         Force limit of each damper, N.
     passive_damping : (m,) ndarray
         The passive damping each damper replaces, N s/m (the vehicle's nominal ``bs``).
+    command : str
+        What the action sets, one of :data:`DAMPER_COMMANDS` (the env's ``damper_command``).
     """
 
     velocity: FloatArray
@@ -116,6 +141,7 @@ class SemiActiveDamper:
     c_max: float
     max_forces: FloatArray
     passive_damping: FloatArray
+    command: str = "damping"
 
 
 def damping_of_action(damper: SemiActiveDamper, actions: npt.ArrayLike) -> FloatArray:
@@ -124,10 +150,47 @@ def damping_of_action(damper: SemiActiveDamper, actions: npt.ArrayLike) -> Float
     return damper.c_min + 0.5 * (a + 1.0) * (damper.c_max - damper.c_min)
 
 
-def action_of_damping(damper: SemiActiveDamper, damping: npt.ArrayLike) -> FloatArray:
-    """The action of damping ``c`` (clipped to the range), inverse of :func:`damping_of_action`."""
-    span = damper.c_max - damper.c_min
+def damping_of_force_demand(
+    damper: SemiActiveDamper, actions: npt.ArrayLike, velocity: npt.ArrayLike
+) -> FloatArray:
+    """``c = clip(-clip(a, -1, 1) max_force / v, c_min, c_max)`` (``c_min`` where ``v = 0``).
+
+    The damping whose force ``-c v`` is closest to the demand ``a max_force``; ``actions``
+    and ``velocity`` (m/s) are (m, B), and so is the result, N s/m.
+    """
+    a = np.minimum(np.maximum(np.asarray(actions, dtype=float), -1.0), 1.0)
+    v = np.asarray(velocity, dtype=float)
+    demand = a * damper.max_forces[:, None]
+    ratio = np.divide(-demand, v, out=np.full(demand.shape, damper.c_min), where=v != 0.0)
+    return np.minimum(np.maximum(ratio, damper.c_min), damper.c_max)
+
+
+def damping_of_command(
+    damper: SemiActiveDamper, actions: npt.ArrayLike, velocity: npt.ArrayLike
+) -> FloatArray:
+    """The damping (m, B) that the actions (m, B) set under ``damper.command``, N s/m."""
+    if damper.command == "force":
+        return damping_of_force_demand(damper, actions, velocity)
+    return damping_of_action(damper, actions)
+
+
+def action_of_damping(
+    damper: SemiActiveDamper, damping: npt.ArrayLike, velocity: npt.ArrayLike | None = None
+) -> FloatArray:
+    """The action that sets damping ``c`` (clipped to the range) under ``damper.command``.
+
+    ``"damping"``: the inverse of :func:`damping_of_action`. ``"force"``: the demand of the
+    force ``-c v``, ``clip(-c v / max_force, -1, 1)``, which needs the relative velocity
+    ``velocity`` (m/s, broadcast with ``damping``, the stations on the trailing axis); where
+    ``|c v| > max_force`` it realises the same clipped force as ``c``.
+    """
     c = np.clip(np.asarray(damping, dtype=float), damper.c_min, damper.c_max)
+    if damper.command == "force":
+        if velocity is None:
+            raise ValueError("damper_command='force': action_of_damping needs the velocity")
+        force = -c * np.asarray(velocity, dtype=float)
+        return np.clip(force / damper.max_forces, -1.0, 1.0)
+    span = damper.c_max - damper.c_min
     if span == 0.0:
         return np.zeros_like(c)
     return np.clip(2.0 * (c - damper.c_min) / span - 1.0, -1.0, 1.0)
@@ -142,7 +205,7 @@ def semi_active_forces(
     ----------
     damper : SemiActiveDamper
     actions : (m, B) array_like
-        Actions in [-1, 1] (clipped), one per damper.
+        Actions in [-1, 1] (clipped), one per damper, read as ``damper.command`` says.
     states : (n, B) array_like
         The vehicles' states at the start of the step.
 
@@ -153,8 +216,8 @@ def semi_active_forces(
     forces : (m, B) ndarray
         ``clip(-c v, -max_force, max_force)``, N, held over the step; ``f v <= 0``.
     """
-    c = damping_of_action(damper, actions)
     v = damper.velocity @ np.asarray(states, dtype=float)
+    c = damping_of_command(damper, actions, v)
     limit = damper.max_forces[:, None]
     return c, np.minimum(np.maximum(-c * v, -limit), limit)
 
@@ -250,12 +313,16 @@ def semi_active_vehicle(vehicle: str, params: Any) -> tuple[LinearVehicle, Float
 
 
 __all__ = [
+    "DAMPER_COMMANDS",
     "DAMPER_FIELDS",
     "DEFAULT_DAMPING_RANGE",
     "SemiActiveDamper",
     "action_of_damping",
+    "check_damper_command",
     "check_damping_range",
     "damping_of_action",
+    "damping_of_command",
+    "damping_of_force_demand",
     "semi_active_forces",
     "semi_active_vehicle",
 ]
