@@ -73,36 +73,61 @@ def test_the_jax_env_refuses_the_force_command():
 
 
 def test_the_force_command_realises_the_closest_dissipative_force():
-    """c = clip(-a M / v): the projection of the demand a M on the damper's forces."""
+    """c = clip(b - a M / v): the projection of the demand -b v + a M on the damper's forces."""
     d = Q(**FORCE, max_force=1500.0, **SHORT).config.damper
+    b = d.passive_damping[0]
     rng = np.random.default_rng(0)
     a = rng.uniform(-1.5, 1.5, (1, 400))
     v = rng.normal(0.0, 0.3, (1, 400))
     v[0, :5] = 0.0
     c = damping_of_force_demand(d, a, v)
     np.testing.assert_array_equal(c, damping_of_command(d, a, v))
-    np.testing.assert_allclose(c, closest_damping(d, np.clip(a, -1, 1) * 1500.0, v), rtol=1e-15)
+    demand = -b * v + np.clip(a, -1, 1) * 1500.0
+    moving = v != 0.0
+    np.testing.assert_allclose(c[moving], closest_damping(d, demand, v)[moving], rtol=1e-14)
     assert np.all((c >= 300.0) & (c <= 5000.0))
-    np.testing.assert_array_equal(c[0, :5], 300.0)  # v = 0: every c gives the force 0
+    np.testing.assert_array_equal(c[0, :5], b)  # v = 0: every c gives the force 0
     # bounds: an action beyond [-1, 1] is the one at the bound
     np.testing.assert_array_equal(damping_of_force_demand(d, 3 * np.sign(a), v),
                                   damping_of_force_demand(d, np.sign(a), v))  # fmt: skip
-    # inside the segment the demand is met exactly
-    inside = (c > 300.0) & (c < 5000.0)
+    # inside the damping range the demand is met exactly
+    inside = (c > 300.0) & (c < 5000.0) & moving
     assert inside.sum() > 50
-    np.testing.assert_allclose((-c * v)[inside], np.clip(a, -1, 1)[inside] * 1500.0, rtol=1e-12)
+    np.testing.assert_allclose((-c * v)[inside], demand[inside], rtol=1e-12)
+
+
+def test_action_zero_is_the_passive_damper():
+    env = Q(**FORCE, **SHORT)
+    d = env.config.damper
+    v = np.array([[-0.3, -1e-6, 0.0, 1e-6, 0.2]])
+    np.testing.assert_array_equal(damping_of_force_demand(d, np.zeros_like(v), v), 1095.0)
+    passive = Q(**SEMI, **SHORT)
+    passive_action = action_of_damping(passive.config.damper, 1095.0)
+    assert passive_action == pytest.approx(-0.6617, abs=1e-4)  # of the affine map
+    env.reset(seed=0)
+    passive.reset(seed=0)
+    for _ in range(30):
+        obs, r, *_, info = env.step(np.zeros(1))
+        obs2, r2, *_, info2 = passive.step(passive_action)
+        np.testing.assert_allclose(info["damping"], 1095.0, rtol=1e-15)
+        np.testing.assert_allclose(obs, obs2, rtol=1e-5, atol=1e-6)
 
 
 def test_action_of_damping_reaches_every_force_of_the_damper():
-    """Under the force command the action of c realises c's own (clipped) force."""
+    """Under the force command the action of c realises c's own (clipped) force while
+    |v| <= M / (b - c_min); faster, the softest damping reached is b - M / |v|."""
     d = Q(**FORCE, max_force=1000.0, **SHORT).config.damper
+    b, limit = 1095.0, 1000.0 / (1095.0 - 300.0)
     c = np.linspace(300.0, 5000.0, 9)[None, :] * np.ones((5, 1))
-    v = np.array([-0.5, -0.01, 0.02, 0.1, 0.9])[:, None] * np.ones((1, 9))
+    v = np.array([-0.99, -0.01, 0.02, 0.1, 0.99])[:, None] * limit * np.ones((1, 9))
     a = action_of_damping(d, c.ravel(), v.ravel())
     assert np.all(np.abs(a) <= 1.0)
     realised = damping_of_force_demand(d, a[None], v.ravel()[None])[0]
     force = np.clip(-realised * v.ravel(), -1000.0, 1000.0)
     np.testing.assert_allclose(force, np.clip(-c * v, -1000.0, 1000.0).ravel(), rtol=1e-12)
+    fast = np.array([[2.0 * limit]])
+    softest = damping_of_force_demand(d, action_of_damping(d, 300.0, fast[0]), fast)
+    assert softest[0, 0] == pytest.approx(b - 1000.0 / fast[0, 0], rel=1e-12)
     with pytest.raises(ValueError, match="needs the velocity"):
         action_of_damping(d, 1000.0)
 
@@ -116,7 +141,8 @@ def test_the_step_applies_the_force_command_from_the_state():
         x = u.state
         v = x[2] - x[3]  # relative velocity across the damper, body minus wheel
         a = rng.uniform(-1.2, 1.2, 1)
-        c = 300.0 if v == 0.0 else np.clip(-np.clip(a[0], -1, 1) * 1200.0 / v, 300.0, 5000.0)
+        extra = 0.0 if v == 0.0 else np.clip(a[0], -1, 1) * 1200.0 / v
+        c = np.clip(1095.0 - extra, 300.0, 5000.0)
         _, _, _, _, info = env.step(a)
         assert info["damping"][0] == pytest.approx(c, rel=1e-14)
         assert info["force"][0] == pytest.approx(np.clip(-c * v, -1200, 1200), rel=1e-12, abs=1e-9)

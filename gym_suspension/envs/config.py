@@ -97,8 +97,9 @@ class VehicleConfig(EnvConfig):
     :data:`~gym_suspension.vehicles.semi_active.DEFAULT_DAMPING_RANGE`, (300, 5000));
     ``max_force`` also bounds the force. ``damper_command`` says what the action sets:
     "damping" (default) maps it affinely to ``c`` (-1: c_min, 1: c_max); "force" reads it
-    as a force demand ``a max_force`` and sets ``c = clip(-a max_force / v, c_min, c_max)``,
-    the damping of the dissipative force closest to it (docs/semi_active.md).
+    as a force demand ``a max_force`` added to the passive damper's force ``-b v`` and sets
+    ``c = clip(b - a max_force / v, c_min, c_max)``, the damping of the dissipative force
+    closest to the demand (action 0: the passive damper; docs/semi_active.md).
     ``damping_range`` or ``damper_command`` with another actuator is an error, as is
     ``param_ranges`` drawing the passive damping the dampers replace. The state
     observation keeps the units of the passive vehicle (its RMS with the nominal dampers),

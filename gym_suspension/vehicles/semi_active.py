@@ -25,15 +25,19 @@ What the action commands is the env option ``damper_command`` (:data:`DAMPER_COM
 
 - ``"damping"`` (default): ``a_i`` in [-1, 1] maps affinely to ``c_i``, ``-1 -> c_min``,
   ``1 -> c_max`` (:func:`damping_of_action`).
-- ``"force"``: ``a_i`` is a force demand ``a_i max_force_i`` and the damper realises the
-  dissipative force closest to it, ``c_i = clip(-a_i max_force_i / v_i, c_min, c_max)``
-  (``c_min`` where ``v_i = 0``; :func:`damping_of_force_demand`), the rule of the clipped
-  laws (continuous skyhook, clipped LQR). Every force the damper can apply,
-  ``clip(-c v, -max_force, max_force)`` for some ``c`` in range, is the one of some action
-  (:func:`action_of_damping`), so this command reaches what ``"damping"`` reaches; but a
-  policy linear in the state is now a linear force law, where under ``"damping"`` it is a
-  damping odd in the state, to which the road's sign symmetry leaves no first-order gain
-  (docs/semi_active.md).
+- ``"force"``: ``a_i`` is a force demand added to the passive damper's force,
+  ``f_i = -b_i v_i + a_i max_force_i`` (``b_i`` the passive damping replaced), and the
+  damper realises the dissipative force closest to it,
+  ``c_i = clip(b_i - a_i max_force_i / v_i, c_min, c_max)`` (``clip(b_i)`` where
+  ``v_i = 0``, where every ``c`` gives the force 0; :func:`damping_of_force_demand`), the
+  rule of the clipped laws (continuous skyhook, clipped LQR). Action 0 is the passive
+  damper. A policy linear in the state is a linear force law, where under ``"damping"``
+  it is a damping odd in the state, to which the road's sign symmetry leaves no
+  first-order gain (docs/semi_active.md). Every force the damper can apply,
+  ``clip(-c v, -max_force, max_force)`` for ``c`` in range, is the one of some action
+  (:func:`action_of_damping`) while ``|v_i| <= max_force_i / (b_i - c_min)`` (2.5 m/s for
+  the quarter car's defaults); faster, the softest damping reached is
+  ``b_i - max_force_i / |v_i|``.
 
 :func:`semi_active_forces` is the one place the force is computed; the single env and the
 vector env both call it, on a trailing axis of B vehicles.
@@ -153,15 +157,17 @@ def damping_of_action(damper: SemiActiveDamper, actions: npt.ArrayLike) -> Float
 def damping_of_force_demand(
     damper: SemiActiveDamper, actions: npt.ArrayLike, velocity: npt.ArrayLike
 ) -> FloatArray:
-    """``c = clip(-clip(a, -1, 1) max_force / v, c_min, c_max)`` (``c_min`` where ``v = 0``).
+    """``c = clip(b - clip(a, -1, 1) max_force / v, c_min, c_max)`` (``clip(b)`` at ``v = 0``).
 
-    The damping whose force ``-c v`` is closest to the demand ``a max_force``; ``actions``
-    and ``velocity`` (m/s) are (m, B), and so is the result, N s/m.
+    The damping whose force ``-c v`` is closest to the demand ``-b v + a max_force``, ``b``
+    the passive damping; ``actions`` and ``velocity`` (m/s) are (m, B), and so is the
+    result, N s/m.
     """
     a = np.minimum(np.maximum(np.asarray(actions, dtype=float), -1.0), 1.0)
     v = np.asarray(velocity, dtype=float)
-    demand = a * damper.max_forces[:, None]
-    ratio = np.divide(-demand, v, out=np.full(demand.shape, damper.c_min), where=v != 0.0)
+    extra = a * damper.max_forces[:, None]
+    b = np.broadcast_to(damper.passive_damping[:, None], extra.shape)
+    ratio = np.divide(-extra, v, out=np.zeros(extra.shape), where=v != 0.0) + b
     return np.minimum(np.maximum(ratio, damper.c_min), damper.c_max)
 
 
@@ -180,16 +186,17 @@ def action_of_damping(
     """The action that sets damping ``c`` (clipped to the range) under ``damper.command``.
 
     ``"damping"``: the inverse of :func:`damping_of_action`. ``"force"``: the demand of the
-    force ``-c v``, ``clip(-c v / max_force, -1, 1)``, which needs the relative velocity
-    ``velocity`` (m/s, broadcast with ``damping``, the stations on the trailing axis); where
-    ``|c v| > max_force`` it realises the same clipped force as ``c``.
+    force ``-c v`` over the passive damper's, ``clip((b - c) v / max_force, -1, 1)``, which
+    needs the relative velocity ``velocity`` (m/s, broadcast with ``damping``, the stations
+    on the trailing axis); where the clip binds it realises the same clipped force as
+    ``c`` (up to the bound on ``|v|`` of the module docstring).
     """
     c = np.clip(np.asarray(damping, dtype=float), damper.c_min, damper.c_max)
     if damper.command == "force":
         if velocity is None:
             raise ValueError("damper_command='force': action_of_damping needs the velocity")
-        force = -c * np.asarray(velocity, dtype=float)
-        return np.clip(force / damper.max_forces, -1.0, 1.0)
+        extra = (damper.passive_damping - c) * np.asarray(velocity, dtype=float)
+        return np.clip(extra / damper.max_forces, -1.0, 1.0)
     span = damper.c_max - damper.c_min
     if span == 0.0:
         return np.zeros_like(c)
