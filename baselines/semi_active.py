@@ -229,7 +229,8 @@ def active_twin_kwargs(vehicle: str, env_kwargs: dict[str, Any]) -> dict[str, An
     """
     from gym_suspension.vehicles.registry import vehicle_spec
 
-    kwargs = {k: v for k, v in env_kwargs.items() if k != "damping_range"}
+    semi_active_only = ("damping_range", "damper_command")
+    kwargs = {k: v for k, v in env_kwargs.items() if k not in semi_active_only}
     params = kwargs.get("params") or vehicle_spec(vehicle).params()
     kwargs.update(actuator="ideal", params=semi_active_vehicle(vehicle, params)[0].params)
     return kwargs

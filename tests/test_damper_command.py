@@ -235,3 +235,13 @@ def test_the_default_command_is_the_old_affine_map_bit_for_bit():
         np.testing.assert_array_equal(obs, obs2)
         assert r == r2
         np.testing.assert_array_equal(info["damping"], 300.0 + (np.clip(a, -1, 1) + 1) * 2350.0)
+
+
+def test_the_active_twin_drops_the_damper_command():
+    """The evaluation's active references run on the ideal actuator of the same model."""
+    from baselines.semi_active import active_twin_kwargs
+
+    twin = Q(**active_twin_kwargs("quarter", {**FORCE, **SHORT}))
+    assert twin.config.actuator == "ideal"
+    assert twin.config.damper_command is None
+    np.testing.assert_array_equal(twin.model.Ad, Q(**FORCE, **SHORT).model.Ad)

@@ -16,10 +16,15 @@ holds the forces for ``dt`` and integrates the road exactly (see docs/vehicles.m
 
 ``Box(-1, 1, (m,), float32)``: one entry per actuator, times ``max_force`` (N) of that
 actuator; out-of-range entries are clipped, NaN/inf or wrongly shaped actions raise.
-With ``actuator="semi_active"`` each entry sets a damper's coefficient instead,
-``c = c_min + (a + 1) / 2 (c_max - c_min)``, and the force is ``-c`` times the relative
-velocity across the station at the start of the step (clipped to ``max_force``), held over
-the step; ``info["damping"]`` holds ``c`` (see :mod:`gym_suspension.vehicles.semi_active`).
+With ``actuator="semi_active"`` each entry sets a damper's coefficient instead, and the
+force is ``-c`` times the relative velocity ``v`` across the station at the start of the
+step (clipped to ``max_force``), held over the step; ``info["damping"]`` holds ``c`` (see
+:mod:`gym_suspension.vehicles.semi_active` and docs/semi_active.md). ``damper_command``
+says how: ``"damping"`` (default) ``c = c_min + (a + 1) / 2 (c_max - c_min)``;
+``"force"`` ``c = clip(b - a max_force / v, c_min, c_max)``, the damping of the
+dissipative force closest to the demand ``-b v + a max_force`` (``b`` the passive damping
+replaced: action 0 is the passive damper), the posing under which a policy linear in the
+state is a force law that can learn to switch the damper.
 
 ## Observation Space
 
@@ -460,7 +465,9 @@ class QuarterCarEnv(VehicleEnv):
     * v1: the quarter car as one vehicle of the family, with every vehicle's surface: forces
       and the road under the contacts as arrays in ``info``, ``TrackRoads`` roads, the
       family's renderer; every option of the family (``actuator``, ``bump_stops``,
-      ``param_ranges`` applied per car in the vector env, ...).
+      ``param_ranges`` applied per car in the vector env, ...). Later, same id: the
+      ``damper_command`` option of ``actuator="semi_active"`` (default ``"damping"``, the
+      behaviour before it, unchanged bit for bit; ``"force"``, the force demand).
     * v0: :class:`gym_suspension.envs.quarter_env.QuarterCarEnv` (float ``force``,
       ``road_height`` and ``road_velocity``, ``RoadProfile`` roads), kept unchanged.
     """
@@ -480,7 +487,8 @@ class HalfCarEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Later, same id: the ``damper_command`` option of
+      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "half"
@@ -499,7 +507,8 @@ class FullCarEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Later, same id: the ``damper_command`` option of
+      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "full"
@@ -518,7 +527,8 @@ class TrackedVehicleEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Later, same id: the ``damper_command`` option of
+      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "tracked"
