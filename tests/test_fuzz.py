@@ -306,6 +306,7 @@ def test_lag_info_reports_the_applied_force_and_the_command(
     vehicle, kw = config
     kw = {**kw, "actuator": "lag"}
     kw.pop("damping_range", None)
+    kw.pop("damper_command", None)
     env = make_single(vehicle, kw)
     env.reset(seed=seed)
     u = env.unwrapped
