@@ -1,8 +1,10 @@
 """Ride-comfort and road-holding metrics for quarter-car simulations.
 
-Comfort follows ISO 2631-1:1997 (whole-body vibration): the vertical
-frequency weighting Wk, the weighted RMS acceleration and the vibration dose
-value. Road holding is the dynamic tyre load relative to the static load.
+Comfort follows ISO 2631-1:1997 (whole-body vibration): the frequency weightings
+Wk (vertical), Wd (horizontal) and We (rotational) of Annex A, the weighted RMS
+acceleration, the vibration dose value, the vibration total value of several axes
+(clause 6.5, with the comfort factors of clause 8.2) and the comfort reactions of
+Annex C. Road holding is the dynamic tyre load relative to the static load.
 
 Signal functions take a 1-D record or a 2-D batch with time on the last axis
 and reduce over that axis: a float for 1-D input, one value per row for 2-D.
@@ -37,6 +39,34 @@ WK_PARAMETERS: Mapping[str, float] = MappingProxyType(
         "Q6": 0.91,
         "K": 1.0,
     }
+)
+
+
+#: Wd (x- and y-axis, horizontal) parameters of ISO 2631-1:1997 Table A.1: no upward
+#: step (f5 = f6 = infinity), the a-v transition at 2 Hz.
+WD_PARAMETERS: Mapping[str, float] = MappingProxyType(
+    {
+        "f1": 0.4,
+        "f2": 100.0,
+        "Q1": 1.0 / np.sqrt(2.0),
+        "f3": 2.0,
+        "f4": 2.0,
+        "Q4": 0.63,
+        "f5": np.inf,
+        "Q5": 1.0,
+        "f6": np.inf,
+        "Q6": 1.0,
+        "K": 1.0,
+    }
+)
+
+#: We (rotational: roll, pitch, yaw) parameters of ISO 2631-1:1997 Table A.1: as Wd with
+#: the a-v transition at 1 Hz.
+WE_PARAMETERS: Mapping[str, float] = MappingProxyType({**WD_PARAMETERS, "f3": 1.0, "f4": 1.0})
+
+#: The weightings by name, for the ``weighting`` argument of the functions below.
+WEIGHTINGS: Mapping[str, Mapping[str, float]] = MappingProxyType(
+    {"Wk": WK_PARAMETERS, "Wd": WD_PARAMETERS, "We": WE_PARAMETERS}
 )
 
 
@@ -83,57 +113,79 @@ def _reduce(values: FloatArray) -> float | FloatArray:
     return float(values) if values.ndim == 0 else values
 
 
-def wk_weighting_complex(frequency_hz: npt.ArrayLike) -> npt.NDArray[np.complex128]:
-    """Complex frequency response H(j 2 pi f) of the ISO 2631-1 Wk weighting.
+def _parameters(weighting: object) -> Mapping[str, float]:
+    if not isinstance(weighting, str) or weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting must be one of {tuple(WEIGHTINGS)}, got {weighting!r}")
+    return WEIGHTINGS[weighting]
+
+
+def _omegas(p: Mapping[str, float]) -> tuple[float, ...]:
+    return tuple(2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6"))
+
+
+def weighting_sections(weighting: str = "Wk") -> list[tuple[FloatArray, FloatArray]]:
+    """The Annex A sections of ``weighting`` (``"Wk"``, ``"Wd"`` or ``"We"``) as
+    ``(numerator, denominator)`` polynomials in s, highest power first.
+
+    In order: Butterworth high-pass (f1, Q1) with the gain K, low-pass (f2, Q2 = Q1),
+    acceleration-velocity transition (f3, f4, Q4) and, when f5 and f6 are finite (Wk), the
+    upward step (f5, Q5, f6, Q6); their product is :func:`weighting_complex`. The step's
+    monic quadratics give it the (f5/f6)^2 floor and unit gain at high frequency; Wd and We
+    have no step (f5 = f6 = infinity in Table A.1), so they have three sections.
+    """
+    p = _parameters(weighting)
+    w1, w2, w3, w4, w5, w6 = _omegas(p)
+    sections = [
+        (np.array([p["K"], 0.0, 0.0]), np.array([1.0, w1 / p["Q1"], w1**2])),
+        (np.array([w2**2]), np.array([1.0, w2 / p["Q1"], w2**2])),
+        (np.array([w4**2 / w3, w4**2]), np.array([1.0, w4 / p["Q4"], w4**2])),
+    ]
+    if np.isfinite(w5) and np.isfinite(w6):
+        sections.append(
+            (np.array([1.0, w5 / p["Q5"], w5**2]), np.array([1.0, w6 / p["Q6"], w6**2]))
+        )
+    return sections
+
+
+def weighting_complex(
+    frequency_hz: npt.ArrayLike, weighting: str = "Wk"
+) -> npt.NDArray[np.complex128]:
+    """Complex frequency response H(j 2 pi f) of an ISO 2631-1 weighting.
 
     Parameters
     ----------
     frequency_hz : array_like
         Finite frequencies >= 0 in Hz, any shape; the result has this shape.
+    weighting : {"Wk", "Wd", "We"}
+        Wk vertical (z), Wd horizontal (x, y), We rotational (roll, pitch, yaw); their
+        Annex A parameters are :data:`WEIGHTINGS`. Default ``"Wk"``.
 
     Notes
     -----
-    Product of the Annex A sections with :data:`WK_PARAMETERS`: Butterworth
-    high-pass (f1) and low-pass (f2), acceleration-velocity transition
-    (f3, f4, Q4) and upward step (f5, Q5, f6, Q6).
+    The product of the sections of :func:`weighting_sections` at s = j 2 pi f.
     """
     f = _as_finite(frequency_hz, "frequency_hz")
     if np.any(f < 0.0):
         raise ValueError(f"frequency_hz must be >= 0, found {f[f < 0.0].flat[0]}")
-    p = WK_PARAMETERS
     s = 2j * np.pi * f
-    w1, w2, w3, w4, w5, w6 = (2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6"))
-    high_pass = s**2 / (s**2 + w1 * s / p["Q1"] + w1**2)
-    low_pass = w2**2 / (s**2 + w2 * s / p["Q1"] + w2**2)
-    transition = (1.0 + s / w3) / (1.0 + s / (p["Q4"] * w4) + (s / w4) ** 2)
-    # Monic quadratics give the step its (f5/f6)^2 floor and unit high-frequency gain.
-    step = (s**2 + w5 * s / p["Q5"] + w5**2) / (s**2 + w6 * s / p["Q6"] + w6**2)
-    return p["K"] * high_pass * low_pass * transition * step
+    response = np.ones_like(s)
+    for num, den in weighting_sections(weighting):
+        response = response * np.polyval(num, s) / np.polyval(den, s)
+    return response
 
 
-def wk_sections() -> list[tuple[FloatArray, FloatArray]]:
-    """The Wk weighting's Annex A sections as ``(numerator, denominator)`` polynomials in s
-    (highest power first): high-pass, low-pass, a-v transition, upward step; their product
-    is :func:`wk_weighting_complex`."""
-    p = WK_PARAMETERS
-    w1, w2, w3, w4, w5, w6 = (2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6"))
-    return [
-        (np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / p["Q1"], w1**2])),
-        (np.array([p["K"] * w2**2]), np.array([1.0, w2 / p["Q1"], w2**2])),
-        (np.array([w4**2 / w3, w4**2]), np.array([1.0, w4 / p["Q4"], w4**2])),
-        (np.array([1.0, w5 / p["Q5"], w5**2]), np.array([1.0, w6 / p["Q6"], w6**2])),
-    ]
-
-
-def wk_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """``(A, B, C, D)`` of the Wk weighting as a linear system (8 states): the sections of
-    :func:`wk_sections` in series, each in controllable canonical form, so that
-    ``dz/dt = A z + B a``, ``a_w = C z + D a`` is the weighted acceleration of ``a``."""
+def weighting_state_space(
+    weighting: str = "Wk",
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(A, B, C, D)`` of an ISO 2631-1 weighting as a linear system: the sections of
+    :func:`weighting_sections` in series, each in controllable canonical form, so that
+    ``dz/dt = A z + B a``, ``a_w = C z + D a`` is the weighted acceleration of ``a``.
+    Wk has 8 states, Wd and We 6."""
     A = np.zeros((0, 0))
     B = np.zeros((0, 1))
     C = np.zeros((1, 0))
     D = np.ones((1, 1))
-    for num, den in wk_sections():
+    for num, den in weighting_sections(weighting):
         a, b, c, d = signal.tf2ss(num, den)
         k = A.shape[0]
         # Series: the section's input is the output so far, C z + D u.
@@ -144,29 +196,89 @@ def wk_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     return A, B, C, D
 
 
+def weighting_magnitude(frequency_hz: npt.ArrayLike, weighting: str = "Wk") -> FloatArray:
+    """Magnitude ``|W(f)|`` (dimensionless) of an ISO 2631-1 weighting; arguments as in
+    :func:`weighting_complex` (a 0-d array for a scalar frequency)."""
+    return np.abs(weighting_complex(frequency_hz, weighting))
+
+
+def wk_weighting_complex(frequency_hz: npt.ArrayLike) -> npt.NDArray[np.complex128]:
+    """Complex response of the vertical weighting Wk (:func:`weighting_complex`, "Wk")."""
+    return weighting_complex(frequency_hz, "Wk")
+
+
+def wk_sections() -> list[tuple[FloatArray, FloatArray]]:
+    """The Wk weighting's four sections (:func:`weighting_sections`, "Wk")."""
+    return weighting_sections("Wk")
+
+
+def wk_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Wk as a linear system of 8 states (:func:`weighting_state_space`, "Wk")."""
+    return weighting_state_space("Wk")
+
+
 def wk_weighting(frequency_hz: npt.ArrayLike) -> FloatArray:
-    """Magnitude ``|Wk(f)|`` (dimensionless) of the ISO 2631-1 Wk weighting.
-
-    `frequency_hz` is as in :func:`wk_weighting_complex`; the result has its
-    shape (a 0-d array for a scalar).
-    """
-    return np.abs(wk_weighting_complex(frequency_hz))
+    """Magnitude ``|Wk(f)|`` (:func:`weighting_magnitude`, "Wk")."""
+    return weighting_magnitude(frequency_hz, "Wk")
 
 
-def weighted_acceleration(acc: npt.ArrayLike, dt: float) -> FloatArray:
-    """Wk-weighted acceleration signal.
+def wd_weighting_complex(frequency_hz: npt.ArrayLike) -> npt.NDArray[np.complex128]:
+    """Complex response of the horizontal weighting Wd (:func:`weighting_complex`, "Wd")."""
+    return weighting_complex(frequency_hz, "Wd")
+
+
+def wd_sections() -> list[tuple[FloatArray, FloatArray]]:
+    """The Wd weighting's three sections (:func:`weighting_sections`, "Wd")."""
+    return weighting_sections("Wd")
+
+
+def wd_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Wd as a linear system of 6 states (:func:`weighting_state_space`, "Wd")."""
+    return weighting_state_space("Wd")
+
+
+def wd_weighting(frequency_hz: npt.ArrayLike) -> FloatArray:
+    """Magnitude ``|Wd(f)|`` (:func:`weighting_magnitude`, "Wd")."""
+    return weighting_magnitude(frequency_hz, "Wd")
+
+
+def we_weighting_complex(frequency_hz: npt.ArrayLike) -> npt.NDArray[np.complex128]:
+    """Complex response of the rotational weighting We (:func:`weighting_complex`, "We")."""
+    return weighting_complex(frequency_hz, "We")
+
+
+def we_sections() -> list[tuple[FloatArray, FloatArray]]:
+    """The We weighting's three sections (:func:`weighting_sections`, "We")."""
+    return weighting_sections("We")
+
+
+def we_state_space() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """We as a linear system of 6 states (:func:`weighting_state_space`, "We")."""
+    return weighting_state_space("We")
+
+
+def we_weighting(frequency_hz: npt.ArrayLike) -> FloatArray:
+    """Magnitude ``|We(f)|`` (:func:`weighting_magnitude`, "We")."""
+    return weighting_magnitude(frequency_hz, "We")
+
+
+def weighted_acceleration(acc: npt.ArrayLike, dt: float, weighting: str = "Wk") -> FloatArray:
+    """Frequency-weighted acceleration signal.
 
     Parameters
     ----------
     acc : array_like
-        Acceleration in m/s^2, 1-D or 2-D with time on the last axis.
+        Acceleration, 1-D or 2-D with time on the last axis: m/s^2 for Wk and Wd, rad/s^2
+        for We (the weighted signal keeps the unit).
     dt : float
         Sample time in s, finite and > 0.
+    weighting : {"Wk", "Wd", "We"}
+        As in :func:`weighting_complex`. Default ``"Wk"``.
 
     Returns
     -------
     numpy.ndarray
-        Weighted acceleration in m/s^2, same shape as `acc`.
+        Weighted acceleration in the unit of `acc`, same shape as `acc`.
 
     Notes
     -----
@@ -175,15 +287,25 @@ def weighted_acceleration(acc: npt.ArrayLike, dt: float) -> FloatArray:
     the weighting's 100 Hz band limit. The FFT treats the record as one
     period of a periodic signal: exact for a record spanning whole periods of
     the excitation (an episode covering exactly one road period), otherwise
-    the record's ends wrap into each other. Wk(0) = 0 removes the mean.
+    the record's ends wrap into each other. W(0) = 0 removes the mean.
     """
     a = _as_signal(acc, "acc")
     step = _as_scalar(dt, "dt", positive=True)
     n = a.shape[-1]
-    response = wk_weighting_complex(np.fft.rfftfreq(n, d=step))
+    response = weighting_complex(np.fft.rfftfreq(n, d=step), weighting)
     # irfft keeps only the real part of an even-length Nyquist bin, which is
     # exactly what sampling a weighted sinusoid at Nyquist would give.
     return np.fft.irfft(np.fft.rfft(a, axis=-1) * response, n=n, axis=-1)
+
+
+def wd_weighted_acceleration(acc: npt.ArrayLike, dt: float) -> FloatArray:
+    """Wd-weighted horizontal acceleration in m/s^2 (:func:`weighted_acceleration`, "Wd")."""
+    return weighted_acceleration(acc, dt, "Wd")
+
+
+def we_weighted_acceleration(acc: npt.ArrayLike, dt: float) -> FloatArray:
+    """We-weighted angular acceleration in rad/s^2 (:func:`weighted_acceleration`, "We")."""
+    return weighted_acceleration(acc, dt, "We")
 
 
 def rms(x: npt.ArrayLike) -> float | FloatArray:
@@ -192,42 +314,49 @@ def rms(x: npt.ArrayLike) -> float | FloatArray:
     return _reduce(np.sqrt(np.mean(arr**2, axis=-1)))
 
 
-def weighted_rms(acc: npt.ArrayLike, dt: float) -> float | FloatArray:
-    """Wk-weighted RMS acceleration a_w in m/s^2 (ISO 2631-1 basic method).
+def weighted_rms(acc: npt.ArrayLike, dt: float, weighting: str = "Wk") -> float | FloatArray:
+    """Weighted RMS acceleration a_w (ISO 2631-1 basic method), in the unit of `acc`.
 
-    `acc` and `dt` are as in :func:`weighted_acceleration`.
+    `acc`, `dt` and `weighting` are as in :func:`weighted_acceleration`.
     """
-    return rms(weighted_acceleration(acc, dt))
+    return rms(weighted_acceleration(acc, dt, weighting))
 
 
-def vdv(acc: npt.ArrayLike, dt: float, weighted: bool = True) -> float | FloatArray:
-    """Vibration dose value (integral of a^4 dt)^(1/4) in m/s^1.75, per record.
+def vdv(
+    acc: npt.ArrayLike, dt: float, weighted: bool = True, weighting: str = "Wk"
+) -> float | FloatArray:
+    """Vibration dose value (integral of a^4 dt)^(1/4) in m/s^1.75 (rad/s^1.75 for We),
+    per record.
 
     Parameters
     ----------
     acc, dt
         As in :func:`weighted_acceleration`.
     weighted : bool, optional
-        Apply Wk first, as ISO 2631-1 defines VDV. Default True.
+        Apply the weighting first, as ISO 2631-1 defines VDV. Default True.
+    weighting : {"Wk", "Wd", "We"}
+        The weighting applied when `weighted`. Default ``"Wk"``.
 
     Notes
     -----
     The integral is the rectangle sum over the N samples, so the record lasts
     N * dt, consistent with the periodic view of :func:`weighted_acceleration`.
     """
-    a = weighted_acceleration(acc, dt) if weighted else _as_signal(acc, "acc")
+    a = weighted_acceleration(acc, dt, weighting) if weighted else _as_signal(acc, "acc")
     step = _as_scalar(dt, "dt", positive=True)
     return _reduce((np.sum(a**4, axis=-1) * step) ** 0.25)
 
 
-def crest_factor(acc: npt.ArrayLike, dt: float, weighted: bool = True) -> float | FloatArray:
+def crest_factor(
+    acc: npt.ArrayLike, dt: float, weighted: bool = True, weighting: str = "Wk"
+) -> float | FloatArray:
     """Peak absolute value divided by RMS, per record.
 
-    `acc`, `dt` and `weighted` are as in :func:`vdv`; ISO 2631-1 uses the
+    `acc`, `dt`, `weighted` and `weighting` are as in :func:`vdv`; ISO 2631-1 uses the
     weighted crest factor to judge whether the RMS method suffices. A record
     with zero RMS has no crest factor and gives NaN.
     """
-    a = weighted_acceleration(acc, dt) if weighted else _as_signal(acc, "acc")
+    a = weighted_acceleration(acc, dt, weighting) if weighted else _as_signal(acc, "acc")
     _as_scalar(dt, "dt", positive=True)
     peak = np.max(np.abs(a), axis=-1)
     root = np.sqrt(np.mean(a**2, axis=-1))
@@ -331,3 +460,95 @@ def acceleration_psd(
     else:
         seg = int(nperseg)
     return signal.welch(a, fs=1.0 / step, window="hann", nperseg=seg, detrend="constant")
+
+
+#: ISO 2631-1:1997 Annex C (C.2.3): the likely reactions of passengers of public transport
+#: to an overall weighted acceleration, as ``(name, low, high)`` in m/s^2. The bands
+#: overlap as the standard prints them; see :func:`comfort_reaction`.
+COMFORT_BANDS: tuple[tuple[str, float, float], ...] = (
+    ("not uncomfortable", 0.0, 0.315),
+    ("a little uncomfortable", 0.315, 0.63),
+    ("fairly uncomfortable", 0.5, 1.0),
+    ("uncomfortable", 0.8, 1.6),
+    ("very uncomfortable", 1.25, 2.5),
+    ("extremely uncomfortable", 2.0, np.inf),
+)
+
+#: ISO 2631-1:1997 clause 8.2.2.1 (comfort, seated person, seat surface): the multiplying
+#: factors k of the vibration total value. Translational x, y, z (Wd, Wd, Wk) are
+#: dimensionless; rotational roll (about x), pitch (about y) and yaw (about z), weighted by
+#: We, are in m/rad, so that k a_w of an angular acceleration in rad/s^2 is in m/s^2.
+SEAT_COMFORT_FACTORS: Mapping[str, float] = MappingProxyType(
+    {"x": 1.0, "y": 1.0, "z": 1.0, "roll": 0.63, "pitch": 0.40, "yaw": 0.20}
+)
+
+
+def comfort_reaction(a_w: float) -> tuple[str, ...]:
+    """The ISO 2631-1 Annex C comfort reaction(s) to an overall weighted acceleration.
+
+    Parameters
+    ----------
+    a_w : float
+        Overall weighted RMS acceleration in m/s^2 (e.g. :func:`vibration_total_value`),
+        finite and >= 0.
+
+    Returns
+    -------
+    tuple of str
+        Every band of :data:`COMFORT_BANDS` that holds `a_w`, from the mildest: one name,
+        or two where the standard's bands overlap (0.5-0.63, 0.8-1, 1.25-1.6, 2-2.5 m/s^2).
+
+    Notes
+    -----
+    The bands are read as the standard words them: "less than 0.315" is open above,
+    "greater than 2" open below, and each "a to b" band is closed at both ends. So 0.315
+    is "a little uncomfortable" only, 0.63 both "a little" and "fairly uncomfortable",
+    2.0 "very uncomfortable" only and 2.5 both "very" and "extremely uncomfortable".
+    """
+    value = _as_scalar(a_w, "a_w", positive=False)
+    last = len(COMFORT_BANDS) - 1
+    names = []
+    for i, (name, low, high) in enumerate(COMFORT_BANDS):
+        above = value > low if i == last else value >= low
+        below = value < high if i == 0 else value <= high
+        if above and below:
+            names.append(name)
+    return tuple(names)
+
+
+def vibration_total_value(
+    values: Mapping[str, npt.ArrayLike], factors: Mapping[str, float] = SEAT_COMFORT_FACTORS
+) -> float | FloatArray:
+    """The vibration total value ``a_v = sqrt(sum_i k_i^2 a_wi^2)`` of several axes.
+
+    Parameters
+    ----------
+    values : mapping of str to float or array_like
+        Weighted RMS value of each axis (:func:`weighted_rms`): m/s^2 for ``"x"``, ``"y"``,
+        ``"z"``, rad/s^2 for ``"roll"``, ``"pitch"``, ``"yaw"``; finite and >= 0, scalars
+        or arrays of one shape (one total per element).
+    factors : mapping of str to float, optional
+        The multiplying factor k of each axis. Default :data:`SEAT_COMFORT_FACTORS`,
+        ISO 2631-1:1997 clause 8.2.2.1 for comfort on a seat surface (k = 1 for x, y, z;
+        0.63, 0.40, 0.20 m/rad for roll, pitch, yaw); the standard's clause 7.2.3 (health)
+        takes k = 1.4 for x and y instead.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        a_v in m/s^2 (clause 6.5, equation 9), to compare with :func:`comfort_reaction`.
+    """
+    if not isinstance(values, Mapping) or not values:
+        raise TypeError(f"values must be a non-empty mapping of axis to value, got {values!r}")
+    if not isinstance(factors, Mapping):
+        raise TypeError(f"factors must be a mapping of axis to factor, got {factors!r}")
+    total: FloatArray | float = 0.0
+    for axis, value in values.items():
+        if axis not in factors:
+            raise ValueError(f"values has axis {axis!r}; the factors have {tuple(factors)}")
+        k = _as_scalar(factors[axis], f"factors[{axis!r}]", positive=False)
+        a = _as_finite(value, f"values[{axis!r}]")
+        if np.any(a < 0.0):
+            raise ValueError(f"values[{axis!r}] must be >= 0, found {a[a < 0.0].flat[0]}")
+        total = total + (k * a) ** 2
+    return _reduce(np.sqrt(np.asarray(total)))

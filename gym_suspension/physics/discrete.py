@@ -38,14 +38,14 @@ ComplexArray = npt.NDArray[np.complex128]
 
 
 def output_weights(vehicle: LinearVehicle, weights: CostWeights) -> FloatArray:
-    """Diagonal of ``W`` (p,): each output's weight, by its kind. With Wk-weighted vertical
-    accelerations (``weighted_body_acc``) those take the ``body_acc`` weight and the
-    unweighted ones 0."""
+    """Diagonal of ``W`` (p,): each output's weight, by its kind. An ISO 2631-weighted
+    acceleration (``weighted_body_acc``, ``weighted_pitch_acc``, ``weighted_roll_acc``)
+    takes the weight of its raw kind, and the raw acceleration it weighs then takes 0."""
     kinds = vehicle.output_kinds
-    weighted = "weighted_body_acc" in kinds
+    weighted = {k.removeprefix("weighted_") for k in kinds if k.startswith("weighted_")}
     return np.array([
-        weights.body_acc if kind == "weighted_body_acc"
-        else 0.0 if (weighted and kind == "body_acc") else weights.of_kind(kind)
+        weights.of_kind(kind.removeprefix("weighted_")) if kind.startswith("weighted_")
+        else 0.0 if kind in weighted else weights.of_kind(kind)
         for kind in kinds
     ])  # fmt: skip
 

@@ -33,10 +33,15 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 
-OUTPUT_KINDS = ("body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl", "weighted_body_acc")
+OUTPUT_KINDS = (
+    "body_acc", "pitch_acc", "roll_acc", "susp_defl", "tire_defl",
+    "weighted_body_acc", "weighted_pitch_acc", "weighted_roll_acc",
+)  # fmt: skip
 """What an output measures; the cost weights are given per kind (see CostWeights;
 ``weighted_body_acc``, the Wk-weighted vertical acceleration of
-:mod:`gym_suspension.vehicles.weighting`, takes the ``body_acc`` weight)."""
+:mod:`gym_suspension.vehicles.weighting`, takes the ``body_acc`` weight, and the
+We-weighted ``weighted_pitch_acc`` and ``weighted_roll_acc`` the ``pitch_acc`` and
+``roll_acc`` weights)."""
 
 _UNDAMPED_ALLOWED: ContextVar[bool] = ContextVar("undamped_allowed", default=False)
 
