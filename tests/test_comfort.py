@@ -57,6 +57,29 @@ ISO_WK_TABLE = [
 ]
 
 
+# ISO 2631-1:1997 Table 3 (Wd) and Table 4 (We), factor x 1000, at the nominal one-third
+# octave centres from 0.1 Hz (band -10) to 80 Hz (band 19).
+TABLE_FREQUENCIES = (
+    0.1, 0.125, 0.16, 0.2, 0.25, 0.315, 0.4, 0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0, 2.5,
+    3.15, 4.0, 5.0, 6.3, 8.0, 10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0, 63.0, 80.0,
+)  # fmt: skip
+# Wd at 10 Hz is taken as 202: the 212 printed in reproductions of Table 3 is 0.43 dB off the
+# standard's own Annex A formula, and off the table's We entry at 5 Hz (202), which that
+# formula makes equal to Wd at 10 Hz up to the band limits (test_wd_at_10_hz_is_we_at_5_hz).
+ISO_WD_FACTORS = (
+    62.4, 97.3, 158, 243, 365, 530, 713, 853, 944, 992, 1011, 1008, 968, 890, 776,
+    642, 512, 409, 323, 253, 202, 161, 125, 100, 80.0, 63.2, 49.4, 38.8, 29.5, 21.1,
+)  # fmt: skip
+ISO_WE_FACTORS = (
+    62.5, 97.5, 159, 245, 368, 536, 723, 862, 939, 941, 880, 772, 632, 512, 409,
+    323, 253, 202, 160, 125, 100, 80.1, 62.5, 50.0, 39.9, 31.6, 24.7, 19.4, 14.8, 10.5,
+)  # fmt: skip
+ISO_TABLES = {
+    "Wd": list(zip(TABLE_FREQUENCIES, ISO_WD_FACTORS, strict=True)),
+    "We": list(zip(TABLE_FREQUENCIES, ISO_WE_FACTORS, strict=True)),
+}
+
+
 def _bin_frequency(k: int) -> float:
     return k / (N * DT)
 
@@ -449,3 +472,266 @@ def test_unknown_cost_weighting_is_refused() -> None:
 
     with pytest.raises(ValueError, match=r"cost_weighting must be one of \('none', 'iso2631'\)"):
         gym.make("gym_suspension/HalfCar-v0", cost_weighting="wk")
+
+
+# --- Wd and We --------------------------------------------------------------
+
+
+def _table_deviation_db(weighting: str) -> np.ndarray:
+    freqs, factors = np.array(ISO_TABLES[weighting]).T
+    return 20.0 * np.log10(comfort.weighting_magnitude(freqs, weighting) / (factors / 1000.0))
+
+
+@pytest.mark.parametrize("weighting", ["Wd", "We"])
+def test_wd_we_match_iso_tables_within_0p1_db(weighting: str) -> None:
+    deviation = _table_deviation_db(weighting)
+    assert np.max(np.abs(deviation)) < 0.1
+    # Rounding the table to three figures accounts for the rest (measured 0.03 dB).
+    assert np.max(np.abs(deviation)) < 0.05
+
+
+def test_wk_low_bands_match_iso_table() -> None:
+    """Table 3's Wk below 0.5 Hz (0.1 to 0.4 Hz), beside the bands tested above."""
+    low = [(0.1, 31.2), (0.125, 48.6), (0.16, 79.0), (0.2, 121), (0.25, 182), (0.315, 263),
+           (0.4, 352)]  # fmt: skip
+    freqs, factors = np.array(low).T
+    assert np.max(np.abs(20.0 * np.log10(wk_weighting(freqs) / (factors / 1000.0)))) < 0.05
+
+
+def test_wd_at_10_hz_is_we_at_5_hz() -> None:
+    # Wd and We differ only by the a-v transition frequency (2 vs 1 Hz); at 10 and 5 Hz the
+    # band limits (0.4, 100 Hz) are flat to 1e-4, so the two agree there.
+    assert float(comfort.wd_weighting(10.0)) == pytest.approx(
+        float(comfort.we_weighting(5.0)), rel=1e-3
+    )
+    assert 20.0 * np.log10(0.212 / float(comfort.wd_weighting(10.0))) > 0.4
+
+
+@pytest.mark.parametrize("weighting", ["Wk", "Wd", "We"])
+def test_state_space_is_the_complex_response(weighting: str) -> None:
+    A, B, C, D = comfort.weighting_state_space(weighting)
+    assert A.shape == ((8, 8) if weighting == "Wk" else (6, 6))
+    assert np.all(np.linalg.eigvals(A).real < 0.0)
+    freqs = np.concatenate([np.logspace(-2, 3, 60), [f for f, _ in ISO_TABLES["Wd"]]])
+    for f in freqs:
+        H = wk_response(A, B, C, D, f)
+        expected = complex(comfort.weighting_complex(f, weighting))
+        assert abs(H - expected) <= 1e-10 * abs(expected)
+
+
+@pytest.mark.parametrize("weighting", ["Wd", "We"])
+def test_wd_we_sections_and_named_functions(weighting: str) -> None:
+    name = weighting.lower()
+    sections = getattr(comfort, f"{name}_sections")()
+    assert len(sections) == 3  # no upward step
+    f = np.array([[0.3, 1.0], [7.0, 60.0]])
+    product = np.ones(f.shape, dtype=complex)
+    for num, den in sections:
+        product *= np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f)
+    np.testing.assert_allclose(
+        getattr(comfort, f"{name}_weighting_complex")(f), product, rtol=1e-14
+    )
+    np.testing.assert_allclose(
+        getattr(comfort, f"{name}_weighting")(f), np.abs(product), rtol=1e-14
+    )
+    A, B, C, D = getattr(comfort, f"{name}_state_space")()
+    np.testing.assert_array_equal(A, comfort.weighting_state_space(weighting)[0])
+    assert getattr(comfort, f"{name}_weighting")(0.0) == 0.0
+
+
+def test_wd_we_parameters_are_table_a1() -> None:
+    for p, f3 in ((comfort.WD_PARAMETERS, 2.0), (comfort.WE_PARAMETERS, 1.0)):
+        assert (p["f1"], p["f2"], p["f3"], p["f4"], p["Q4"], p["K"]) == (
+            0.4,
+            100.0,
+            f3,
+            f3,
+            0.63,
+            1.0,
+        )
+        assert p["f5"] == p["f6"] == np.inf
+        assert p["Q1"] == pytest.approx(1.0 / np.sqrt(2.0))
+    # High above f4 the transition falls as 1/f (velocity): Wd = f3/f there.
+    assert float(comfort.wd_weighting(20.0)) == pytest.approx(2.0 / 20.0, rel=0.01)
+
+
+@pytest.mark.parametrize("weighting", ["Wd", "We"])
+@pytest.mark.parametrize("k", [3, 20, 123])
+def test_wd_we_weighted_sinusoid(weighting: str, k: int) -> None:
+    f = _bin_frequency(k)
+    h = complex(comfort.weighting_complex(f, weighting))
+    acc = 0.8 * np.cos(2 * np.pi * f * T)
+    expected = 0.8 * abs(h) * np.cos(2 * np.pi * f * T + np.angle(h))
+    named = getattr(comfort, f"{weighting.lower()}_weighted_acceleration")
+    np.testing.assert_allclose(named(acc, DT), expected, atol=1e-12)
+    np.testing.assert_allclose(weighted_acceleration(acc, DT, weighting), expected, atol=1e-12)
+    assert weighted_rms(acc, DT, weighting) == pytest.approx(0.8 * abs(h) / np.sqrt(2), rel=1e-10)
+    assert vdv(acc, DT, weighting=weighting) == pytest.approx(
+        0.8 * abs(h) * (3.0 * N * DT / 8.0) ** 0.25, rel=1e-10
+    )
+    assert crest_factor(acc, DT, weighting=weighting) == pytest.approx(np.sqrt(2.0), rel=2e-3)
+
+
+@pytest.mark.parametrize("bad", ["wd", "Wf", None, 3])
+def test_unknown_weighting_is_refused(bad: object) -> None:
+    message = f"weighting must be one of ('Wk', 'Wd', 'We'), got {bad!r}"
+    with pytest.raises(ValueError, match=re.escape(message)):
+        comfort.weighting_complex(1.0, bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=re.escape(message)):
+        comfort.weighting_state_space(bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=re.escape(message)):
+        weighted_rms(GOOD, DT, bad)  # type: ignore[arg-type]
+
+
+# --- Annex C comfort reactions and the vibration total value ---------------
+
+
+@pytest.mark.parametrize(
+    ("a_w", "names"),
+    [
+        (0.0, ("not uncomfortable",)),
+        (0.3149, ("not uncomfortable",)),
+        (0.315, ("a little uncomfortable",)),
+        (0.4999, ("a little uncomfortable",)),
+        (0.5, ("a little uncomfortable", "fairly uncomfortable")),
+        (0.63, ("a little uncomfortable", "fairly uncomfortable")),
+        (0.6301, ("fairly uncomfortable",)),
+        (0.8, ("fairly uncomfortable", "uncomfortable")),
+        (1.0, ("fairly uncomfortable", "uncomfortable")),
+        (1.0001, ("uncomfortable",)),
+        (1.25, ("uncomfortable", "very uncomfortable")),
+        (1.6, ("uncomfortable", "very uncomfortable")),
+        (1.6001, ("very uncomfortable",)),
+        (2.0, ("very uncomfortable",)),
+        (2.0001, ("very uncomfortable", "extremely uncomfortable")),
+        (2.5, ("very uncomfortable", "extremely uncomfortable")),
+        (2.5001, ("extremely uncomfortable",)),
+        (40.0, ("extremely uncomfortable",)),
+    ],
+)
+def test_comfort_reaction_at_the_band_edges(a_w: float, names: tuple[str, ...]) -> None:
+    assert comfort.comfort_reaction(a_w) == names
+    assert comfort.comfort_reaction(np.float32(a_w) if a_w == 0.0 else a_w) == names
+
+
+@pytest.mark.parametrize(
+    ("bad", "error", "message"),
+    [
+        (-0.1, ValueError, "a_w must be finite and >= 0, got -0.1"),
+        (np.nan, ValueError, "a_w must be finite and >= 0, got nan"),
+        ("0.3", TypeError, "a_w must be a real number, got str"),
+        ([0.3], TypeError, "a_w must be a real number, got list"),
+    ],
+)
+def test_comfort_reaction_refuses_bad_values(
+    bad: object, error: type[Exception], message: str
+) -> None:
+    with pytest.raises(error, match=re.escape(message)):
+        comfort.comfort_reaction(bad)  # type: ignore[arg-type]
+
+
+def test_vibration_total_value() -> None:
+    assert comfort.vibration_total_value({"z": 0.3, "x": 0.4}) == pytest.approx(0.5)
+    # Rotational axes: k in m/rad turns rad/s^2 into m/s^2 (clause 8.2.2.1).
+    value = comfort.vibration_total_value({"z": 0.3, "pitch": 1.0, "roll": 0.5})
+    assert value == pytest.approx(np.sqrt(0.3**2 + 0.4**2 + (0.63 * 0.5) ** 2))
+    health = {**comfort.SEAT_COMFORT_FACTORS, "x": 1.4, "y": 1.4}
+    assert comfort.vibration_total_value({"x": 1.0}, health) == pytest.approx(1.4)
+    batch = comfort.vibration_total_value({"z": [0.3, 0.6], "yaw": [0.0, 1.0]})
+    np.testing.assert_allclose(batch, [0.3, np.hypot(0.6, 0.2)])
+
+
+@pytest.mark.parametrize(
+    ("values", "factors", "error", "message"),
+    [
+        ({}, None, TypeError, "values must be a non-empty mapping"),
+        ([0.3], None, TypeError, "values must be a non-empty mapping"),
+        ({"z": 0.3}, [1.0], TypeError, "factors must be a mapping"),
+        ({"vertical": 0.3}, None, ValueError, "values has axis 'vertical'; the factors have"),
+        ({"z": -0.3}, None, ValueError, "values['z'] must be >= 0, found -0.3"),
+        ({"z": np.inf}, None, ValueError, "values['z'] must be finite, found inf"),
+        ({"z": 0.3}, {"z": -1.0}, ValueError, "factors['z'] must be finite and >= 0, got -1.0"),
+    ],
+)
+def test_vibration_total_value_refuses_bad_input(
+    values: object, factors: object, error: type[Exception], message: str
+) -> None:
+    kwargs = {} if factors is None else {"factors": factors}
+    with pytest.raises(error, match=re.escape(message)):
+        comfort.vibration_total_value(values, **kwargs)  # type: ignore[arg-type]
+
+
+# --- We on pitch and roll in the cost (cost_weighting="iso2631") -----------
+
+ROTATING = ["half", "full", "tracked"]
+DISTINCT_WEIGHTS = {"body_acc": 1.3, "pitch_acc": 0.7, "roll_acc": 2.1, "susp_defl": 40.0,
+                    "tire_defl": 900.0, "force": 2e-6}  # fmt: skip
+
+
+def _iso_env(vehicle: str, **kwargs: object):  # noqa: ANN202
+    import gymnasium as gym
+
+    import gym_suspension
+
+    options = {"road_length": 40.0, "n_harmonics": 20, **kwargs}
+    return gym.make(gym_suspension.VEHICLE_ENV_IDS[vehicle], cost_weighting="iso2631", **options)
+
+
+@pytest.mark.parametrize("vehicle", ROTATING)
+def test_pitch_and_roll_go_through_we(vehicle: str) -> None:
+    """Road to ``<acc>_we`` is We(j w) times road to ``<acc>`` for pitch and roll; the cost
+    weighs the weighted ones with ``pitch_acc``/``roll_acc`` and the raw ones with 0."""
+    from gym_suspension.physics.cost import CostWeights
+
+    u = _iso_env(vehicle, cost_weights=CostWeights(**DISTINCT_WEIGHTS)).unwrapped
+    v, W = u.vehicle, u.vehicle_model.W
+    kinds = ["pitch_acc", "roll_acc"] if vehicle == "full" else ["pitch_acc"]
+    assert ("roll_acc" in v.output_kinds) == (vehicle == "full")
+    for kind in kinds:
+        raw = int(v.outputs_of_kind(kind)[0])
+        weighted = int(v.outputs_of_kind(f"weighted_{kind}")[0])
+        assert v.outputs[weighted] == v.outputs[raw] + "_we"
+        assert W[raw] == 0.0 and W[weighted] == DISTINCT_WEIGHTS[kind]
+        for f in (0.3, 1.0, 4.0, 15.0):
+            s = 2j * np.pi * f
+            G = np.linalg.solve(s * np.eye(v.n_states) - v.A, v.E + v.Eh / s)
+            H = v.C @ G + v.Dr / s
+            we = comfort.we_weighting_complex(f)
+            assert H[weighted] == pytest.approx(we * H[raw], rel=1e-9)
+    assert sum(name.endswith(("_wk8", "_we6")) for name in v.states) == 1 + len(kinds)
+
+
+@pytest.mark.parametrize("vehicle", ROTATING)
+def test_cost_is_the_sum_of_the_weighted_outputs_squares(vehicle: str) -> None:
+    from baselines.evaluation.rollout import rollout
+    from baselines.policies import LQRPolicy
+    from gym_suspension.physics.cost import CostWeights
+
+    env = _iso_env(vehicle, cost_weights=CostWeights(**DISTINCT_WEIGHTS), max_force=1e6)
+    traj = rollout(env, LQRPolicy(env), 3)
+    expected = DISTINCT_WEIGHTS["force"] * np.sum(traj.force**2, axis=1)
+    kinds = env.unwrapped.vehicle.output_kinds
+    for name, kind in zip(traj.output_names, kinds, strict=True):
+        if kind in ("body_acc", "pitch_acc", "roll_acc"):
+            continue  # the raw accelerations: their weighted outputs carry the cost
+        weight = DISTINCT_WEIGHTS[kind.removeprefix("weighted_")]
+        expected = expected + weight * traj.output(name) ** 2
+    assert np.any(traj.outputs[:, list(kinds).index("weighted_pitch_acc")] != 0.0)
+    np.testing.assert_allclose(traj.cost, expected, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("vehicle", ROTATING)
+def test_weighted_clairvoyant_optimum_bounds_every_baseline(vehicle: str) -> None:
+    from baselines.evaluation.controllers import baseline_controllers
+    from baselines.evaluation.rollout import rollout
+
+    costs, optimum = {}, None
+    for name, spec in baseline_controllers().items():
+        env = _iso_env(vehicle, obs_mode=spec.obs_mode, max_force=1e6)
+        traj = rollout(env, spec.build(env), 11)
+        costs[name] = float(np.sum(traj.cost))
+        optimum = traj.optimal_mean_cost * traj.cost.size
+    assert optimum is not None and optimum > 0.0
+    for name, cost in costs.items():
+        assert cost >= optimum * (1 - 1e-7), (vehicle, name, cost, optimum)
+    assert costs["clairvoyant"] == pytest.approx(optimum, rel=1e-6)
