@@ -421,7 +421,11 @@ def rms_tire_load_ratio(
 
 
 def acceleration_psd(
-    acc: npt.ArrayLike, dt: float, nperseg: int | None = None, weighted: bool = False
+    acc: npt.ArrayLike,
+    dt: float,
+    nperseg: int | None = None,
+    weighted: bool = False,
+    weighting: str = "Wk",
 ) -> tuple[FloatArray, FloatArray]:
     """One-sided power spectral density of an acceleration record, for plots.
 
@@ -433,14 +437,16 @@ def acceleration_psd(
         Segment length, 2 <= nperseg <= N. Default ``min(N, 1024)``: about
         0.1 Hz resolution at dt = 0.01 s, enough to separate the body mode.
     weighted : bool, optional
-        Apply Wk before estimating. Default False.
+        Apply `weighting` before estimating. Default False.
+    weighting : {"Wk", "Wd", "We"}
+        As in :func:`weighted_acceleration`. Default ``"Wk"``.
 
     Returns
     -------
     frequencies_hz : numpy.ndarray
         Frequencies from 0 to Nyquist in Hz.
     psd : numpy.ndarray
-        PSD in (m/s^2)^2/Hz on the last axis; integrates to about the variance.
+        PSD in (unit of `acc`)^2/Hz on the last axis; integrates to about the variance.
 
     Notes
     -----
@@ -448,7 +454,7 @@ def acceleration_psd(
     single periodogram: averaging segments gives up some resolution for a
     much less noisy curve, which is what a plot needs.
     """
-    a = weighted_acceleration(acc, dt) if weighted else _as_signal(acc, "acc")
+    a = weighted_acceleration(acc, dt, weighting) if weighted else _as_signal(acc, "acc")
     step = _as_scalar(dt, "dt", positive=True)
     n = a.shape[-1]
     if nperseg is None:

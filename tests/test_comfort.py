@@ -262,6 +262,10 @@ def test_psd_of_sinusoid_integrates_to_its_power() -> None:
     _, psd_w = acceleration_psd(amplitude * np.sin(2 * np.pi * f * t), DT, weighted=True)
     expected_w = (amplitude * float(wk_weighting(f))) ** 2 / 2.0
     assert np.sum(psd_w) * df == pytest.approx(expected_w, rel=1e-2)
+    _, psd_e = acceleration_psd(amplitude * np.sin(2 * np.pi * f * t), DT, weighted=True,
+                                weighting="We")  # fmt: skip
+    expected_e = (amplitude * float(comfort.we_weighting(f))) ** 2 / 2.0
+    assert np.sum(psd_e) * df == pytest.approx(expected_e, rel=1e-2)
 
 
 def test_psd_batch_and_nperseg() -> None:
