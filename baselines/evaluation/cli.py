@@ -54,6 +54,7 @@ from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_q
 from baselines.evaluation.report import (
     markdown_table,
     quarter_markdown_table,
+    transient_markdown_table,
     write_quarter_report,
     write_report,
 )
@@ -389,6 +390,8 @@ def _write_vehicle_outputs(document: dict[str, Any], args: argparse.Namespace) -
         document["figures"] = figures.write_all(document, out)
     written = write_report(document, out)
     print(markdown_table(document))
+    if "transients" in document:
+        print("\n" + transient_markdown_table(document))
     if "section4" in document:
         print("\n" + section4_markdown(document))
     print(f"\nwrote {', '.join(map(str, written))}" + (

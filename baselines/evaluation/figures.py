@@ -160,7 +160,9 @@ def vertical_acceleration(model: VehicleModel) -> str:
 
 
 def write_all(document: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
-    """Both figures of an evaluation ``document`` holding ``"_policies"``; returns paths."""
+    """Both figures of an evaluation ``document`` holding ``"_policies"`` (on a road with
+    events also :func:`~baselines.evaluation.transient_figures.write_transient_figure`);
+    returns paths."""
     policies = document.get("_policies", {})
     laws = {name: p.linear_law for name, p in policies.items() if p.linear_law is not None}
     if not laws:
@@ -175,6 +177,10 @@ def write_all(document: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
     paths[f"psd_{vertical_acceleration(model)}"] = str(
         psd_figure(model, laws, config.amplitudes, out, coherent_tracks=config.coherent_tracks)
     )
+    if "transients" in document:  # a road with events: its time response too
+        from baselines.evaluation.transient_figures import write_transient_figure
+
+        paths["transient_response"] = str(write_transient_figure(document, out))
     return paths
 
 

@@ -62,6 +62,14 @@ COLUMNS: dict[str, tuple[str, str, float]] = {
     "max_force": ("max force (N)", "{:.0f}", 1.0),
     "bump_stop_steps": ("bump stops", "{:.0f}", 1.0),
     "liftoff_steps": ("lift-offs", "{:.0f}", 1.0),
+    # The transients of an event road (baselines.evaluation.transients).
+    "peak_heave_acc": ("peak heave acc (m/s²)", "{:.3f}", 1.0),
+    "peak_pitch_acc": ("peak pitch acc (rad/s²)", "{:.3f}", 1.0),
+    "peak_roll_acc": ("peak roll acc (rad/s²)", "{:.3f}", 1.0),
+    "vdv_heave": ("VDV heave, Wk (m/s^1.75)", "{:.3f}", 1.0),
+    "settling_time": ("settling time (s)", "{:.2f}", 1.0),
+    "peak_travel_ratio": ("peak travel / rattle space", "{:.3f}", 1.0),
+    "airborne_time": ("wheel airborne (s)", "{:.2f}", 1.0),
 }
 """How the tables print every metric of either evaluation: title, format, scale (SI
 metres to mm)."""

@@ -21,6 +21,7 @@ import numpy as np
 from baselines.evaluation.common import markdown_header, markdown_row, public
 from baselines.evaluation.metrics import METRICS, SPREAD_SHOWN, metric_columns
 from baselines.evaluation.paper import section4_markdown, write_paper_report
+from baselines.evaluation.transients import BODY_PEAKS, TRANSIENT_TAIL
 
 Column = tuple[str, str, str, float]
 """``(metric, title, format, scale)``."""
@@ -130,13 +131,40 @@ def markdown_table(document: Mapping[str, Any]) -> str:
     """Every controller's metrics (mean ± std over episodes) and stationary cost as a
     Markdown table; on a nonlinear vehicle the ratios say they are over a linear reference."""
     controllers = document["controllers"]
-    columns = metric_columns(list(next(iter(controllers.values()))))
+    shown = [k for k in next(iter(controllers.values())) if k not in TRANSIENT_METRICS]
+    columns = metric_columns(shown)
     if "nonlinear" in document:  # the linear optimum is no bound of a nonlinear vehicle
         retitle = {"optimality_ratio": "J/J* (linear reference)",
                    "constrained_ratio": "J/J*_c (linear reference)"}  # fmt: skip
         columns = [(k, retitle.get(k, t), f, x) for k, t, f, x in columns]
     stationary = ("stationary cost", document.get("stationary_cost", {}))
     return metrics_table(controllers, columns, stationary)
+
+
+TRANSIENT_METRICS = (*BODY_PEAKS.values(), *TRANSIENT_TAIL)
+"""Every transient metric: :func:`transient_markdown_table`'s, not :func:`markdown_table`'s."""
+
+
+def transient_markdown_table(document: Mapping[str, Any]) -> str:
+    """The transient metrics of an event road (mean over the episodes, highest mean cost
+    first) as a Markdown table, its events' span and the settling rule under it; "" for a
+    document without ``"transients"``."""
+    if "transients" not in document:
+        return ""
+    controllers = document["controllers"]
+    names = [k for k in next(iter(controllers.values())) if k in TRANSIENT_METRICS]
+    table = metrics_table(controllers, metric_columns(["mean_cost", *names]))
+    info = document["transients"]
+    start, end = info["event_span_s"]
+    return (
+        f"{table}\n\nEvents {' / '.join(info['scenario'])} from {start:.2f} s to {end:.2f} s "
+        f"(front contact on to rearmost contact off). Peak |acceleration| and the Wk-weighted "
+        f"VDV of the heave acceleration over the episode; settling time: "
+        f"{info['settling_rule']}; peak travel: the largest max |suspension deflection| over "
+        f"the stations / rattle space {1e3 * info['rattle_space']:.0f} mm; wheel airborne: "
+        f"time with a wheel off the road (tyre contact {info['tire_contact']}; 0 unless "
+        "unilateral)."
+    )
 
 
 def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
@@ -152,6 +180,8 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]
     )
     body = title + markdown_table(document) + report_notes(document)
     body += legend(document) + "\n"
+    if "transients" in document:
+        body += "\n## Transients over the event\n\n" + transient_markdown_table(document) + "\n"
     if "section4" in document:
         body += (
             "\n## The paper's Section 4 on this vehicle\n\n" + section4_markdown(document) + "\n"
@@ -219,6 +249,8 @@ __all__ = [
     "metrics_table",
     "markdown_table",
     "report_notes",
+    "TRANSIENT_METRICS",
+    "transient_markdown_table",
     "write_json",
     "write_quarter_report",
     "write_report",

@@ -36,10 +36,21 @@ from baselines.evaluation.controllers import (
     limited_controllers,
     semi_active_evaluation_controllers,
 )
-from baselines.evaluation.metrics import metric_names, summarize
-from baselines.evaluation.paired import constrained_summary, episode_yardsticks, paired_rollouts
+from baselines.evaluation.metrics import episode_metrics, metric_names, summarize
+from baselines.evaluation.paired import (
+    PairedRuns,
+    constrained_summary,
+    episode_yardsticks,
+    paired_rollouts,
+)
 from baselines.evaluation.paper import PAPER_SET, section4, stationary_section4_report
 from baselines.evaluation.rollout import STARTS
+from baselines.evaluation.transients import (
+    road_has_events,
+    transient_names,
+    transient_summary,
+    with_transients,
+)
 from baselines.policies import (
     FullInformationPolicy,
     LQRPolicy,
@@ -99,31 +110,31 @@ def run_evaluation(
     (J/J*_c, J*_c once per road) and the ``limited`` controllers join. With
     ``actuator="semi_active"`` J* is the active optimum, a lower bound, and
     ``sa_best_ratio`` (:func:`ratio_columns`) is over an upper reference; the true
-    semi-active optimum lies between.
+    semi-active optimum lies between. On a road with events every controller also gets
+    the transient metrics (:func:`add_transients`).
 
-    Returns the metrics.json document; ``document["_policies"]`` holds the built policies
-    (for the figures).
+    Returns the metrics.json document (``"_policies"``: the built policies, for figures).
     """
     env_id_vehicle(env_id)  # a ValueError listing the ids for any other
     controllers, limited = selection(controllers, limited, env_kwargs, references)
     seeds = road_seeds_of(episodes, seed_base, road_seeds)
-    if start not in STARTS:
-        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
-    kwargs = resolve_params(env_id, env_kwargs or {})
-    kwargs.pop("obs_mode", None)
+    kwargs = evaluation_kwargs(env_id, env_kwargs, start)
     began = time.perf_counter()
     yardsticks = episode_yardsticks(env_id, kwargs, seeds, start)
     if yardsticks["constrained"] is not None:
         for name, spec in limited.items():
             controllers.setdefault(name, spec)
     optimum: dict[int, tuple[float, float]] = dict(yardsticks["optimum"])
+    events = road_has_events(env_id, kwargs)
     runs = paired_rollouts(
         env_id, controllers, kwargs, seeds,
         start=start, optimum=optimum, constrained=yardsticks["constrained"], progress=progress,
+        metrics=with_transients if events else episode_metrics, keep_trajectories=events,
     )  # fmt: skip
     per_episode, policies, config = runs.per_episode, runs.policies, runs.config
     semi = is_semi_active(kwargs)
-    names = ratio_columns(metric_names(runs.vehicle), per_episode, yardsticks["constrained"], semi)
+    measured = metric_names(runs.vehicle) + (transient_names(runs.vehicle) if events else ())
+    names = ratio_columns(measured, per_episode, yardsticks["constrained"], semi)
     document: dict[str, Any] = {
         "config": config_summary(env_id, config, seeds, start),
         "designs": design_summary(policies),
@@ -135,7 +146,31 @@ def run_evaluation(
         "_policies": policies,
     }
     add_references(document, config, yardsticks, seeds, semi)
+    if events:
+        add_transients(document, runs)
     return document
+
+
+def evaluation_kwargs(
+    env_id: str, env_kwargs: Mapping[str, Any] | None, start: str
+) -> dict[str, Any]:
+    """The env keyword arguments of an evaluation (``params`` resolved, no ``obs_mode``:
+    each controller sets its own), after checking ``start``."""
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
+    kwargs = resolve_params(env_id, env_kwargs or {})
+    kwargs.pop("obs_mode", None)
+    return kwargs
+
+
+def add_transients(document: dict[str, Any], runs: PairedRuns) -> None:
+    """Add to ``document`` what an event road adds: ``"transients"``, the events' span,
+    the settling rule and each station's travel ratio
+    (:func:`baselines.evaluation.transients.transient_summary`; the transient metrics
+    themselves are in ``"controllers"``), and ``"_trajectories"`` (the episodes of every
+    controller, for :mod:`baselines.evaluation.transient_figures`)."""
+    document["transients"] = transient_summary(runs.per_episode, runs.config, runs.vehicle)
+    document["_trajectories"] = runs.trajectories
 
 
 def ratio_columns(
@@ -285,6 +320,8 @@ def design_summary(policies: Mapping[str, Any]) -> dict[str, Any]:
 
 __all__ = [
     "add_references",
+    "add_transients",
+    "evaluation_kwargs",
     "config_summary",
     "design_summary",
     "nonlinear_summary",
