@@ -246,6 +246,24 @@ def evaluate_nonlinear(tmp: Path) -> None:
     assert json.loads((tmp / "metrics.json").read_text())["nonlinear"]["bump_stops"] is True
 
 
+SPEED_BUMP = (
+    "--env-id gym_suspension/QuarterCar-v1 --env 'road=speed_bump(at=10)' --speed 10 "
+    "--road-length 150 --episodes 1 --controllers passive lqr preview_lq clairvoyant"
+)
+
+
+def evaluate_speed_bump(tmp: Path) -> None:
+    """The speed bump's table and figure, on a 20 m road (the bump at 10 m, 1 s after it)."""
+    run_here(f"python -m baselines.evaluate {SPEED_BUMP} --road-length 20 --no-progress "
+             f"--out {tmp}")  # fmt: skip
+    report = (tmp / "metrics.md").read_text()
+    assert "## Transients over the event" in report and "| peak heave acc (m/s²) |" in report
+    assert (tmp / "transient_response.png").is_file()
+    assert json.loads((tmp / "metrics.json").read_text())["transients"]["scenario"] == [
+        "speed_bump"
+    ]
+
+
 def evaluate_with_agent(tmp: Path) -> None:
     run_here(f"python train.py {TRAIN_CHEAP} --env road_length=10 --out {tmp} --run-name agent")
     run_here(f"python -m training.evaluate --model {tmp / 'agent' / 'model.zip'} --quick "
@@ -484,6 +502,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "sensor_lqg",
     ),
     f"python -m baselines.evaluate {HALF} --policy my_policy:skyhook": evaluate_policy_half_car,
+    f"python -m baselines.evaluate {SPEED_BUMP}": evaluate_speed_bump,
     "python -m training.evaluate --model PATH": evaluate_with_agent,
     f"python -m training.evaluate {HALF} --model agent.zip": evaluate_model_half_car,
     "python sweep.py --help": sweep_help,

@@ -4,9 +4,10 @@ One page per scenario (:func:`transient_response_figure`, ``transient_response.p
 one panel per body acceleration (heave, and pitch and roll where the vehicle has them),
 then the suspension and the tyre deflection and the actuator force at the front station
 (the first of each kind; the panel's title names it), all on one shared time axis with
-the events' span shaded (:func:`baselines.evaluation.transients.event_span`) and one
-legend under the panels. :func:`scenario_response_figure` runs the episodes itself;
-the evaluation (:func:`write_transient_figure`) draws the episodes it kept.
+the events' span shaded (:func:`baselines.evaluation.transients.event_span`), from 1 s
+before the events to 4 s after them (:data:`WINDOW_S`), and one legend under the
+panels. :func:`scenario_response_figure` runs the episodes itself; the evaluation
+(:func:`write_transient_figure`) draws the episodes it kept.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from baselines.evaluation.figure_style import legend_below, pyplot, save_figure,
 from baselines.evaluation.rollout import Trajectory
 from baselines.evaluation.transients import event_span
 
+WINDOW_S = (1.0, 4.0)
+"""The time axis shows from this long before the events (s) to this long after them."""
 FIGURE_SET = ("passive", "lqr", "preview_lq", "clairvoyant")
 """The controllers of the figure, in drawing order."""
 FILE_NAME = "transient_response.png"
@@ -68,7 +71,8 @@ def build_transient_figure(
     title: str = "",
 ) -> Any:
     """The figure (not saved) of one episode per controller, ``trajectories`` name ->
-    :class:`Trajectory` (drawn in that order); ``span`` (s) is shaded."""
+    :class:`Trajectory` (drawn in that order, whole); ``span`` (s) is shaded and the time
+    axis shows :data:`WINDOW_S` around it (within the episode)."""
     if not trajectories:
         raise ValueError("trajectories must hold at least one controller's episode")
     plt = pyplot()
@@ -84,6 +88,8 @@ def build_transient_figure(
         ax.set_title(panel[0], fontsize=8, loc="left")
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
+    end = max(float(traj.time[-1]) for traj in trajectories.values())
+    axes[-1].set_xlim(max(0.0, span[0] - WINDOW_S[0]), min(end, span[1] + WINDOW_S[1]))
     axes[-1].set_xlabel("time (s)", fontsize=8)
     fig.suptitle(title or f"{vehicle.name}: response to the road's events (shaded)", fontsize=10)
     legend_below(fig, axes[0].get_lines(), ncol=len(trajectories))
@@ -115,7 +121,7 @@ def write_transient_figure(document: Mapping[str, Any], out: str | Path) -> Path
         raise ValueError(f"the document ran none of {FIGURE_SET}")
     policy = next(iter(document["_policies"].values()))
     cfg = document["config"]
-    title = (f"{cfg['vehicle']} at {cfg['speed']:g} m/s over "
+    title = (f"{cfg['env_id'].split('/')[-1]} at {cfg['speed']:g} m/s over "
              f"{' / '.join(document['transients']['scenario'])} (events shaded)")  # fmt: skip
     span = tuple(document["transients"]["event_span_s"])
     return transient_response_figure(runs, policy.model.vehicle, span, out, title)  # type: ignore[arg-type]
@@ -150,6 +156,7 @@ def scenario_response_figure(
 __all__ = [
     "FIGURE_SET",
     "FILE_NAME",
+    "WINDOW_S",
     "build_transient_figure",
     "response_panels",
     "scenario_response_figure",

@@ -59,8 +59,7 @@ def _signal(values: npt.ArrayLike, name: str) -> FloatArray:
     array = array.astype(float)
     if array.ndim != 1 or array.size < 1 or not np.all(np.isfinite(array)):
         raise ValueError(
-            f"{name} must be a finite 1-d array with at least one sample, got shape "
-            f"{array.shape}"
+            f"{name} must be a finite 1-d array with at least one sample, got shape {array.shape}"
         )
     return array
 
