@@ -17,7 +17,10 @@ Writes ``metrics.json`` (``{"config", "controllers": {NAME: {metric: {mean, std,
 max}}}}``), ``metrics.md`` and PNG figures to ``--out`` (the quarter car's table: the
 paper's figures, :mod:`baselines.evaluation.paper_figures`; every other evaluation:
 ``transmissibility.png`` and the exact PSD, :mod:`baselines.evaluation.figures`);
-``--paper`` adds ``paper.md``.
+``--paper`` adds ``paper.md``. On a road with events (``--env road=...``, e.g.
+``'road=speed_bump(at=10)'``) the family's evaluation adds the transient metrics
+(:mod:`baselines.evaluation.transients`) as a second table and ``transient_response.png``
+(:mod:`baselines.evaluation.transient_figures`).
 """
 
 from __future__ import annotations
