@@ -135,9 +135,10 @@ def test_passive_peak_over_a_bump_matches_solve_ivp() -> None:
     policy = baseline_controllers()["passive"].build(env)
     traj = rollout(env, policy, 0, optimum=(1.0, 0.0))
     reference = _solve_ivp_body_acc(env, traj.time)
-    np.testing.assert_allclose(traj.output("body_acc"), reference, rtol=0, atol=1e-6 * 3)
+    peak = np.max(np.abs(reference))
+    np.testing.assert_allclose(traj.output("body_acc"), reference, rtol=0, atol=1e-9 * peak)
     metrics = tr.transient_metrics(traj, env)
-    assert metrics["peak_heave_acc"] == pytest.approx(np.max(np.abs(reference)), rel=1e-6)
+    assert metrics["peak_heave_acc"] == pytest.approx(peak, rel=1e-8)  # 1e-6 asked
     assert metrics["peak_heave_acc"] > 1.0  # the bump really excites the car
     assert metrics["airborne_time"] == 0.0  # bilateral tyre
 
@@ -187,8 +188,18 @@ def test_figure_lines_carry_their_data_and_the_png_is_written(bump_document, tmp
             np.testing.assert_array_equal(line.get_xdata(), traj.time)
             np.testing.assert_allclose(line.get_ydata(), column * scale)
     assert [t.get_text() for t in fig.legends[0].get_texts()] == list(runs)
+    shaded = fig.axes[0].patches[0]  # axvspan: a rectangle in data x, axes y
+    assert (shaded.get_x(), shaded.get_x() + shaded.get_width()) == pytest.approx(span)
+    assert fig.axes[-1].get_xlim() == pytest.approx((0.0, traj.time[-1]))  # 10 m: all shown
     path = transient_response_figure(runs, vehicle, span, tmp_path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_half_car_panels_add_pitch_and_name_the_front_station() -> None:
+    env = gym.make("gym_suspension/HalfCar-v0", road_length=5.0)
+    titles = [p[0] for p in response_panels(env.unwrapped.vehicle)]
+    assert titles == ["heave_acc", "pitch_acc", "susp_defl_front", "tire_defl_front",
+                      "force front"]  # fmt: skip
 
 
 # ----- the scenario yardsticks ------------------------------------------------------------
