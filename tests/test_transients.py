@@ -104,6 +104,8 @@ def test_event_span_of_the_half_car_runs_front_on_to_rear_off() -> None:
     start, end = tr.event_span(env.unwrapped.config, env.unwrapped.vehicle)
     assert (start, end) == pytest.approx((1.0, (13.7 + rear) / 10.0))
     assert tr.event_extent(scenarios.step(height=0.05, at=30)) == (30.0, 30.0)
+    assert tr.scenario_label({"scenario": ["pothole", "pothole"]}) == "pothole"
+    assert tr.scenario_label({"scenario": ["bump", "pothole"]}) == "bump / pothole"
 
 
 # ----- an env run against solve_ivp -------------------------------------------------------

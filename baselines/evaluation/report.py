@@ -21,7 +21,7 @@ import numpy as np
 from baselines.evaluation.common import markdown_header, markdown_row, public
 from baselines.evaluation.metrics import METRICS, SPREAD_SHOWN, metric_columns
 from baselines.evaluation.paper import section4_markdown, write_paper_report
-from baselines.evaluation.transients import BODY_PEAKS, TRANSIENT_TAIL
+from baselines.evaluation.transients import BODY_PEAKS, TRANSIENT_TAIL, scenario_label
 
 Column = tuple[str, str, str, float]
 """``(metric, title, format, scale)``."""
@@ -157,7 +157,7 @@ def transient_markdown_table(document: Mapping[str, Any]) -> str:
     info = document["transients"]
     start, end = info["event_span_s"]
     return (
-        f"{table}\n\nEvents {' / '.join(info['scenario'])} from {start:.2f} s to {end:.2f} s "
+        f"{table}\n\nEvents {scenario_label(info)} from {start:.2f} s to {end:.2f} s "
         f"(front contact on to rearmost contact off). Peak |acceleration| and the Wk-weighted "
         f"VDV of the heave acceleration over the episode; settling time: "
         f"{info['settling_rule']}; peak travel: the largest max |suspension deflection| over "

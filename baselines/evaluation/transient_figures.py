@@ -22,7 +22,7 @@ import numpy as np
 from baselines.evaluation.common import EVAL_SEED_BASE
 from baselines.evaluation.figure_style import legend_below, pyplot, save_figure, style
 from baselines.evaluation.rollout import Trajectory
-from baselines.evaluation.transients import event_span
+from baselines.evaluation.transients import event_span, scenario_label
 
 WINDOW_S = (1.0, 4.0)
 """The time axis shows from this long before the events (s) to this long after them."""
@@ -122,7 +122,7 @@ def write_transient_figure(document: Mapping[str, Any], out: str | Path) -> Path
     policy = next(iter(document["_policies"].values()))
     cfg = document["config"]
     title = (f"{cfg['env_id'].split('/')[-1]} at {cfg['speed']:g} m/s over "
-             f"{' / '.join(document['transients']['scenario'])} (events shaded)")  # fmt: skip
+             f"{scenario_label(document['transients'])} (events shaded)")  # fmt: skip
     span = tuple(document["transients"]["event_span_s"])
     return transient_response_figure(runs, policy.model.vehicle, span, out, title)  # type: ignore[arg-type]
 

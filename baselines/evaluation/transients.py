@@ -228,6 +228,12 @@ SETTLING_RULE = (
 )
 
 
+def scenario_label(summary: Mapping[str, Any]) -> str:
+    """The scenarios of a :func:`transient_summary`, each once (``"pothole"``, or
+    ``"bump / pothole"`` where the tracks differ)."""
+    return " / ".join(dict.fromkeys(summary["scenario"]))
+
+
 def transient_summary(
     per_episode: Mapping[str, Sequence[Mapping[str, float]]], config: Any, vehicle: Any
 ) -> dict[str, Any]:
@@ -262,6 +268,7 @@ __all__ = [
     "SETTLING_RULE",
     "STATION_PREFIX",
     "road_has_events",
+    "scenario_label",
     "transient_summary",
     "with_transients",
     "peak_abs",
