@@ -17,7 +17,10 @@ Writes ``metrics.json`` (``{"config", "controllers": {NAME: {metric: {mean, std,
 max}}}}``), ``metrics.md`` and PNG figures to ``--out`` (the quarter car's table: the
 paper's figures, :mod:`baselines.evaluation.paper_figures`; every other evaluation:
 ``transmissibility.png`` and the exact PSD, :mod:`baselines.evaluation.figures`);
-``--paper`` adds ``paper.md``.
+``--paper`` adds ``paper.md``. On a road with events (``--env road=...``, e.g.
+``'road=speed_bump(at=10)'``) the family's evaluation adds the transient metrics
+(:mod:`baselines.evaluation.transients`) as a second table and ``transient_response.png``
+(:mod:`baselines.evaluation.transient_figures`).
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_q
 from baselines.evaluation.report import (
     markdown_table,
     quarter_markdown_table,
+    transient_markdown_table,
     write_quarter_report,
     write_report,
 )
@@ -389,6 +393,8 @@ def _write_vehicle_outputs(document: dict[str, Any], args: argparse.Namespace) -
         document["figures"] = figures.write_all(document, out)
     written = write_report(document, out)
     print(markdown_table(document))
+    if "transients" in document:
+        print("\n" + transient_markdown_table(document))
     if "section4" in document:
         print("\n" + section4_markdown(document))
     print(f"\nwrote {', '.join(map(str, written))}" + (
