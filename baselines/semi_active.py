@@ -33,7 +33,7 @@ unconstrained optimum exceeds it (:func:`active_lower_bound`), and the clairvoya
 semi-active best found as an upper reference (:mod:`baselines.semi_active_best`); the
 true semi-active optimum lies between.
 
-Every policy subclasses :class:`~baselines.vehicle_policies.VehiclePolicy`, with the
+Every policy subclasses :class:`~baselines.policies.BaselinePolicy`, with the
 action scale 1: its ``force`` method returns the action itself.
 """
 
@@ -46,18 +46,20 @@ import numpy.typing as npt
 
 from baselines.constrained import vehicle_constrained_plan
 from baselines.evaluation.common import ControllerSpec
-from baselines.policies import BaselinePolicy as VehiclePolicy
-from baselines.policies import FullInformationPolicy as VehicleFullInformationPolicy
-from baselines.policies import LQRPolicy as VehicleLQRPolicy
-from baselines.policies import PreviewPolicy as VehiclePreviewPolicy
-from baselines.policies import episode_optimum
+from baselines.policies import (
+    BaselinePolicy,
+    FullInformationPolicy,
+    LQRPolicy,
+    PreviewPolicy,
+    episode_optimum,
+)
 from baselines.semi_active_best import SemiActiveBest, closest_damping, episode_semi_active_best
 from gym_suspension.vehicles.semi_active import action_of_damping, semi_active_vehicle
 
 FloatArray = npt.NDArray[np.float64]
 
 
-class SemiActivePolicy(VehiclePolicy):
+class SemiActivePolicy(BaselinePolicy):
     """Base class: a damping law; ``force`` returns the action of its damping."""
 
     obs_modes = ("state", "preview", "full")
@@ -146,7 +148,7 @@ class GroundhookPolicy(SemiActivePolicy):
 class ClippedOptimalPolicy(SemiActivePolicy):
     """The closest dissipative force to the LQ demand of the observation mode.
 
-    ``state``: the discrete LQR (:class:`~baselines.vehicle_policies.VehicleLQRPolicy`, with
+    ``state``: the discrete LQR (:class:`~baselines.policies.LQRPolicy`, with
     the heights under the contacts where observed); ``preview``: the LQ preview; ``full``:
     the discrete full-information law. All designed on the env's model.
     """
@@ -162,11 +164,11 @@ class ClippedOptimalPolicy(SemiActivePolicy):
         super().__init__(env)
         mode = self.config.obs_mode
         if mode == "state":
-            self.demand: VehiclePolicy = VehicleLQRPolicy(self.config)
+            self.demand: BaselinePolicy = LQRPolicy(self.config)
         elif mode == "preview":
-            self.demand = VehiclePreviewPolicy(self.config)
+            self.demand = PreviewPolicy(self.config)
         else:
-            self.demand = VehicleFullInformationPolicy(self.config, form="discrete")
+            self.demand = FullInformationPolicy(self.config, form="discrete")
         self.name = self.DEMANDS[mode]
 
     def damping(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
@@ -208,7 +210,7 @@ class SemiActiveBestPolicy(SemiActivePolicy):
 def active_lower_bound(env: Any) -> tuple[float, str]:
     """The active optimum of the env's current episode, a lower bound: ``(J/T, label)``.
 
-    ``J*`` (:func:`baselines.vehicle_policies.episode_optimum`); where its forces exceed
+    ``J*`` (:func:`baselines.policies.episode_optimum`); where its forces exceed
     ``max_force``, ``J*_c`` under the same limits
     (:func:`baselines.constrained.vehicle_constrained_plan`).
     """
@@ -259,7 +261,7 @@ def semi_active_controllers() -> dict[str, ControllerSpec]:
 
 ACTIVE_REFERENCES = {
     "active_lqr": ControllerSpec(
-        "state", VehicleLQRPolicy, "active discrete LQR, ideal actuator on the same model"
+        "state", LQRPolicy, "active discrete LQR, ideal actuator on the same model"
     ),
 }
 """Active controllers shown beside the semi-active laws, run on :func:`active_twin_kwargs`."""
