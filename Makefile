@@ -26,8 +26,10 @@ test: $(STAMP)
 # The tests whose results must hold bit for bit on every x86-64 CPU, run again as an
 # AVX2-only CPU runs them (numpy's AVX2 loops, OpenBLAS's Haswell kernels, the compiled
 # step at 256 bits), then with the compiled step at 128 bits (SSE2).
-CPU_PATH_TESTS := tests/test_road_determinism.py tests/test_synthesis_speed.py \
-	tests/test_vehicle_kernel.py tests/test_kernel.py tests/test_vector.py tests/test_vehicle_envs.py
+CPU_PATH_TESTS := tests/gym_suspension/test_road_determinism.py \
+	tests/gym_suspension/test_synthesis_speed.py tests/gym_suspension/test_vehicle_kernel.py \
+	tests/gym_suspension/test_kernel.py tests/gym_suspension/test_vector.py \
+	tests/gym_suspension/test_vehicle_envs.py
 AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell
 
 test-cpu-paths: $(STAMP)

@@ -377,7 +377,7 @@ def make_test_cpu_paths(tmp: Path) -> None:
     for width in ("256", "128"):
         assert f"GYM_SUSPENSION_VECTOR_WIDTH={width}" in target
     assert "$(AVX2)" in target and "OPENBLAS_CORETYPE=Haswell" in MAKEFILE
-    assert "tests/test_road_determinism.py" in MAKEFILE
+    assert "tests/gym_suspension/test_road_determinism.py" in MAKEFILE
 
 
 def pip_editable(tmp: Path) -> None:

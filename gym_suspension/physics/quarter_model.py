@@ -6,7 +6,7 @@ outputs, costs, per-harmonic road gains) as its analytic baselines read them
 into the per-step sequences of one or many episodes with a single inverse FFT. The envs
 step the family's model of the same car (``vehicle_model``,
 :class:`~gym_suspension.physics.discrete.VehicleModel`), whose matrices and road
-sequences are these bit for bit (tests/test_vehicle_core.py).
+sequences are these bit for bit (tests/gym_suspension/test_vehicle_core.py).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ Here the same estimator is computed on a ``(reps, runs, tasks)`` array of resamp
 - The interval is arch's percentile interval: the ``100 * alpha`` and
   ``100 * (1 - alpha)`` percentiles of the replications, per statistic.
 
-``tests/test_bootstrap.py`` checks that the intervals equal rliable's on the same data
+``tests/training/test_bootstrap.py`` checks that the intervals equal rliable's on the same data
 and seed.
 """
 

@@ -11,7 +11,7 @@ import pytest
 
 from training.protocol.tasks import SUITE, run_scores
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ from gym_suspension.road import scenarios as sc
 from gym_suspension.road.spec import parse_road
 from gym_suspension.vehicles import HalfCarParams, QuarterCarParams, half_car, quarter_car
 
-PROFILE = Path(__file__).parent / "data" / "road_profile.csv"
+PROFILE = Path(__file__).parents[1] / "data" / "road_profile.csv"
 IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())  # QuarterCar-v0 refuses road (below)
 
 

@@ -32,7 +32,7 @@ from training.protocol.tasks import (
     run_scores,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = dataclasses.replace(
     SUITE["quarter-state"],
     name="tiny-state",

@@ -250,7 +250,7 @@ def readme_surface() -> list[str]:
     """The attribute names of the docs' table "What every env exposes"."""
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "environments.md").read_text()
     section = text.split("## What every env exposes", 1)[1]
     table = next(block for block in section.split("\n\n") if block.startswith("|"))
     names = []

@@ -12,7 +12,7 @@ import pytest
 from training.protocol.tasks import SUITE, run_scores
 from training.run.presets import resolve_preset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--total-timesteps", "1024", "--n-envs", "2", "--final-episodes", "1",
         "--eval-freq", "1024", "--eval-episodes", "1", "--no-progress", "--no-tensorboard",
         "--env", "road_length=60.0"]  # fmt: skip

@@ -26,7 +26,7 @@ from baselines.evaluation.controllers import (
 from baselines.evaluation.scoring import Score, score
 from baselines.semi_active import semi_active_controllers
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENV_IDS = (
     "gym_suspension/QuarterCar-v0",
     "gym_suspension/HalfCar-v0",

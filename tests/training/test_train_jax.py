@@ -20,7 +20,7 @@ import pytest
 
 pytest.importorskip("rejax")
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = ["--n-envs", "2", "--total-timesteps", "1024", "--eval-freq", "512",
         "--eval-episodes", "1", "--final-episodes", "1", "--no-progress",
         "--hyperparams", '{"n_steps": 256, "batch_size": 128, "n_epochs": 2}',

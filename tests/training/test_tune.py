@@ -18,7 +18,7 @@ import pytest
 
 from training.protocol.tasks import SUITE
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = dataclasses.replace(
     SUITE["quarter-state"],
     name="tiny-state",

@@ -18,7 +18,7 @@ from baselines.evaluation.metrics import METRICS
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import quarter_markdown_table, write_quarter_report
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 FIGURES = (
     "fig2_road",
     "fig3_body_acc",

@@ -11,7 +11,7 @@ import pytest
 
 import gym_suspension
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
 
 pytest.importorskip("rl_zoo3")

@@ -114,7 +114,7 @@ def test_bad_options_are_refused_clearly(env_id, kwargs, error, match) -> None:
 def test_unknown_render_mode_is_refused() -> None:
     from gym_suspension.envs.env import HalfCarEnv
 
-    # The vehicles render (tests/test_vehicle_render.py); other modes are refused.
+    # The vehicles render (tests/gym_suspension/test_vehicle_render.py); other modes are refused.
     with pytest.raises(ValueError, match="render_mode must be None or one of"):
         HalfCarEnv(render_mode="ascii")  # gym.make warns first (an error under pytest)
 

@@ -41,7 +41,7 @@ from gym_suspension.physics.discrete import VehicleModel, vehicle_inputs
 from gym_suspension.vehicles import quarter_car
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 IDS = ["gym_suspension/HalfCar-v0", "gym_suspension/FullCar-v0", "gym_suspension/TrackedVehicle-v0"]
 SHORT = {"road_length": 40.0, "n_harmonics": 20}  # 200 steps, harmonics 0.5..10 Hz
 SEEDS = (11, 12)

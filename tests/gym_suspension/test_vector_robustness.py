@@ -29,7 +29,7 @@ from gym_suspension.envs.vector import (
 )
 from gym_suspension.envs.vector import QuarterCarVectorEnv as QuarterCarV1VectorEnv
 
-TRAIN = Path(__file__).resolve().parents[1] / "train.py"
+TRAIN = Path(__file__).resolve().parents[2] / "train.py"
 FLOAT_INFO = [k for k in INFO_KEYS if k not in ("bump_stop", "tire_liftoff")]
 # T = 5 steps; car 1 starts beyond the bump stop (ends at step 0), car 0 hits it at step 1.
 SHORT_STOPS = {"road_length": 1.0, "n_harmonics": 10, "terminate_on_bump_stop": True}

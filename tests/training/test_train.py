@@ -34,7 +34,7 @@ from baselines.evaluation.common import EVAL_SEED_BASE
 from baselines.evaluation.controllers import quarter_controllers
 from baselines.evaluation.metrics import METRICS
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TRAIN = str(REPO / "train.py")
 TIMEOUT = 300.0
 STATS = {"mean", "std", "min", "max"}

@@ -41,7 +41,7 @@ def reference_run(config: VehicleConfig, amplitudes: np.ndarray, phases: np.ndar
 
     The field is continuous with a kink at each switch; DOP853's error control shrinks the
     steps there, which at rtol 1e-12 leaves errors ~1e-10 of the state. The columns ``F``,
-    ``G`` are checked against the parameters in tests/test_nonlinear.py.
+    ``G`` are checked against the parameters in tests/gym_suspension/test_nonlinear.py.
     """
     v = config.description
     F, G = force_columns(v)[0], wheel_force_columns(v)

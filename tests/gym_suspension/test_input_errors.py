@@ -306,7 +306,7 @@ def test_param_ranges_whose_ends_cannot_be_built_are_refused_by_name(
 
 
 # ===== Fuzzer findings ====================================================================
-# tests/test_fuzz.py found these once the items above were fixed: the same families (an
+# tests/gym_suspension/test_fuzz.py found these once the items above were fixed: the same families (an
 # absurd value refused with a misleading error or none, finite values that overflow, an
 # observation unit that is rounding).
 def config_of(env: Any, kind: str) -> Any:
