@@ -89,6 +89,11 @@ an episode is built at reset."""
 PREVIEW_DISTANCE_LIMIT = 1e4
 """Largest ``preview_distance`` taken (m): 10 km, 500 times the default."""
 
+PREVIEW_SPACING_MIN = 1e-6
+"""Smallest spacing of the preview points taken, ``preview_distance / preview_points`` (m):
+a micrometre, far below any road feature; a finer one would be rounding (at 5e-324 m it
+is zero and the points coincide)."""
+
 
 @dataclass(frozen=True)
 class SuspensionConfig:
@@ -196,6 +201,12 @@ class SuspensionConfig:
         points = integer("preview_points", self.preview_points, low=1,
                           high=SIZE_LIMITS["preview_points"])  # fmt: skip
         set_(self, "preview_points", points)
+        if self.preview_distance / points < PREVIEW_SPACING_MIN:
+            raise ValueError(
+                f"preview_distance / preview_points (the spacing of the preview points) must be "
+                f">= 1e-6 m, got preview_distance={self.preview_distance!r} with "
+                f"preview_points={points}"
+            )
 
     def _check_sensor_noise(self) -> None:
         """Check the sensor noise: one std for both readings or a pair, each >= 0."""

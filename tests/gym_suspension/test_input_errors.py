@@ -281,6 +281,11 @@ def test_the_largest_values_taken_keep_the_arithmetic_finite(
         ({"n_harmonics": 10**18}, r"n_harmonics must be <= 20000, got 1000000000000000000"),
         ({"obs_mode": "preview", "preview_points": 10**6}, r"preview_points must be <= 1000"),
         ({"obs_mode": "preview", "preview_distance": 1.7e308}, r"preview_distance must be <= 1e4"),
+        (
+            {"obs_mode": "preview", "preview_distance": 5e-324},
+            r"preview_distance / preview_points \(the spacing of the preview points\) must be "
+            r">= 1e-6 m, got preview_distance=5e-324 with preview_points=20",
+        ),
     ],
 )
 def test_absurd_sizes_are_refused(
@@ -306,9 +311,9 @@ def test_param_ranges_whose_ends_cannot_be_built_are_refused_by_name(
 
 
 # ===== Fuzzer findings ====================================================================
-# tests/gym_suspension/test_fuzz.py found these once the items above were fixed: the same families (an
-# absurd value refused with a misleading error or none, finite values that overflow, an
-# observation unit that is rounding).
+# tests/gym_suspension/test_fuzz.py found these once the items above were fixed: the same
+# families (an absurd value refused with a misleading error or none, finite values that
+# overflow, an observation unit that is rounding).
 def config_of(env: Any, kind: str) -> Any:
     return env.unwrapped._config if kind == "single" else env._config
 

@@ -110,8 +110,9 @@ def random_actions(shape: tuple[int, ...], seed: int) -> np.ndarray:
 def test_compiled_and_numpy_single_steps_agree(
     env_id: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """To rounding, as tests/gym_suspension/test_vehicle_kernel.py holds every other configuration (the
-    numpy step sums its matrix products in another order)."""
+    """To rounding, as tests/gym_suspension/test_vehicle_kernel.py holds every other configuration
+    (the numpy step sums its matrix products in another order).
+    """
     fast = single_env(env_id, True, monkeypatch, **LAG)
     slow = single_env(env_id, False, monkeypatch, **LAG)
     actions = random_actions(fast.action_space.shape, 3)

@@ -96,8 +96,8 @@ def _old_harmonic_series(
             return series
         out[...] = series
         return out
-    # Off the grid: the term-by-term direct sum (the BLAS product this copy froze summed
-    # in an order that depended on the batch; tests/gym_suspension/test_road_determinism.py pins it).
+    # Off the grid: the term-by-term direct sum (a BLAS product sums in an order that can
+    # depend on the batch; tests/gym_suspension/test_road_determinism.py pins the order).
     series = direct_series(c.reshape(c.shape[0], -1), w, dt, n_steps)
     series = series.reshape((n_steps,) + c.shape[1:])
     if out is None:

@@ -696,18 +696,21 @@ BAD_ARGUMENTS = {
 }
 
 
-def test_bad_arguments_fail_fast(tmp_path: Path) -> None:
-    """Exit code 2 and a message on stderr before any run folder is created."""
-    procs = {}
-    for case, (args, _) in BAD_ARGUMENTS.items():
+def test_bad_arguments_fail_fast(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Exit code 2 and a message on stderr before any run folder is created (train.py's
+    ``main`` in this process: an exception other than the exit would fail the test)."""
+    train = _train_module(monkeypatch)
+    for case, (args, needle) in BAD_ARGUMENTS.items():
         out = tmp_path / case
-        procs[case] = (_popen(*args, "--out", str(out), "--no-progress"), out)
-    for case, (proc, out) in procs.items():
-        _, err = proc.communicate(timeout=120)
-        needle = BAD_ARGUMENTS[case][1]
-        assert proc.returncode == 2, (case, err)
+        try:
+            code = train.main([*args, "--out", str(out), "--no-progress"])
+        except SystemExit as stop:
+            code = stop.code
+        err = capsys.readouterr().err
+        assert code == 2, (case, err)
         assert "error" in err and needle in err, (case, err)
-        assert "Traceback" not in err, (case, err)
         assert not out.exists(), case
 
 
