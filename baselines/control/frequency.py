@@ -164,7 +164,7 @@ def transmissibility(
     out: dict[str, FloatArray] = {"frequency_hz": f}
     for i, (name, kind) in enumerate(zip(v.outputs, v.output_kinds, strict=True)):
         value = np.abs(resp.Y[:, i, track] * per_height)
-        if kind in ("body_acc", "pitch_acc", "roll_acc"):
+        if kind.endswith("_acc"):  # accelerations, ISO-weighted ones too, over road acc
             value = value / w**2
         out[name] = value
     for i, name in enumerate(v.states):
@@ -271,6 +271,13 @@ def without_pitch(vehicle: LinearVehicle) -> LinearVehicle:
     if "pitch" not in vehicle.states or "pitch_rate" not in vehicle.states:
         raise ValueError(
             f"vehicle must have the states 'pitch' and 'pitch_rate', got {vehicle.states}"
+        )
+    kinds = zip(vehicle.outputs, vehicle.output_kinds, strict=True)
+    weighted = [o for o, k in kinds if k.startswith("weighted_")]
+    if weighted:
+        raise ValueError(
+            "vehicle must have no ISO 2631 weighting filters (their states are driven by the "
+            f"pitch it drops; build it with cost_weighting='none'), got the outputs {weighted}"
         )
     keep = [i for i, s in enumerate(vehicle.states) if s not in ("pitch", "pitch_rate")]
     rows = [i for i, k in enumerate(vehicle.output_kinds) if k != "pitch_acc"]

@@ -48,6 +48,9 @@ _UNITS = {
     "roll_acc": "roll acc / road acc (rad/m)",
     "susp_defl": "susp. deflection / road (m/m)",
     "tire_defl": "tyre deflection / road (m/m)",
+    "weighted_body_acc": "Wk-weighted heave acc / road acc",
+    "weighted_pitch_acc": "We-weighted pitch acc / road acc (rad/m)",
+    "weighted_roll_acc": "We-weighted roll acc / road acc (rad/m)",
 }
 
 

@@ -70,7 +70,7 @@ car, ``track_coherence`` (0: independent tracks, 1: identical tracks). Options o
 | bump_stop_stiffness    | 10 ks       | N/m, one or one per station (``bump_stops=True``) |
 | tire_contact           | "bilateral" | "unilateral": a tyre can lift off |
 | road                   | None        | a road scenario: events, measured profiles, specs |
-| cost_weighting         | "none"      | "iso2631": the body acceleration through Wk |
+| cost_weighting         | "none"      | "iso2631": Wk (vertical), We (pitch, roll) weighting |
 """
 
 from __future__ import annotations

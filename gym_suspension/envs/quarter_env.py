@@ -139,7 +139,7 @@ class QuarterCarEnv(VehicleEnv):
     | terminate_on_bump_stop  | bool             | False              | end the episode at a bump stop |
     | terminate_on_liftoff    | bool             | False              | end the episode at tyre lift-off |
     | road                    | scenario or None | None               | road events or a measured profile, alone or on the random road |
-    | cost_weighting          | str              | "none"             | "iso2631": weigh the body acceleration by ISO 2631-1's Wk |
+    | cost_weighting          | str              | "none"             | "iso2631": weigh the accelerations by ISO 2631-1's Wk and We |
     | render_mode             | str or None      | None               | "rgb_array" or "human" |
 
     ```python

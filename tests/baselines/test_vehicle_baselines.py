@@ -379,6 +379,31 @@ def test_passive_transmissibility_tends_to_the_rigid_response(env_id: str) -> No
     np.testing.assert_allclose(again.Y, resp.Y, rtol=1e-9, atol=1e-12)
 
 
+def test_weighted_transmissibility_is_the_weighting_times_the_raw_one(tmp_path: Path) -> None:
+    """Under cost_weighting="iso2631" each weighted acceleration's response is the raw
+    one's times the ISO 2631-1 filter's magnitude (Wk vertical, We pitch), and the
+    transmissibility figure draws them."""
+    from gym_suspension import comfort
+
+    model = make(IDS[0], cost_weighting="iso2631").unwrapped.model
+    f = np.array([0.5, 1.0, 4.0, 10.0])
+    curves = vc.transmissibility(model, f)
+    np.testing.assert_allclose(
+        curves["heave_acc_wk"], curves["heave_acc"] * comfort.wk_weighting(f), rtol=1e-8
+    )
+    np.testing.assert_allclose(
+        curves["pitch_acc_we"], curves["pitch_acc"] * comfort.we_weighting(f), rtol=1e-8
+    )
+    with pytest.raises(ValueError, match="no ISO 2631 weighting filters"):
+        vc.without_pitch(model.vehicle)
+    pytest.importorskip("matplotlib")
+    from baselines.evaluation.figures import transmissibility_figure
+
+    lqr = vc.vehicle_lqr(model)
+    path = transmissibility_figure(model, {"lqr": (lqr.K, None)}, tmp_path, n_points=20)
+    assert path.stat().st_size > 0
+
+
 def test_transmissibility_matches_a_simulated_sinusoid() -> None:
     env = make(IDS[0])
     model = env.unwrapped.model
