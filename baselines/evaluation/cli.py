@@ -55,6 +55,7 @@ from baselines.evaluation.options import (
 )
 from baselines.evaluation.paper import PAPER_SETTING, section4_markdown, write_quarter_paper_report
 from baselines.evaluation.report import (
+    comfort_markdown_table,
     markdown_table,
     quarter_markdown_table,
     transient_markdown_table,
@@ -395,6 +396,8 @@ def _write_vehicle_outputs(document: dict[str, Any], args: argparse.Namespace) -
     print(markdown_table(document))
     if "transients" in document:
         print("\n" + transient_markdown_table(document))
+    if comfort_markdown_table(document):
+        print("\n" + comfort_markdown_table(document))
     if "section4" in document:
         print("\n" + section4_markdown(document))
     print(f"\nwrote {', '.join(map(str, written))}" + (

@@ -70,6 +70,10 @@ COLUMNS: dict[str, tuple[str, str, float]] = {
     "settling_time": ("settling time (s)", "{:.2f}", 1.0),
     "peak_travel_ratio": ("peak travel / rattle space", "{:.3f}", 1.0),
     "airborne_time": ("wheel airborne (s)", "{:.2f}", 1.0),
+    # ISO 2631-1 comfort (the family's comfort table, baselines.evaluation.comfort_report).
+    "we_rms_pitch_acc": ("We RMS pitch acc (rad/s²)", "{:.3f}", 1.0),
+    "we_rms_roll_acc": ("We RMS roll acc (rad/s²)", "{:.3f}", 1.0),
+    "total_value": ("a_v (m/s²)", "{:.3f}", 1.0),
 }
 """How the tables print every metric of either evaluation: title, format, scale (SI
 metres to mm)."""
@@ -111,6 +115,32 @@ def quarter_episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
     }
 
 
+COMFORT_METRICS = ("vdv_heave", "we_rms_pitch_acc", "we_rms_roll_acc", "total_value")
+"""The family's ISO 2631-1 metrics beyond ``wk_rms_heave_acc``: the comfort table's."""
+
+
+def comfort_names(vehicle: Any) -> tuple[str, ...]:
+    """The :data:`COMFORT_METRICS` of ``vehicle`` (pitch and roll where it has them)."""
+    kinds = vehicle.output_kinds
+    has = {"we_rms_pitch_acc": "pitch_acc" in kinds, "we_rms_roll_acc": "roll_acc" in kinds}
+    return tuple(k for k in COMFORT_METRICS if has.get(k, True))
+
+
+def comfort_values(heave: FloatArray, pitch: FloatArray, roll: FloatArray, dt: float) -> dict:
+    """ISO 2631-1 values of one episode from the body's (first) heave, pitch and roll
+    accelerations (empty arrays where the vehicle has none): the Wk VDV of the heave, the
+    We RMS of pitch and roll, and the vibration total value ``a_v`` of the three with the
+    seat-surface comfort factors (:data:`gym_suspension.comfort.SEAT_COMFORT_FACTORS`)."""
+    axes = {"z": comfort.weighted_rms(heave, dt) if heave.size > 1 else 0.0}
+    out = {"vdv_heave": float(comfort.vdv(heave, dt)) if heave.size > 1 else 0.0}
+    for axis, acc in (("pitch", pitch), ("roll", roll)):
+        if acc.size:
+            axes[axis] = comfort.weighted_rms(acc, dt, "We") if acc.size > 1 else 0.0
+            out[f"we_rms_{axis}_acc"] = float(axes[axis])
+    out["total_value"] = float(comfort.vibration_total_value(axes))
+    return out
+
+
 def metric_names(vehicle: Any) -> tuple[str, ...]:
     """The per-episode metrics of ``vehicle`` (body accelerations of its DOFs only)."""
     body = [f"rms_{BODY_METRICS[k]}" for k in BODY_METRICS if k in vehicle.output_kinds]
@@ -126,6 +156,7 @@ def metric_names(vehicle: Any) -> tuple[str, ...]:
         "max_force",
         "bump_stop_steps",
         "liftoff_steps",
+        *comfort_names(vehicle),
     )
 
 
@@ -155,6 +186,8 @@ def episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
         bump_stop_steps=float(np.sum(traj.bump_stop)),
         liftoff_steps=float(np.sum(traj.tire_liftoff)),
     )
+    first = [of_kind(kind)[:, :1].ravel() for kind in ("pitch_acc", "roll_acc")]
+    out.update(comfort_values(heave, *first, dt))
     return out
 
 
@@ -197,6 +230,9 @@ def with_metric(
 __all__ = [
     "BODY_METRICS",
     "COLUMNS",
+    "COMFORT_METRICS",
+    "comfort_names",
+    "comfort_values",
     "METRICS",
     "SPREAD_SHOWN",
     "episode_metrics",

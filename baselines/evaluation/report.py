@@ -5,8 +5,9 @@ deviation of the ratios over the episodes, the columns of
 :data:`baselines.evaluation.metrics.COLUMNS`) above notes saying what the ratios are over.
 Every vehicle's table is :func:`markdown_table` (:func:`write_report` its files), the
 QuarterCar-v0 table :func:`quarter_markdown_table` (:func:`write_quarter_report`); every
-vehicle's ``metrics.md`` adds the paper's Section 4 on the vehicle when it ran
-(:mod:`baselines.evaluation.paper`).
+vehicle's ``metrics.md`` adds, below it, the transients of an event road, the ISO 2631-1
+comfort table (:func:`comfort_markdown_table`) and the paper's Section 4 on the vehicle
+when it ran (:mod:`baselines.evaluation.paper`).
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluation.common import markdown_header, markdown_row, public
-from baselines.evaluation.metrics import METRICS, SPREAD_SHOWN, metric_columns
+from baselines.evaluation.metrics import COMFORT_METRICS, METRICS, SPREAD_SHOWN, metric_columns
 from baselines.evaluation.paper import section4_markdown, write_paper_report
 from baselines.evaluation.transients import BODY_PEAKS, TRANSIENT_TAIL, scenario_label
+from gym_suspension.comfort import comfort_reaction
 
 Column = tuple[str, str, str, float]
 """``(metric, title, format, scale)``."""
@@ -44,10 +46,11 @@ def write_json(document: Mapping[str, Any], path: Path) -> None:
 def metrics_table(
     controllers: Mapping[str, Mapping[str, Mapping[str, float]]],
     columns: Sequence[Column],
-    extra: tuple[str, Mapping[str, float]] | None = None,
+    extra: tuple[str, Mapping[str, float | str]] | None = None,
 ) -> str:
     """A Markdown table of ``controllers`` (highest mean cost first) in ``columns``; with
-    ``extra = (title, {name: value})`` a last column of those values ("–" where none)."""
+    ``extra = (title, {name: value})`` a last column of those values (numbers to four
+    decimals, text as it is, "–" where none)."""
     header = ["controller", *[title for _, title, _, _ in columns]]
     lines = markdown_header(header if extra is None else [*header, extra[0]])
     rows = sorted(controllers.items(), key=lambda item: -item[1]["mean_cost"]["mean"])
@@ -59,7 +62,10 @@ def metrics_table(
                 text += " ± " + fmt.format(metrics[key]["std"] * factor)
             cells.append(text)
         if extra is not None:
-            cells.append(f"{extra[1][name]:.4f}" if name in extra[1] else "–")
+            value = extra[1].get(name)
+            cells.append(
+                "–" if value is None else value if isinstance(value, str) else f"{value:.4f}"
+            )
         lines.append(markdown_row(cells))
     return "\n".join(lines)
 
@@ -131,7 +137,8 @@ def markdown_table(document: Mapping[str, Any]) -> str:
     """Every controller's metrics (mean ± std over episodes) and stationary cost as a
     Markdown table; on a nonlinear vehicle the ratios say they are over a linear reference."""
     controllers = document["controllers"]
-    shown = [k for k in next(iter(controllers.values())) if k not in TRANSIENT_METRICS]
+    apart = (*TRANSIENT_METRICS, *COMFORT_METRICS)  # the transient and comfort tables' own
+    shown = [k for k in next(iter(controllers.values())) if k not in apart]
     columns = metric_columns(shown)
     if "nonlinear" in document:  # the linear optimum is no bound of a nonlinear vehicle
         retitle = {"optimality_ratio": "J/J* (linear reference)",
@@ -167,6 +174,34 @@ def transient_markdown_table(document: Mapping[str, Any]) -> str:
     )
 
 
+COMFORT_COLUMNS = ("wk_rms_heave_acc", *COMFORT_METRICS)
+"""The comfort table's metrics, in its column order."""
+
+
+def comfort_markdown_table(document: Mapping[str, Any]) -> str:
+    """The comfort values of every controller (highest mean cost first) and its Annex C
+    reaction as a Markdown table; "" for a document without them (the quarter car's
+    ``QuarterCar-v0`` table has its own comfort columns)."""
+    controllers = document["controllers"]
+    first = next(iter(controllers.values()))
+    if "total_value" not in first:
+        return ""
+    names = [k for k in COMFORT_COLUMNS if k in first]
+    reactions = {
+        name: " / ".join(comfort_reaction(m["total_value"]["mean"]))
+        for name, m in controllers.items()
+    }
+    table = metrics_table(
+        controllers, metric_columns(["mean_cost", *names]), ("ISO 2631-1 Annex C", reactions)
+    )
+    return (
+        f"{table}\n\nBody accelerations at the centre of gravity, weighted as ISO 2631-1 "
+        "weights them (Wk vertical, We pitch and roll); a_v is their vibration total value "
+        "with the seat-surface factors (k = 1 vertical, 0.40 m/rad pitch, 0.63 m/rad roll), "
+        "and the last column the comfort reaction Annex C names for it."
+    )
+
+
 def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
     """``metrics.json`` and ``metrics.md`` (and ``paper.md`` in paper mode) into ``out_dir``."""
     out = Path(out_dir)
@@ -182,6 +217,9 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]
     body += legend(document) + "\n"
     if "transients" in document:
         body += "\n## Transients over the event\n\n" + transient_markdown_table(document) + "\n"
+    comfort = comfort_markdown_table(document)
+    if comfort:
+        body += "\n## Comfort (ISO 2631-1)\n\n" + comfort + "\n"
     if "section4" in document:
         body += (
             "\n## The paper's Section 4 on this vehicle\n\n" + section4_markdown(document) + "\n"

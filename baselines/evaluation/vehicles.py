@@ -133,7 +133,8 @@ def run_evaluation(
     )  # fmt: skip
     per_episode, policies, config = runs.per_episode, runs.policies, runs.config
     semi = is_semi_active(kwargs)
-    measured = metric_names(runs.vehicle) + (transient_names(runs.vehicle) if events else ())
+    extra = transient_names(runs.vehicle) if events else ()
+    measured = tuple(dict.fromkeys(metric_names(runs.vehicle) + extra))  # VDV in both
     names = ratio_columns(measured, per_episode, yardsticks["constrained"], semi)
     document: dict[str, Any] = {
         "config": config_summary(env_id, config, seeds, start),

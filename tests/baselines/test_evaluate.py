@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from baselines.evaluation.cli import main
@@ -343,3 +344,29 @@ def test_rollout_counts_the_liftoffs_the_env_flags() -> None:
         float(comfort.rms(tyre / load)), rel=1e-15
     )
     env.close()
+
+
+def test_family_comfort_table_is_iso_2631s_total_value_and_annex_c_band() -> None:
+    """Each controller's a_v is the root-sum-of-squares of its Wk heave and We pitch RMS
+    with the seat factors (1 and 0.40 m/rad), its reaction Annex C's for that a_v; the
+    main table keeps its columns, and the pitch-free quarter car gets no pitch column."""
+    from baselines.evaluation.controllers import baseline_controllers
+    from baselines.evaluation.report import comfort_markdown_table, markdown_table
+    from baselines.evaluation.vehicles import run_evaluation as vehicle_evaluation
+    from gym_suspension.comfort import comfort_reaction
+
+    laws = {k: v for k, v in baseline_controllers().items() if k in ("passive", "lqr")}
+    document = vehicle_evaluation(
+        "gym_suspension/HalfCar-v0", laws, {"road_length": 40.0}, episodes=1
+    )
+    table = comfort_markdown_table(document)
+    for m in document["controllers"].values():
+        wk, we = m["wk_rms_heave_acc"]["mean"], m["we_rms_pitch_acc"]["mean"]
+        assert m["total_value"]["mean"] == pytest.approx(np.hypot(wk, 0.40 * we), rel=1e-12)
+        assert " / ".join(comfort_reaction(m["total_value"]["mean"])) in table
+        assert m["vdv_heave"]["mean"] > wk  # VDV over 2 s of a ~stationary signal
+    assert "a_v (m/s²)" in table and "a_v" not in markdown_table(document)
+    quarter = vehicle_evaluation(
+        "gym_suspension/QuarterCar-v1", laws, {"road_length": 40.0}, episodes=1
+    )
+    assert "We RMS pitch" not in comfort_markdown_table(quarter)

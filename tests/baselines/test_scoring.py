@@ -166,7 +166,11 @@ def _cli(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]
 
 
 def _table(stdout: str) -> list[str]:
-    return [line for line in stdout.splitlines() if line.startswith("|")]
+    """The first Markdown table printed (the comfort table follows it)."""
+    lines = stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return lines[start:end]
 
 
 def test_cli_policy_on_the_half_car_prints_the_library_table(tmp_path: Path) -> None:
