@@ -465,6 +465,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "--algo sac --hyperparams '{\"learning_starts\": 128}'"
     ),
     f"python train.py {HALF}": train(f"{HALF} --env road_length=40"),
+    "python train.py --env-id gym_suspension/QuarterCar-v1 --seed 1 --total-timesteps 700000 "
+    "--env actuator=semi_active damper_command=force": train(
+        "--env-id gym_suspension/QuarterCar-v1 --seed 1 "
+        "--env actuator=semi_active damper_command=force road_length=10"
+    ),
     f"python train.py {HALF} --env actuator=semi_active": train(
         f"{HALF} --env actuator=semi_active road_length=10"
     ),
