@@ -126,13 +126,17 @@ def comfort_names(vehicle: Any) -> tuple[str, ...]:
     return tuple(k for k in COMFORT_METRICS if has.get(k, True))
 
 
-def comfort_values(heave: FloatArray, pitch: FloatArray, roll: FloatArray, dt: float) -> dict:
-    """ISO 2631-1 values of one episode from the body's (first) heave, pitch and roll
-    accelerations (empty arrays where the vehicle has none): the Wk VDV of the heave, the
-    We RMS of pitch and roll, and the vibration total value ``a_v`` of the three with the
-    seat-surface comfort factors (:data:`gym_suspension.comfort.SEAT_COMFORT_FACTORS`)."""
-    axes = {"z": comfort.weighted_rms(heave, dt) if heave.size > 1 else 0.0}
-    out = {"vdv_heave": float(comfort.vdv(heave, dt)) if heave.size > 1 else 0.0}
+def comfort_values(
+    wk_heave: FloatArray | None, pitch: FloatArray, roll: FloatArray, dt: float
+) -> dict[str, float]:
+    """ISO 2631-1 values of one episode: the VDV of the body's Wk-weighted heave
+    acceleration ``wk_heave`` (None for a record too short to weight), the We RMS of its
+    (first) pitch and roll accelerations (empty arrays where the vehicle has none), and
+    the vibration total value ``a_v`` of the three with the seat-surface comfort factors
+    (:data:`gym_suspension.comfort.SEAT_COMFORT_FACTORS`)."""
+    short = wk_heave is None
+    axes = {"z": 0.0 if short else comfort.rms(wk_heave)}
+    out = {"vdv_heave": 0.0 if short else float(comfort.vdv(wk_heave, dt, weighted=False))}
     for axis, acc in (("pitch", pitch), ("roll", roll)):
         if acc.size:
             axes[axis] = comfort.weighted_rms(acc, dt, "We") if acc.size > 1 else 0.0
@@ -174,8 +178,9 @@ def episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
     for kind, label in BODY_METRICS.items():
         if kind in vehicle.output_kinds:
             out[f"rms_{label}"] = float(comfort.rms(of_kind(kind).ravel()))
-    heave = of_kind("body_acc")[:, 0]
-    out["wk_rms_heave_acc"] = float(comfort.weighted_rms(heave, dt)) if heave.size > 1 else 0.0
+    heave = of_kind("body_acc")[:, 0]  # weighted once: its Wk RMS here, its VDV below
+    wk_heave = comfort.weighted_acceleration(heave, dt) if heave.size > 1 else None
+    out["wk_rms_heave_acc"] = 0.0 if wk_heave is None else float(comfort.rms(wk_heave))
     susp = of_kind("susp_defl")
     out.update(
         rms_susp_defl=float(np.sqrt(np.mean(susp**2))),
@@ -187,7 +192,7 @@ def episode_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
         liftoff_steps=float(np.sum(traj.tire_liftoff)),
     )
     first = [of_kind(kind)[:, :1].ravel() for kind in ("pitch_acc", "roll_acc")]
-    out.update(comfort_values(heave, *first, dt))
+    out.update(comfort_values(wk_heave, *first, dt))
     return out
 
 

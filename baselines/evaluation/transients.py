@@ -33,7 +33,6 @@ import numpy.typing as npt
 
 from baselines.evaluation.metrics import episode_metrics
 from baselines.evaluation.rollout import Trajectory
-from gym_suspension import comfort
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -183,14 +182,15 @@ def transient_names(vehicle: Any) -> tuple[str, ...]:
 
 
 def transient_metrics(traj: Trajectory, env: gym.Env) -> dict[str, float]:
-    """The metrics of :func:`transient_names` for one episode on an event road."""
+    """The metrics of :func:`transient_names` for one episode on an event road, but for
+    ``vdv_heave``: every family episode has it already
+    (:func:`~baselines.evaluation.metrics.episode_metrics`)."""
     unwrapped = env.unwrapped
     config, vehicle, dt = unwrapped.config, unwrapped.vehicle, unwrapped.config.dt
     kinds = np.asarray(vehicle.output_kinds)
     out = {name: peak_abs(traj.outputs[:, kinds == kind].ravel())
            for kind, name in BODY_PEAKS.items() if kind in vehicle.output_kinds}  # fmt: skip
     heave = traj.outputs[:, int(np.flatnonzero(kinds == "body_acc")[0])]
-    out["vdv_heave"] = float(comfort.vdv(heave, dt)) if heave.size > 1 else 0.0
     out["settling_time"] = settling_time(heave, dt, event_span(config, vehicle)[1])
     ratios = travel_ratios(traj.outputs[:, kinds == "susp_defl"], config.rattle_space)
     out["peak_travel_ratio"] = float(np.max(ratios))

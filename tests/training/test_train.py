@@ -118,17 +118,6 @@ def _env() -> dict[str, str]:
     return {**env, "MPLBACKEND": "Agg"}
 
 
-def _popen(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, TRAIN, *args],
-        cwd=REPO,
-        env=_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
 class _Streamed:
     """A train.py process whose stdout (a pipe, not a terminal) is read as it comes.
 
