@@ -14,16 +14,18 @@ from typing import Any
 
 import gymnasium as gym
 
-from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
+from gym_suspension import ENV_ID, FAMILY_ENV_IDS, VEHICLE_ENV_IDS
+from gym_suspension.vehicles.registry import vehicle_of_env_id
 
 EVAL_SEED_BASE = 1_000_000
 """Evaluation roads use seeds from here on; training never draws roads from them."""
 
 ENV_IDS: dict[str, str] = dict(VEHICLE_ENV_IDS)
-"""Vehicle name -> the family's env id of every vehicle (``QuarterCar-v1`` for the quarter)."""
+"""Vehicle name -> the family's first env id of every vehicle (``QuarterCar-v1`` for the
+quarter, ``HalfCar-v0``, ...): the evaluation's ``--vehicle`` and the committed results."""
 
-SCORED_ENV_IDS: tuple[str, ...] = tuple(sorted({ENV_ID, *ENV_IDS.values()}))
-"""Every env id the evaluations score: the family's and ``QuarterCar-v0``."""
+SCORED_ENV_IDS: tuple[str, ...] = tuple(sorted({ENV_ID, *FAMILY_ENV_IDS}))
+"""Every env id the evaluations score: every version of the family's and ``QuarterCar-v0``."""
 
 PolicyFactory = Callable[[gym.Env], Any]
 
@@ -54,13 +56,13 @@ def road_seeds_of(
 
 
 def env_id_vehicle(env_id: str) -> str:
-    """The vehicle name of an env id (``"quarter"`` for QuarterCar-v0 and -v1); a ValueError
-    listing the ids for any other."""
+    """The vehicle name of an env id, any version (``"quarter"`` for QuarterCar-v0 and -v1,
+    ``"half"`` for HalfCar-v0 and -v1); a ValueError listing the ids for any other."""
     if env_id == ENV_ID:
         return "quarter"
-    for vehicle, vehicle_id in ENV_IDS.items():
-        if vehicle_id == env_id:
-            return vehicle
+    vehicle = vehicle_of_env_id(env_id) if env_id in FAMILY_ENV_IDS else None
+    if vehicle is not None:
+        return vehicle
     raise ValueError(f"env_id must be one of {list(SCORED_ENV_IDS)}, got {env_id!r}")
 
 

@@ -95,11 +95,40 @@ def env_class(env_id: str) -> type:
 
 
 def numpy_twin(env_id: str) -> str | None:
-    """``gym_suspension/HalfCar-v0`` for ``gym_suspension/HalfCarJax-v0``; None for numpy ids."""
+    """``gym_suspension/HalfCar-v1`` for ``gym_suspension/HalfCarJax-v1``; None for numpy ids."""
     if "Jax-" not in env_id:
         return None
-    twin = env_id.replace("Jax-v0", "-v0")
+    twin = re.sub(r"Jax-(v\d+)$", r"-\1", env_id)
     return "gym_suspension/QuarterCar-v1" if twin.endswith("QuarterCar-v0") else twin
+
+
+def image_id(env_id: str) -> str:
+    """The numpy id whose frame the card shows: a vehicle's later versions draw as its first."""
+    from gym_suspension.vehicles.registry import VEHICLES, vehicle_of_env_id
+
+    numpy_id = numpy_twin(env_id) or env_id
+    vehicle = vehicle_of_env_id(numpy_id)
+    return VEHICLES[vehicle].env_id if vehicle is not None else numpy_id
+
+
+def jax_version_history(env_id: str, twin: str) -> str:
+    """A JAX card's version history: v0, then each later version's defaults as its twin's."""
+    lines = ["* v0: initial release."]
+    if not env_id.endswith("-v0"):
+        version = env_id.rsplit("-", 1)[1]
+        lines.insert(0, f"* {version}: the default keywords of `{twin}`.")
+    return "\n".join(lines)
+
+
+def registered_defaults(env_id: str) -> list[str]:
+    """The card's line of the keywords an id's registration sets, if any."""
+    import gymnasium as gym
+
+    kwargs = gym.registry[env_id].kwargs
+    if not kwargs:
+        return []
+    cells = ", ".join(f"`{k}={v!r}`" for k, v in kwargs.items())
+    return [f"Registered defaults (what this version changes): {cells}.", ""]
 
 
 def card_sections(env_id: str) -> dict[str, str]:
@@ -116,7 +145,7 @@ def card_sections(env_id: str) -> dict[str, str]:
             f'`gym.make_vec("{env_id}", num_envs=n, vectorization_mode="vector_entry_point")` '
             "gives Gymnasium's `FunctionalJaxVectorEnv` (next-step autoreset)."
         )
-        merged["Version History"] = "* v0: initial release."
+        merged["Version History"] = jax_version_history(env_id, twin)
     return {h: rst_to_markdown(b) for h, b in merged.items() if b}
 
 
@@ -179,6 +208,7 @@ def env_card(env_id: str, rows: list[tuple[str, Any, Any]], image: str) -> str:
     lines += ["", "Spaces at the defaults but `n_harmonics=20`; `preview` grows with",
               "`preview_points`, `full` by two entries per harmonic and track.", ""]  # fmt: skip
     lines += [*vehicle_names(env_id), ""]
+    lines += registered_defaults(env_id)
     for heading, body in found.items():
         lines += [f"## {heading}", "", body, ""]
     return "\n".join(lines)
@@ -192,9 +222,8 @@ def env_pages() -> None:
     for env_id in env_ids():
         rows = space_rows(env_id)
         name = slug(env_id)
-        twin = numpy_twin(env_id)
-        image = f"{slug(twin) if twin else name}.png"
-        if twin is None:
+        image = f"{slug(image_id(env_id))}.png"
+        if image_id(env_id) == env_id:
             write_frame(env_id, ENVS / image)
         write(ENVS / f"{name}.md", env_card(env_id, rows, image))
         shapes = " | ".join(f"{o}" for _, o, _ in rows)

@@ -494,7 +494,8 @@ class QuarterCarEnv(VehicleEnv):
 
 
 class HalfCarEnv(VehicleEnv):
-    """The half car (pitch plane: body heave and pitch, front and rear wheel): ``HalfCar-v0``.
+    """The half car (pitch plane: body heave and pitch, front and rear wheel): ``HalfCar-v1``
+    (and ``HalfCar-v0``).
 
     ## Description
 
@@ -505,15 +506,21 @@ class HalfCarEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release. Later, same id: the ``damper_command`` option of
-      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+    * v1: default ``cost_weights`` normalised by the passive RMS,
+      ``VEHICLE_COST_WEIGHTS["half"]`` (each output kind ``1 / RMS_passive^2`` on the
+      default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
+      output over passive. Everything else as v0, which is kept unchanged.
+    * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
+      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
+      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "half"
 
 
 class FullCarEnv(VehicleEnv):
-    """The 7-DOF full car (heave, pitch, roll, four wheels on two tracks): ``FullCar-v0``.
+    """The 7-DOF full car (heave, pitch, roll, four wheels on two tracks): ``FullCar-v1``
+    (and ``FullCar-v0``).
 
     ## Description
 
@@ -525,8 +532,13 @@ class FullCarEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release. Later, same id: the ``damper_command`` option of
-      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+    * v1: default ``cost_weights`` normalised by the passive RMS,
+      ``VEHICLE_COST_WEIGHTS["full"]`` (each output kind ``1 / RMS_passive^2`` on the
+      default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
+      output over passive. Everything else as v0, which is kept unchanged.
+    * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
+      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
+      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "full"
@@ -534,7 +546,7 @@ class FullCarEnv(VehicleEnv):
 
 class TrackedVehicleEnv(VehicleEnv):
     """The tracked vehicle in the pitch plane (hull heave and pitch on N road-wheel
-    stations): ``TrackedVehicle-v0``.
+    stations): ``TrackedVehicle-v1`` (and ``TrackedVehicle-v0``).
 
     ## Description
 
@@ -545,8 +557,13 @@ class TrackedVehicleEnv(VehicleEnv):
 
     ## Version History
 
-    * v0: initial release. Later, same id: the ``damper_command`` option of
-      ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+    * v1: default ``cost_weights`` normalised by the passive RMS,
+      ``VEHICLE_COST_WEIGHTS["tracked"]`` (each output kind ``1 / RMS_passive^2`` on the
+      default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
+      output over passive. Everything else as v0, which is kept unchanged.
+    * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
+      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
+      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
     """
 
     VEHICLE = "tracked"

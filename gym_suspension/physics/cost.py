@@ -28,10 +28,15 @@ class CostWeights:
     vehicles' body angular accelerations) in (rad/s^2)^-2. Every output of a vehicle takes
     the weight of its kind. All must be finite, >= 0 and <= :data:`WEIGHT_LIMIT` (1e6),
     and ``force`` > 0 (the LQ problem needs R > 0).
-    The defaults are ``W = I`` in SI units and ``r = 1e-6``: body acceleration dominates.
-    On the quarter car's default road the optimal controller then improves all three
-    outputs over the passive car (the docs' environments page, "Reward and cost"); on the
-    half car, full car and tracked vehicle it trades some tyre deflection for comfort.
+
+    The defaults are the quarter car's, ``W = I`` in SI units and ``r = 1e-6``: body
+    acceleration dominates. On the quarter car's default road the optimal controller and
+    the LQR then improve all three outputs over the passive car (the docs' environments
+    page, "Reward and cost"). They are also the weights of ``HalfCar-v0``, ``FullCar-v0``
+    and ``TrackedVehicle-v0``, where the deflections are ~1e-4 of the passive cost and
+    the half and full car's optimum and LQR raise some deflections over passive. Their
+    v1 ids default to :data:`VEHICLE_COST_WEIGHTS` instead (each output normalised by its
+    passive RMS), under which both improve every output.
     """
 
     body_acc: float = 1.0
@@ -62,3 +67,24 @@ class CostWeights:
     def output_weights(self) -> FloatArray:
         """Diagonal of ``W`` in the order of ``OUTPUT_NAMES``."""
         return np.array([self.body_acc, self.susp_defl, self.tire_defl])
+
+
+VEHICLE_COST_WEIGHTS: dict[str, CostWeights] = {
+    "half": CostWeights(body_acc=1.8, pitch_acc=1.2, susp_defl=2.6e4, tire_defl=3.3e5,
+                        force=2.5e-7),
+    "full": CostWeights(body_acc=3.6, pitch_acc=2.4, roll_acc=1.0, susp_defl=3.1e4,
+                        tire_defl=3.9e5, force=2.5e-7),
+    "tracked": CostWeights(body_acc=3.1, pitch_acc=89.0, susp_defl=5.1e3, tire_defl=2.2e4,
+                           force=2.5e-7),
+}  # fmt: skip
+"""The default weights of ``HalfCar-v1``, ``FullCar-v1`` and ``TrackedVehicle-v1``.
+
+The rule (Bryson's rule, each output's scale its passive RMS): each output kind weighs
+``1 / mean(RMS_i^2)`` over its outputs i, the passive vehicle's stationary RMS on the
+default road (paper grade D at 20 m/s), and the force ``1 / max_force^2`` (2000 N), each
+rounded to 2 significant figures; :func:`gym_suspension.envs.cost_rule.passive_rms_weights`
+recomputes them. Every output at its passive RMS costs about 1 per step (the
+passive cost is about the number of outputs), as does a force at the default limit. On the
+default road the optimum and the LQR improve every output over the passive vehicle (tested).
+A kind the vehicle lacks (the half car's and tracked vehicle's roll) keeps its
+:class:`CostWeights` default, which weighs nothing."""
