@@ -108,6 +108,9 @@ class VehicleModel:
         CW = v.C.T * W
         DW = v.Du.T * W
         Q, N = CW @ v.C, CW @ v.Du
+        # (C'W) C rounds (i, j) and (j, i) apart unless W is 0 or 1; the mean is exact
+        # where Q already is symmetric (the unit weights: the same bits).
+        Q = 0.5 * (Q + Q.T)
         R = DW @ v.Du + weights.force * np.eye(v.n_inputs)
         Sxr, Sur, Srr = CW @ v.Dr, DW @ v.Dr, (v.Dr.T * W) @ v.Dr
         delays = v.offsets / speed

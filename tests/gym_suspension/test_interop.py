@@ -1,7 +1,8 @@
 """Outside tools that build or wrap the env by id: what a new user meets first.
 
-Every test runs every registered id, made with Gymnasium's default wrappers (the passive
-env checker and order enforcing) as a user's ``gym.make(id)`` gives them.
+Every test runs every vehicle's first id (those of what the registration decides, every
+version too), made with Gymnasium's default wrappers (the passive env checker and order
+enforcing) as a user's ``gym.make(id)`` gives them.
 """
 
 from __future__ import annotations
@@ -16,6 +17,9 @@ from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, RecordVideo, T
 import gym_suspension
 
 IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
+VERSIONED_IDS = [*IDS, *(i for i in gym_suspension.FAMILY_ENV_IDS if i not in IDS)]
+"""With the vehicles' later versions (the same classes, other registered defaults): in the
+tests of what the registration decides (wrappers, spec, remaking, vector modes) only."""
 SHORT = {"road_length": 30.0}  # 150 steps
 
 
@@ -40,7 +44,7 @@ def wrapper_types(env: gym.Env) -> list[type]:
     return types
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", VERSIONED_IDS)
 def test_make_applies_gymnasiums_default_wrappers_and_no_time_limit(env_id: str) -> None:
     env = gym.make(env_id, **SHORT)
     assert wrapper_types(env) == [OrderEnforcing, PassiveEnvChecker]
@@ -55,7 +59,7 @@ def test_make_applies_gymnasiums_default_wrappers_and_no_time_limit(env_id: str)
     env.step(env.action_space.sample())
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", VERSIONED_IDS)
 def test_spec_states_the_configured_episode_length_without_a_time_limit(env_id: str) -> None:
     env = gym.make(env_id)
     assert env.spec is not None and env.spec.max_episode_steps == 2000
@@ -76,11 +80,12 @@ def test_time_aware_observation_runs_a_whole_longer_episode(env_id: str) -> None
     assert steps == 4000 and truncated and obs[-1] == 4000.0
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", VERSIONED_IDS)
 def test_remaking_from_the_env_spec_gives_the_same_configuration(env_id: str) -> None:
     env = gym.make(env_id, road_length=600.0)
     again = gym.make(env.spec)
     assert again.unwrapped.road_length == 600.0
+    assert again.unwrapped.config.cost_weights == env.unwrapped.config.cost_weights
     assert again.spec.max_episode_steps == 3000
     # The spec carries the road's own length, so the remade env gets a TimeLimit that ends
     # with the road (never earlier), over Gymnasium's two default wrappers.
@@ -88,14 +93,14 @@ def test_remaking_from_the_env_spec_gives_the_same_configuration(env_id: str) ->
     assert again.env.env.env is again.unwrapped
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", VERSIONED_IDS)
 def test_unknown_keyword_is_worded_as_python_words_it(env_id: str) -> None:
     # TorchRL and others parse this wording to drop arguments an env does not take.
     with pytest.raises(TypeError, match=r"got an unexpected keyword argument 'frameskip'"):
         gym.make(env_id, frameskip=4)
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", VERSIONED_IDS)
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_gymnasium_vector_modes_step_past_an_autoreset(env_id: str, mode: str) -> None:
     # Both modes build each sub-env with gym.make, so with the default wrappers.

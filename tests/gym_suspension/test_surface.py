@@ -22,6 +22,9 @@ from gym_suspension.road.tracks import TrackRoads
 from gym_suspension.vehicles.description import LinearVehicle
 
 IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
+LATER_IDS = [i for i in gym_suspension.FAMILY_ENV_IDS if i not in IDS]
+"""The vehicles' later versions (the same classes, other registered defaults): in the tests
+of the configuration, the info layout and the cost only."""
 SHORT = {"road_length": 20.0}  # 100 steps
 
 # name -> the type every env gives (before reset; ``road`` and ``state`` after it).
@@ -44,7 +47,7 @@ def road_type(env_id: str) -> type:
     return RoadProfile if env_id == gym_suspension.ENV_ID else TrackRoads
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *LATER_IDS])
 def test_configuration_attributes_are_the_resolved_configuration(env_id: str) -> None:
     env = make(env_id, speed=16.0, dt=0.005, rattle_space=0.07, obs_mode="preview")
     config = env.config
@@ -166,7 +169,7 @@ def test_quarter_car_values_and_info_keys_are_v0s(env_id: str) -> None:
         assert "body_acc" in info and isinstance(env.last_force, float)
 
 
-FAMILY_IDS = list(gym_suspension.VEHICLE_ENV_IDS.values())
+FAMILY_IDS = list(gym_suspension.FAMILY_ENV_IDS)
 
 
 @pytest.mark.parametrize("env_id", FAMILY_IDS)
@@ -220,7 +223,7 @@ def recomputed_cost(env: Any, x: np.ndarray, u: np.ndarray, r: np.ndarray) -> fl
                  + 2 * x @ Sxr @ r + 2 * u @ Sur @ r + r @ Srr @ r)  # fmt: skip
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *LATER_IDS])
 @pytest.mark.parametrize("actuator", ["ideal", "lag"])
 def test_cost_matrices_give_the_reward(env_id: str, actuator: str) -> None:
     """reward = -reward_scale * cost, the cost from the state at the start of the step and
