@@ -67,9 +67,7 @@ def kind_weight(kind: str, scale: float) -> float:
     return 1.0 / scale**2
 
 
-def passive_rms_weights(
-    vehicle: str, significant: int | None = 2, **kwargs: Any
-) -> CostWeights:
+def passive_rms_weights(vehicle: str, significant: int | None = 2, **kwargs: Any) -> CostWeights:
     """The :class:`CostWeights` of the passive-RMS rule (see the module docstring).
 
     Parameters

@@ -511,8 +511,9 @@ class HalfCarEnv(VehicleEnv):
       default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
       output over passive. Everything else as v0, which is kept unchanged.
     * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
-      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
-      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+      which the deflections are a negligible part of the cost. Later, same id: the
+      ``damper_command`` option of ``actuator="semi_active"`` (default ``"damping"``,
+      unchanged; ``"force"``).
     """
 
     VEHICLE = "half"
@@ -537,8 +538,9 @@ class FullCarEnv(VehicleEnv):
       default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
       output over passive. Everything else as v0, which is kept unchanged.
     * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
-      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
-      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+      which the deflections are a negligible part of the cost. Later, same id: the
+      ``damper_command`` option of ``actuator="semi_active"`` (default ``"damping"``,
+      unchanged; ``"force"``).
     """
 
     VEHICLE = "full"
@@ -562,8 +564,9 @@ class TrackedVehicleEnv(VehicleEnv):
       default road, the force ``1 / max_force^2``): the optimum and the LQR improve every
       output over passive. Everything else as v0, which is kept unchanged.
     * v0: initial release, with the quarter car's weights (``W = I``, ``r = 1e-6``), under
-      which the deflections are a negligible part of the cost. Later, same id: the ``damper_command``
-      option of ``actuator="semi_active"`` (default ``"damping"``, unchanged; ``"force"``).
+      which the deflections are a negligible part of the cost. Later, same id: the
+      ``damper_command`` option of ``actuator="semi_active"`` (default ``"damping"``,
+      unchanged; ``"force"``).
     """
 
     VEHICLE = "tracked"

@@ -105,8 +105,8 @@ def test_under_the_rule_each_passive_output_costs_one(vehicle: str) -> None:
     env = gym.make(env_id(vehicle, 0), cost_weights=exact)
     u = env.unwrapped
     p = u.vehicle.n_outputs
-    J = vc.stationary_cost(u.model, None, None, u.config.amplitudes, u.config.coherent_tracks)
-    assert J == pytest.approx(p, rel=1e-12)
+    cost = vc.stationary_cost(u.model, None, None, u.config.amplitudes, u.config.coherent_tracks)
+    assert cost == pytest.approx(p, rel=1e-12)
     v1 = gym.make(env_id(vehicle, 1))
     v1.reset(seed=5)
     zero = np.zeros(v1.action_space.shape, np.float32)
