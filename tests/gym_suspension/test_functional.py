@@ -287,3 +287,24 @@ def test_road_scenarios_and_cost_weighting_are_refused_by_name() -> None:
         config = make_vehicle_config(options, "test", "half")
         with pytest.raises(ValueError, match="numpy-only"):
             check_ported(config)
+
+
+@pytest.mark.parametrize("vehicle", ("half", "full", "tracked"))
+def test_jax_v1_takes_the_numpy_v1_weights(vehicle: str) -> None:
+    """``<Vehicle>Jax-v1`` and ``gym.make_vec`` of it: the cost weights of the numpy v1 (on
+    the device in float32 without x64), which are not v0's."""
+    from gym_suspension.vehicles.registry import VEHICLES as SPECS
+
+    spec = SPECS[vehicle]
+    numpy_model = gym.make(spec.env_ids[1], **TINY).unwrapped.model
+    env = gym.make(spec.jax_env_ids[1], **TINY)
+    params = env.unwrapped.func_env.get_default_params()
+    np.testing.assert_allclose(np.asarray(params.W), numpy_model.W, rtol=1e-7)
+    assert float(params.force_weight) == pytest.approx(numpy_model.weights.force, rel=1e-7)
+    v0 = gym.make(spec.jax_env_id, **TINY).unwrapped.func_env.get_default_params()
+    assert not np.allclose(np.asarray(v0.W), numpy_model.W)
+    venv = gym.make_vec(spec.jax_env_ids[1], num_envs=2, vectorization_mode="vector_entry_point",
+                        **TINY)  # fmt: skip
+    W = np.asarray(venv.unwrapped.func_env.get_default_params().W)
+    np.testing.assert_allclose(W, numpy_model.W, rtol=1e-7)
+    venv.close()
