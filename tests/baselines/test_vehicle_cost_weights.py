@@ -37,7 +37,7 @@ V0_WORSE: dict[str, dict[str, set[str]]] = {
         "optimum": {f"tire_defl_{c}" for c in ("front_left", "front_right", "rear_left",
                                                "rear_right")},
     },
-    "tracked": {"lqr": set(), "optimum": set()},  # v0 already improves all: one track, stiff
+    "tracked": {"lqr": set(), "optimum": set()},  # v0 already improves every output here
 }  # fmt: skip
 """The outputs whose stationary RMS the v0 laws raise over passive (measured, exact)."""
 

@@ -100,7 +100,9 @@ def test_unknown_keyword_is_worded_as_python_words_it(env_id: str) -> None:
         gym.make(env_id, frameskip=4)
 
 
-@pytest.mark.parametrize("env_id", VERSIONED_IDS)
+# One later version (its registered defaults pickled into the async workers): they share
+# their first version's classes, and the vector modes cost ~1 s per id.
+@pytest.mark.parametrize("env_id", VERSIONED_IDS[: len(IDS) + 1])
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_gymnasium_vector_modes_step_past_an_autoreset(env_id: str, mode: str) -> None:
     # Both modes build each sub-env with gym.make, so with the default wrappers.
