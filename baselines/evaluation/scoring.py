@@ -102,8 +102,8 @@ def score(
         action (a number or one value per actuator, in [-1, 1]), or a zero-argument
         factory returning one (:func:`baselines.evaluation.user_policy.resolve_policy`).
     env_id
-        Any registered id: ``gym_suspension/QuarterCar-v0``, ``HalfCar-v0``,
-        ``FullCar-v0``, ``TrackedVehicle-v0``.
+        Any registered id: ``gym_suspension/QuarterCar-v0``, ``QuarterCar-v1``,
+        ``HalfCar-v1``, ``FullCar-v1``, ``TrackedVehicle-v1`` and their v0.
     env_kwargs
         The env's keyword arguments; ``params`` may be a dict of the fields to change
         (``{"params": {"ms": 1200}}``) or the vehicle's params object.

@@ -18,6 +18,8 @@ import pytest
 
 import gym_suspension
 from baselines import control as vc
+from baselines.evaluation.common import SCORED_ENV_IDS, env_id_vehicle
+from baselines.evaluation.scoring import score
 from gym_suspension.envs.cost_rule import output_scales, passive_rms_weights, round_significant
 from gym_suspension.envs.env import FullCarEnv, HalfCarEnv, TrackedVehicleEnv
 from gym_suspension.physics.cost import VEHICLE_COST_WEIGHTS, CostWeights
@@ -203,3 +205,19 @@ def test_q_is_symmetric_and_v0s_the_unsymmetrised_product(vehicle: str) -> None:
             np.testing.assert_array_equal(model.Q, product)
         else:
             np.testing.assert_allclose(model.Q, product, rtol=0, atol=1e-14 * np.abs(product).max())
+
+
+def test_the_evaluation_scores_v1_with_its_weights() -> None:
+    """``score`` (and the evaluation CLI) take every version: HalfCar-v1's document records
+    v1's weights, and its LQR beats passive on its cost."""
+    assert env_id_vehicle("gym_suspension/HalfCar-v1") == "half"
+    assert {*VEHICLES["full"].env_ids} <= set(SCORED_ENV_IDS)
+    with pytest.raises(ValueError, match="env_id must be one of .*HalfCar-v1.*got 'HalfCarJax-v1'"):
+        env_id_vehicle("HalfCarJax-v1")
+    result = score(lambda obs: np.zeros(2), "gym_suspension/HalfCar-v1", {"road_length": 20.0},
+                   episodes=1, baselines=("passive", "lqr"))  # fmt: skip
+    weights = result.document["config"]["cost_weights"]
+    assert weights == dataclasses.asdict(VEHICLE_COST_WEIGHTS["half"])
+    rows = result.controllers
+    assert rows["lqr"]["mean_cost"]["mean"] < rows["passive"]["mean_cost"]["mean"]
+    assert rows["policy"]["mean_cost"]["mean"] == rows["passive"]["mean_cost"]["mean"]
