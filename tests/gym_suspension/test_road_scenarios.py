@@ -29,15 +29,18 @@ def reference_states(model: VehicleModel, tracks: tuple, T: int) -> np.ndarray:
     v = model.vehicle
     speed = model.speed
 
-    def road_under(t: float) -> tuple[np.ndarray, np.ndarray]:
+    def road_under(t: float, pieces: list) -> tuple[np.ndarray, np.ndarray]:
+        """Heights and road velocities under the contacts at ``t``, from ``pieces[c]``."""
         s = [speed * t - v.offsets[c] for c in range(v.n_contacts)]
-        r = [tracks[int(v.tracks[c])].height(s[c]) for c in range(v.n_contacts)]
-        p = [speed * tracks[int(v.tracks[c])].slope(s[c]) for c in range(v.n_contacts)]
+        r = [sum(float(q.value(s[c])) for q in pieces[c]) for c in range(v.n_contacts)]
+        p = [speed * sum(float(q.slope(s[c])) for q in pieces[c]) for c in range(v.n_contacts)]
         return np.array(r, dtype=float), np.array(p, dtype=float)
 
-    def rhs(t: float, x: np.ndarray) -> np.ndarray:
-        r, p = road_under(t)
-        return v.A @ x + v.E @ p + v.Eh @ r
+    def under(a: float, b: float) -> list:
+        """Each contact's pieces between the breakpoints ``a`` and ``b`` (the others are 0)."""
+        mid = [speed * 0.5 * (a + b) - v.offsets[c] for c in range(v.n_contacts)]
+        return [[q for q in tracks[int(v.tracks[c])].pieces if q.start <= mid[c] < q.end]
+                for c in range(v.n_contacts)]  # fmt: skip
 
     grid = np.arange(T + 1) * model.dt
     breaks, jumps = set(), []
@@ -54,6 +57,12 @@ def reference_states(model: VehicleModel, tracks: tuple, T: int) -> np.ndarray:
         for t_j, c, dz in jumps:
             if abs(t_j - a) < 1e-12:
                 x = x + v.E[:, c] * dz
+        pieces = under(a, b)
+
+        def rhs(t: float, x: np.ndarray, pieces: list = pieces) -> np.ndarray:
+            r, p = road_under(t, pieces)
+            return v.A @ x + v.E @ p + v.Eh @ r
+
         x = scipy.integrate.solve_ivp(rhs, (a, b), x, method="DOP853", rtol=1e-12,
                                       atol=1e-15).y[:, -1]  # fmt: skip
         if np.any(np.isclose(b, grid, rtol=0, atol=1e-12)):
