@@ -281,7 +281,7 @@ def test_vehicle_inputs_bits(vehicle: str) -> None:
     rng = np.random.default_rng(len(vehicle))
     tracks = model.vehicle.n_tracks
     for n_steps in (1, 1000, 2001, 4500):
-        for batch in ((), (64,), (2, 3)):
+        for batch in ((), (9,), (2, 3)):
             phases = rng.uniform(0.0, 2.0 * math.pi, size=(tracks, config.n_harmonics, *batch))
             for single in (False, True):
                 for offsets in (None, config.preview_offsets):

@@ -196,7 +196,7 @@ def test_delayed_contacts_match_solve_ivp(absolute: bool) -> None:
     vehicle = convoy((0.0, 1.7, 4.3), (0, 1, 0), absolute)
     w, a, phases = road_of(3, vehicle.n_tracks)
     model = VehicleModel.build(vehicle, ROAD["dt"], CostWeights(), w, ROAD["speed"])
-    T = 300
+    T = 100  # 1 s: three times the rearmost contact's delay (4.3 m at 15 m/s)
     inputs = vehicle_inputs(model, a, phases, T)
     forces = np.random.default_rng(4).uniform(-400, 400, (T, vehicle.n_inputs))
     x = np.zeros(vehicle.n_states)
