@@ -120,8 +120,16 @@ def relative_errors(vehicle: str, actuator: str, seed: int = 0) -> dict[str, flo
     return errors
 
 
-@pytest.mark.parametrize("actuator", ACTUATORS)
-@pytest.mark.parametrize("vehicle", VEHICLES)
+# Every vehicle with the ideal actuator, and each other actuator on two vehicles of
+# different coordinates and contact counts (the actuator's states wrap any vehicle's
+# matrices the same way; every case is one compile of seconds).
+X64_CASES = [(v, "ideal") for v in VEHICLES] + [
+    ("quarter", "semi_active"), ("full", "semi_active"), ("half", "lag"), ("tracked", "lag")
+]  # fmt: skip
+assert {a for _, a in X64_CASES} == set(ACTUATORS)
+
+
+@pytest.mark.parametrize(("vehicle", "actuator"), X64_CASES)
 def test_equal_to_numpy_x64(vehicle: str, actuator: str) -> None:
     """Every observation mode, the reward, the cost and the state to 1e-12."""
     with jax.enable_x64(True):
@@ -130,7 +138,7 @@ def test_equal_to_numpy_x64(vehicle: str, actuator: str) -> None:
 
 
 # The two largest vehicles, between them the non-ideal actuators (every case is one
-# compile of seconds; the x64 tests cover every vehicle and actuator).
+# compile of seconds; the x64 tests cover every vehicle and every actuator).
 FLOAT32_CASES = [("full", "semi_active"), ("tracked", "lag")]
 
 
