@@ -8,7 +8,10 @@ of README.md and of `docs/**/*.md` (``bash`` blocks and inline `python|make|pip|
 Most cheap runs call the script's or module's ``__main__`` in the test process (runpy,
 one import of torch and SB3 for all of them); the Quickstart's `make train`, one `train.py`
 run, the make targets, pip, sweeps and the searches run as real subprocesses, and so does
-every python block (a fresh interpreter, as a user has).
+every python block (a fresh interpreter, as a user has). A command that a test file of
+its own already runs in cheap form (the JAX backend's runs, the hyperparameter search,
+``--eval-only``) is not run twice: here its arguments parse with the script's parser and
+that file is checked to still run it.
 """
 
 from __future__ import annotations
@@ -154,6 +157,37 @@ def make(target: str, args: str = "") -> list[str]:
     return [*argv, f"ARGS={args}"] if args else argv
 
 
+def script_parser(script: str) -> Callable[[list[str]], object]:
+    """The argument parser of a top-level script (``train.py``, ``tune.py``), loaded once."""
+    name = f"shown_{Path(script).stem}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, ROOT / script)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # its dataclasses look their module up while being built
+        spec.loader.exec_module(module)
+    module = sys.modules[name]
+    if hasattr(module, "parse_args"):
+        return module.parse_args
+    return module.build_parser().parse_args
+
+
+def run_by(command: str, test_file: str, *calls: str) -> Callable[[Path], None]:
+    """A command whose cheap run is a test file's own: ``test_file`` runs it (``calls`` are
+    what that file runs, checked to be there), so it is not run twice; here its arguments
+    must parse with the script's own parser, as shown."""
+
+    def check(tmp: Path) -> None:
+        argv = shlex.split(command)
+        assert argv[0] == "python"
+        script_parser(argv[1])(argv[2:])
+        source = (ROOT / test_file).read_text()
+        for call in calls:
+            assert call in source, f"{test_file} no longer runs {call!r}"
+
+    return check
+
+
 # ----- the cheap runs, by command -----------------------------------------------------
 def train(extra: str) -> Callable[[Path], None]:
     def check(tmp: Path) -> None:
@@ -173,19 +207,6 @@ def train_subprocess(tmp: Path) -> None:
     assert "preview" in run_dir.name and (run_dir / "report.json").is_file()
 
 
-def train_jax(extra: str) -> Callable[[Path], None]:
-    """Two seeds in one call (the docs show up to five), each a run folder with its report."""
-
-    def check(tmp: Path) -> None:
-        pytest.importorskip("rejax")
-        run_here(f"python train.py --backend jax --seeds 0-1 {extra} {TRAIN_CHEAP} --out {tmp}")
-        runs = sorted(tmp.iterdir())
-        assert len(runs) == 2 and all((r / "report.json").is_file() for r in runs)
-        assert all((r / "model.npz").is_file() for r in runs)
-
-    return check
-
-
 def make_train(tmp: Path) -> None:
     out = run(make("train", f"{TRAIN_CHEAP} --out {tmp}"), ROOT)
     assert "run folder:" in out.stdout
@@ -197,14 +218,6 @@ def make_train_preview(tmp: Path) -> None:
     (target,) = re.findall(r"^train: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
     assert target == "$(PY) train.py $(ARGS)"
     train("--obs-mode preview --env road_length=40")(tmp)
-
-
-def eval_only(tmp: Path) -> None:
-    train("")(tmp)
-    (run_dir,) = tmp.iterdir()
-    out = run_here(f"python train.py --eval-only {run_dir}")
-    assert str(run_dir / "reevaluation") in out
-    assert (run_dir / "reevaluation" / "report.json").is_file()
 
 
 def make_paper(tmp: Path) -> None:
@@ -420,16 +433,6 @@ def rl_zoo(tmp: Path) -> None:
 HYPERPARAMS_EXAMPLE = """'{"learning_rate": 1e-3, "policy_kwargs": {"net_arch": [128, 128]}}'"""
 
 
-def tune_search(tmp: Path) -> None:
-    out = tmp / "search"
-    run([PY, "tune.py", "--task", "quarter-state", "--algo", "sac", "--trials", "1",
-         "--max-steps", "512", "--grace-steps", "256", "--eval-freq", "256", "--eval-episodes",
-         "1", "--verbose", "0", "--out", str(out)], ROOT)  # fmt: skip
-    search = json.loads((out / "search.json").read_text())
-    assert len(search["trial_rows"]) == 1 and search["best"]["test"]["reference"] == "lqr"
-    assert "## Best configuration" in (out / "search.md").read_text()
-
-
 def bench_training(tmp: Path) -> None:
     # The SB3 rows at one size each; the JAX rows (compile-bound) are skipped here.
     out = run_here("python benchmarks/bench_training.py --n-envs 8 --rollouts 1 --sac-n-envs 4 "
@@ -459,10 +462,21 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python train.py --obs-mode preview": train_subprocess,
     "python train.py --algo sac": train("--algo sac"),
     "python train.py --algo td3": train("--algo td3"),
-    "python train.py --eval-only runs/<run>": eval_only,
-    "python train.py --backend jax --seeds 0-4": train_jax("--hyperparams '{\"n_steps\": 256}'"),
-    "python train.py --backend jax --algo sac --seeds 0-1": train_jax(
-        "--algo sac --hyperparams '{\"learning_starts\": 128}'"
+    "python train.py --eval-only runs/<run>": run_by(
+        "python train.py --eval-only runs/<run>",
+        "tests/training/test_train.py",
+        '_run("--eval-only", str(run.dir), "--no-progress")',
+    ),
+    "python train.py --backend jax --seeds 0-4": run_by(
+        "python train.py --backend jax --seeds 0-4",
+        "tests/training/test_train_jax.py",
+        '"train.py"), "--backend", "jax", "--seeds", "0-1"',
+    ),
+    "python train.py --backend jax --algo sac --seeds 0-1": run_by(
+        "python train.py --backend jax --algo sac --seeds 0-1",
+        "tests/training/test_train_jax.py",
+        '"train.py"), "--backend", "jax", "--algo", algo',
+        '@pytest.mark.parametrize("algo", ["sac", "td3"])',
     ),
     f"python train.py {HALF}": train(f"{HALF} --env road_length=40"),
     "python train.py --env-id gym_suspension/QuarterCar-v1 --seed 1 --total-timesteps 700000 "
@@ -519,7 +533,13 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     'pip install "gym-suspension[train] @ git+<repository URL>"': pip_git,
     "tensorboard --logdir runs": tensorboard,
     "python tune.py --task quarter-state --algo sac --trials 12 --max-steps 150000 "
-    "--grace-steps 30000 --eval-freq 15000": tune_search,
+    "--grace-steps 30000 --eval-freq 15000": run_by(
+        "python tune.py --task quarter-state --algo sac --trials 12 --max-steps 150000 "
+        "--grace-steps 30000 --eval-freq 15000",
+        "tests/training/test_tune.py",
+        "doc = run_search(",
+        "cli.main([",
+    ),
     "python benchmarks/bench_training.py": bench_training,
 }
 
