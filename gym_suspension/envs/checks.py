@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
+from gym_suspension.envs.reset_road import wrong_road_kind
 from gym_suspension.road.random_phase import RoadProfile
 from gym_suspension.road.tracks import TrackRoads
 from gym_suspension.validation import short_repr
@@ -234,7 +235,7 @@ def check_track_road(road: Any, config: Any, n_tracks: int, remedy: str) -> Any:
     number of tracks, frequencies and amplitudes (``config``'s); ``remedy`` says how to get
     one (the env's ``road_from_seed``)."""
     if not isinstance(road, TrackRoads):
-        raise TypeError(f"reset option road must be a TrackRoads, got {road!r}")
+        raise wrong_road_kind(road)
     if road.n_tracks != n_tracks or not (
         np.allclose(road.frequencies, config.frequencies, rtol=1e-12, atol=0.0)
         and np.allclose(road.amplitudes, config.amplitudes, rtol=1e-12, atol=0.0)

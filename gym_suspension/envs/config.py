@@ -179,6 +179,12 @@ class VehicleConfig(SuspensionConfig):
             else:
                 value = check_bump_stop_stiffness(stiffness, m)
             object.__setattr__(self, "bump_stop_stiffness", tuple(float(k) for k in value))
+        if self.nonlinear and self.scenario is not None:
+            raise ValueError(
+                f"road={short_repr(self.road)} is not available with bump_stops=True or "
+                "tire_contact='unilateral' (their event-driven step integrates the random road "
+                f"only); got bump_stops={self.bump_stops!r}, tire_contact={self.tire_contact!r}"
+            )
         if self.nonlinear and self.param_ranges is not None:
             raise ValueError(
                 "bump_stops and tire_contact='unilateral' are not available with param_ranges "

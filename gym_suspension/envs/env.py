@@ -47,7 +47,10 @@ outputs ``y = C x + Du u + Dr r`` (body accelerations, suspension and tyre defle
 
 At rest in static equilibrium on the road (``x0 = 0``; override with
 ``reset(options={"x0": ...})`` in SI units). The road is drawn from the env's generator,
-or fixed with ``options={"road_seed": int}`` or ``options={"road": TrackRoads}``.
+or fixed with ``options={"road_seed": int}`` or ``options={"road": TrackRoads}``. The
+``road`` option also takes what the ``road`` keyword takes (a scenario, a spec string, a
+profile path) for one episode: ``options={"road": "bump(height=0.08,length=0.5,at=20)"}``
+(see :mod:`gym_suspension.envs.reset_road`); ``episode_scenario`` says what it drives.
 
 ## Episode End
 
@@ -91,6 +94,12 @@ from gym_suspension.envs.checks import (
 )
 from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
 from gym_suspension.envs.observations import ObservationInputs, observation_space, observe
+from gym_suspension.envs.reset_road import (
+    EpisodeScenario,
+    configured_scenario,
+    is_scenario_road,
+    reset_scenario,
+)
 from gym_suspension.physics.discrete import (
     VehicleInputs,
     VehicleModel,
@@ -205,6 +214,7 @@ class VehicleEnv(gym.Env):
         self._kernel: Any = None  # the episode's step function (see physics.kernel)
         self._inputs: VehicleInputs | None = None
         self._road: Any = None  # the episode's road (TrackRoads; the quarter car's RoadProfile)
+        self._scenario = configured_scenario(config)  # the episode's (the reset option road)
         self._preview: npt.NDArray[np.float32] | None = None
         self._damper = config.damper  # semi-active dampers, or None
         self._coerce = coerce_action(m)
@@ -228,6 +238,13 @@ class VehicleEnv(gym.Env):
         """This episode's road (a :class:`TrackRoads`; the quarter car's a ``RoadProfile``),
         None before the first reset."""
         return self._road
+
+    @property
+    def episode_scenario(self) -> EpisodeScenario:
+        """This episode's scenario: each track's (``tracks``, None without events) and
+        whether it drives the random road too (``random_road``); the configured road's
+        (``config.scenario``) unless the reset option ``road`` gave another."""
+        return self._scenario
 
     @property
     def episode_params(self) -> Any:
@@ -329,6 +346,21 @@ class VehicleEnv(gym.Env):
         return check_track_road(road, self._config, self.vehicle.n_tracks,
                                 "env.unwrapped.road_from_seed(seed)")  # fmt: skip
 
+    def _check_scenario(self, value: Any) -> EpisodeScenario:
+        """The episode's scenario of the reset option ``road`` of the ``road=`` kind."""
+        return reset_scenario(value, self._config, self.vehicle.n_tracks)
+
+    def _reset_road(self, options: dict[str, Any]) -> tuple[Any, EpisodeScenario]:
+        """``(road, scenario)`` of the reset options: the random road the options fix (None:
+        drawn) and the episode's scenario (see :mod:`gym_suspension.envs.reset_road`)."""
+        value = options.get("road")
+        if value is None or not is_scenario_road(value):
+            road = chosen_road(options, self._check_road, self.road_from_seed)
+            return road, configured_scenario(self._config)
+        if options.get("road_seed") is not None:
+            raise ValueError("give at most one of the reset options 'road' and 'road_seed'")
+        return None, self._check_scenario(value)
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
@@ -338,15 +370,16 @@ class VehicleEnv(gym.Env):
         x0 = None  # default: at rest on the episode's road (see LinearVehicle.at_rest_on)
         if options.get("x0") is not None:
             x0 = check_x0(options["x0"], n)
-        road = chosen_road(options, self._check_road, self.road_from_seed)
+        road, scenario = self._reset_road(options)
         self.vehicle_model = self._episode_model()  # drawn before the road, same generator
         if road is None:
             road = self._draw_road(self.np_random)
         c = self._config
         offsets = c.preview_offsets if c.obs_mode == "preview" else None
         self._inputs = road_inputs(self.vehicle_model, c.amplitudes, self._track_phases(road),
-                                   c.n_episode_steps + 1, offsets, c.scenario,
-                                   c.random_road)  # fmt: skip
+                                   c.n_episode_steps + 1, offsets, scenario.tracks,
+                                   scenario.random_road)  # fmt: skip
+        self._scenario = scenario
         if self._inputs.preview is not None:
             P = self._inputs.preview
             self._preview = (P.reshape(P.shape[0], -1) / c.road_rms).astype(np.float32)

@@ -14,6 +14,7 @@ from gymnasium import spaces
 
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.options import OBS_LIMIT
+from gym_suspension.envs.reset_road import configured_scenario, road_bound
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -22,23 +23,19 @@ def observation_space(config: VehicleConfig) -> spaces.Box:
     """Box with finite bounds for ``config.obs_mode``: +-OBS_LIMIT, the road bound, [-1, 1]."""
     v = config.description
     n, h, tracks = v.n_states, config.n_harmonics, v.n_tracks
-    random = np.sum(config.amplitudes) if config.random_road else 0.0  # |x_r| <= sum a_j
-    events = (
-        max((road.bound() for road in config.scenario), default=0.0) if config.scenario else 0.0
-    )
-    road_bound = (random + events) / config.road_rms * (1 + 1e-6)
+    bound = road_bound(config, configured_scenario(config)) / config.road_rms * (1 + 1e-6)
     if config.obs_mode == "sensors":
         high = np.full(2 * v.n_inputs, OBS_LIMIT)
     elif config.obs_mode == "full":
         high = np.concatenate([np.full(n, OBS_LIMIT), np.ones(2 * h * tracks)])
     elif config.obs_mode == "preview":
         high = np.concatenate(
-            [np.full(n, OBS_LIMIT), np.full(config.preview_offsets.size * tracks, road_bound)]
+            [np.full(n, OBS_LIMIT), np.full(config.preview_offsets.size * tracks, bound)]
         )
     else:
         high = np.full(n, OBS_LIMIT)
         if config.road_in_state_obs:
-            high = np.concatenate([high, np.full(v.n_contacts, road_bound)])
+            high = np.concatenate([high, np.full(v.n_contacts, bound)])
     high = high.astype(np.float32)
     return spaces.Box(-high, high, dtype=np.float32)
 

@@ -19,6 +19,7 @@ from gym_suspension.physics.cost import CostWeights
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.quarter_model import DiscreteModel
 from gym_suspension.road.random_phase import RoadProfile
+from gym_suspension.validation import short_repr
 from gym_suspension.vehicles.quarter_params import QuarterCarParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -35,7 +36,7 @@ def random_road(config: EnvConfig, rng: np.random.Generator) -> RoadProfile:
 def check_road(config: EnvConfig, road: Any) -> RoadProfile:
     """``road`` if it is a RoadProfile of ``config``'s spectrum (the reset option), else an error."""
     if not isinstance(road, RoadProfile):
-        raise TypeError(f"reset option road must be a RoadProfile, got {road!r}")
+        raise TypeError(f"reset option road must be a RoadProfile, got {short_repr(road)}")
     same = road.n_harmonics == config.n_harmonics and np.allclose(
         road.frequencies, config.frequencies, rtol=1e-12, atol=0.0
     )
@@ -46,6 +47,16 @@ def check_road(config: EnvConfig, road: Any) -> RoadProfile:
             "use env.unwrapped.road_from_seed(seed) or RoadProfile.random(...)"
         )
     return road
+
+
+def refuse_scenario_road(value: Any) -> TypeError:
+    """v0's error for a reset option ``road`` of the ``road=`` kind (a scenario, a spec
+    string, a profile path), which v0 does not take: ``QuarterCar-v1`` does."""
+    return TypeError(
+        "reset option road must be a RoadProfile on QuarterCar-v0 (its surface is fixed); "
+        "road scenarios (a Scenario, a spec string, a profile path) are QuarterCar-v1's: "
+        f"gym.make('gym_suspension/QuarterCar-v1', ...) takes them; got {short_repr(value)}"
+    )
 
 
 def v1_only_options(config: Any) -> list[str]:
@@ -232,6 +243,9 @@ class QuarterCarEnv(VehicleEnv):
     def _check_road(self, road: Any) -> RoadProfile:  # type: ignore[override]
         return check_road(self._config, road)
 
+    def _check_scenario(self, value: Any) -> Any:
+        raise refuse_scenario_road(value)
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
@@ -282,4 +296,4 @@ class QuarterCarEnv(VehicleEnv):
 
 
 __all__ = ["CostWeights", "QuarterCarEnv", "QuarterCarParams", "RoadProfile", "check_road",
-           "random_road", "v1_only_options"]  # fmt: skip
+           "random_road", "refuse_scenario_road", "v1_only_options"]  # fmt: skip

@@ -26,7 +26,13 @@ from gym_suspension.envs.checks import (
 )
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import quarter_model
-from gym_suspension.envs.quarter_env import check_road, random_road, v1_only_options
+from gym_suspension.envs.quarter_env import (
+    check_road,
+    random_road,
+    refuse_scenario_road,
+    v1_only_options,
+)
+from gym_suspension.envs.reset_road import is_scenario_road
 from gym_suspension.envs.vector_options import ResetRequest
 from gym_suspension.physics.kernel import compiled  # noqa: F401  (tests switch it off here too)
 from gym_suspension.road.random_phase import RoadProfile
@@ -145,6 +151,9 @@ class QuarterCarVectorEnv(vector.QuarterCarVectorEnv):
     def _reset_request(self, options: Any) -> ResetRequest:
         """v0's checks and messages (checks.parse_reset_options), as the family's request."""
         n, states = self.num_envs, self.vehicle.n_states
+        road = options.get("road") if isinstance(options, dict) else None
+        if any(is_scenario_road(r) for r in [road, *(road if isinstance(road, list) else [])]):
+            raise refuse_scenario_road(road)
         x0, roads, mask = parse_reset_options(
             options, n, lambda road: check_road(self._config, road), self.road_from_seed, states
         )

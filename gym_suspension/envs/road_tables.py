@@ -19,9 +19,11 @@ import numpy as np
 import numpy.typing as npt
 
 from gym_suspension.envs.config import VehicleConfig
+from gym_suspension.envs.reset_road import EpisodeScenario, configured_scenario
 from gym_suspension.physics.discrete import VehicleInputs, VehicleModel, vehicle_inputs
 from gym_suspension.physics.kernel import aligned_empty
 from gym_suspension.physics.profile_inputs import scenario_inputs
+from gym_suspension.road.scenarios import Scenario
 
 FloatArray = npt.NDArray[np.float64]
 Cars = slice | npt.NDArray[np.intp]
@@ -78,6 +80,7 @@ class RoadTables:
             self.preview = np.empty((T, P, n), dtype=np.float32)
         self._work = threading.local()  # each thread's zeroed FFT spectra, kept
         self._nominal_scenario: VehicleInputs | None = None
+        self._reset_scenarios: dict[int, VehicleInputs] = {}  # the last fill's other scenarios
         self._pool: ThreadPoolExecutor | None = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -112,27 +115,55 @@ class RoadTables:
         return d, r, p
 
     def fill(self, cars: npt.NDArray[np.intp], phases: FloatArray,
-             models: Sequence[VehicleModel] | None) -> None:  # fmt: skip
+             models: Sequence[VehicleModel] | None,
+             scenarios: Sequence[EpisodeScenario | None] | None = None) -> None:  # fmt: skip
         """Synthesise the episodes of ``cars`` (phases (tracks, h, c)), block by block.
 
         ``models`` is one model per car (``param_ranges``: each car's own, one synthesis
-        per car) or None (the nominal model, blocks of :data:`ROAD_BLOCK` cars). Blocks run
-        on a small thread pool, one per core: the heavy steps (the complex exponentials,
-        the FFT, the transposing copies) release the GIL, and each block writes its own
-        cars only, so the result does not depend on it.
+        per car) or None (the nominal model, blocks of :data:`ROAD_BLOCK` cars).
+        ``scenarios`` is each car's scenario (the reset option ``road``; None: the
+        configured one) or None (every car's the configured one); the cars of one scenario
+        object are synthesised together. Blocks run on a small thread pool, one per core:
+        the heavy steps (the complex exponentials, the FFT, the transposing copies) release
+        the GIL, and each block writes its own cars only, so the result does not depend on it.
         """
+        configured = configured_scenario(self.config)
+        self._reset_scenarios = {}
+        if scenarios is None or all(s is None for s in scenarios):
+            self._fill_cars(cars, phases, models, configured)
+            return
+        groups: dict[int, tuple[EpisodeScenario, list[int]]] = {}
+        for j, scenario in enumerate(scenarios):
+            scenario = configured if scenario is None else scenario
+            groups.setdefault(id(scenario), (scenario, []))[1].append(j)
+        for scenario, index in groups.values():
+            sel = np.asarray(index, dtype=np.intp)
+            own = None if models is None else [models[j] for j in index]
+            self._fill_cars(cars[sel], phases[:, :, sel], own, scenario)
+
+    def _fill_cars(self, cars: npt.NDArray[np.intp], phases: FloatArray,
+                   models: Sequence[VehicleModel] | None,
+                   scenario: EpisodeScenario) -> None:  # fmt: skip
+        """:meth:`fill` of cars that drive one scenario."""
         size = ROAD_BLOCK if models is None else 1
         blocks = [(cars[b0 : b0 + size], b0) for b0 in range(0, cars.size, size)]
         threads = min(len(blocks), os.cpu_count() or 1, MAX_THREADS)
         if threads <= 1:
             for block, b0 in blocks:
-                self._fill_block(block, phases[:, :, b0 : b0 + block.size], models, b0, -1)
+                self._fill_block(block, phases[:, :, b0 : b0 + block.size], models, b0, -1,
+                                 scenario)  # fmt: skip
             return
         if self._pool is None:
             self._pool = ThreadPoolExecutor(MAX_THREADS, thread_name_prefix="road-tables")
         jobs = [
             self._pool.submit(
-                self._fill_block, block, phases[:, :, b0 : b0 + block.size], models, b0, 1
+                self._fill_block,
+                block,
+                phases[:, :, b0 : b0 + block.size],
+                models,
+                b0,
+                1,
+                scenario,
             )  # fmt: skip
             for block, b0 in blocks
         ]
@@ -146,6 +177,7 @@ class RoadTables:
         models: Sequence[VehicleModel] | None,
         b0: int,
         workers: int,
+        scenario: EpisodeScenario,
     ) -> None:
         config = self.config
         work: dict[Any, Any] = self._work.__dict__.setdefault("buffers", {})  # per thread
@@ -154,7 +186,7 @@ class RoadTables:
         # Consecutive cars (every block of a full reset): straight into the tables' columns;
         # scattered ones into block arrays, then gathered in.
         dest = self._block_arrays(block.size) if cars is None else self._columns(cars)
-        amplitudes = config.amplitudes if config.random_road else np.zeros_like(config.amplitudes)
+        amplitudes = config.amplitudes if scenario.random_road else np.zeros_like(config.amplitudes)
         vehicle_inputs(model, amplitudes, phases, config.n_episode_steps + 1,
                        self.offsets, workers=workers, work=work,
                        single_precision_road=self.single, out=dest,
@@ -165,13 +197,13 @@ class RoadTables:
             self.velocity[:, :, block] = dest.velocity
             if self.preview is not None and dest.preview is not None:
                 self.preview[:, :, block] = dest.preview.reshape(self.preview.shape[:2] + (-1,))
-        if config.scenario is not None:
-            self._add_scenario(block if cars is None else cars, model)
+        if scenario.tracks is not None:
+            self._add_scenario(block if cars is None else cars, model, scenario.tracks)
 
-    def _add_scenario(self, cars: Any, model: VehicleModel) -> None:
+    def _add_scenario(self, cars: Any, model: VehicleModel, tracks: Sequence[Scenario]) -> None:
         """Add the scenario's inputs (the same for every car of one model) to ``cars``."""
         config = self.config
-        extra = self._scenario_of(model)
+        extra = self._scenario_of(model, tracks)
         self.disturbance[:, :, cars] += extra.disturbance[:, :, None]
         self.height[:, :, cars] += extra.height[:, :, None].astype(self.height.dtype)
         self.velocity[:, :, cars] += extra.velocity[:, :, None].astype(self.velocity.dtype)
@@ -179,15 +211,22 @@ class RoadTables:
             scaled = extra.preview.reshape(extra.preview.shape[0], -1) / config.road_rms
             self.preview[:, :, cars] += scaled[:, :, None].astype(np.float32)
 
-    def _scenario_of(self, model: VehicleModel) -> VehicleInputs:
-        """The scenario's inputs on ``model``: computed once for the nominal model (every
-        block and every reset reuses them), afresh for a car's own drawn model."""
+    def _scenario_of(self, model: VehicleModel, tracks: Sequence[Scenario]) -> VehicleInputs:
+        """The inputs of the scenario ``tracks`` on ``model``: the configured scenario's on
+        the nominal model computed once (every block and every reset reuses them), any other
+        afresh (a car's own drawn model, a reset option's scenario)."""
         config = self.config
-        if model is config.vehicle_model and self._nominal_scenario is not None:
+        T = config.n_episode_steps + 1
+        if model is not config.vehicle_model:
+            return scenario_inputs(model, tracks, T, self.offsets)
+        if tracks is config.scenario:
+            if self._nominal_scenario is None:  # the same arrays if two threads race here
+                self._nominal_scenario = scenario_inputs(model, tracks, T, self.offsets)
             return self._nominal_scenario
-        extra = scenario_inputs(model, config.scenario, config.n_episode_steps + 1, self.offsets)
-        if model is config.vehicle_model:
-            self._nominal_scenario = extra  # the same arrays if two threads race here
+        extra = self._reset_scenarios.get(id(tracks))  # one fill's, kept for its blocks
+        if extra is None:
+            extra = scenario_inputs(model, tracks, T, self.offsets)
+            self._reset_scenarios[id(tracks)] = extra
         return extra
 
     def _columns(self, cars: slice) -> VehicleInputs:

@@ -23,6 +23,7 @@ from gym_suspension.envs.checks import check_road_seed, check_track_road, check_
 from gym_suspension.envs.config import VehicleConfig, make_vehicle_config
 from gym_suspension.envs.env import expose_configuration
 from gym_suspension.envs.observations import ObservationInputs, observation_space, observe
+from gym_suspension.envs.reset_road import EpisodeScenario, configured_scenario, reset_scenario
 from gym_suspension.envs.road_tables import RoadTables, aligned_copy, check_road_dtype
 from gym_suspension.envs.vector_options import ResetRequest, Road, parse_vector_options
 from gym_suspension.envs.vector_step import VectorStep
@@ -48,7 +49,9 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
     reset with ``reset_mask`` before the next step).
 
     ``reset(options=...)`` takes ``x0`` ((n,) or (num_envs, n); default: each vehicle at
-    rest on its road), ``road`` (a :class:`TrackRoads`, or one or None per vehicle),
+    rest on its road), ``road`` (a :class:`TrackRoads` or a road of the ``road=`` kind
+    (a scenario, a spec string, a profile path; see :mod:`gym_suspension.envs.reset_road`)
+    for every vehicle, or one or None per vehicle, a road per track inside its entry),
     ``road_seed`` (an int, or one int or None per vehicle) and ``reset_mask`` (bool
     (num_envs,): reset only those vehicles; the others keep their episodes and their last
     observation).
@@ -123,6 +126,7 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
         # which loops over the cars in numpy (no compiled step).
         self._roads: list[ContactRoad | None] = [None] * n
         self._params: list[Any] = [config.params] * n  # each vehicle's episode parameters
+        self._scenarios = [configured_scenario(config)] * n  # each vehicle's episode scenario
         # One model per vehicle under domain randomisation, stepped by the numpy step.
         self._models: list[VehicleModel] | None = None
         if config.param_ranges:
@@ -200,6 +204,12 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
         return TrackRoads(c.frequencies, c.amplitudes, self._phases[:, :, car], c.road_standard,
                           c.road_class, c.speed, c.road_length)  # fmt: skip
 
+    def episode_scenario(self, car: int) -> EpisodeScenario:
+        """Vehicle ``car``'s scenario of its current episode (the single env's
+        ``episode_scenario``: the configured one unless the reset option ``road`` gave
+        another)."""
+        return self._scenarios[car]
+
     def road_from_seed(self, road_seed: int) -> TrackRoads:
         """The road that ``reset(options={"road_seed": road_seed})`` gives a vehicle."""
         c, v = self._config, self.vehicle
@@ -225,7 +235,12 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
 
     def _reset_request(self, options: Any) -> ResetRequest:
         return parse_vector_options(options, self.num_envs, self.vehicle.n_states,
-                                    self.ROAD_TYPE, self._check_road)  # fmt: skip
+                                    self.ROAD_TYPE, self._check_road,
+                                    self._check_scenario)  # fmt: skip
+
+    def _check_scenario(self, value: Any) -> EpisodeScenario:
+        """The scenario of a vehicle's reset option ``road`` of the ``road=`` kind."""
+        return reset_scenario(value, self._config, self.vehicle.n_tracks)
 
     def _check_road(self, road: Any) -> FloatArray:
         """The phases (n_tracks, h) of a road given as the reset option ``road``."""
@@ -235,32 +250,40 @@ class VehicleVectorEnv(VectorStep, VectorEnv):
 
     def _reset_cars(self, request: ResetRequest) -> npt.NDArray[np.float32]:
         """Start the episodes ``request`` asks for; the observation of every vehicle."""
+        scenarios = request.scenarios
         if request.mask is None:
-            self._start(self._all, request.x0, request.roads)
+            self._start(self._all, request.x0, request.roads, scenarios)
             obs = self._observe(self._all)
         else:
             if self._obs is None:
                 raise gym.error.ResetNeeded("call reset() before step() or reading the state")
             cars = np.flatnonzero(request.mask)
-            self._start(cars, request.x0, [request.roads[i] for i in cars.tolist()])
+            chosen = None if scenarios is None else [scenarios[i] for i in cars.tolist()]
+            self._start(cars, request.x0, [request.roads[i] for i in cars.tolist()], chosen)
             obs = self._obs.copy()  # the others keep their observation (no new noise draw)
             obs[cars] = self._observe(cars)
         self._obs = obs
         return obs
 
     def _start(self, cars: npt.NDArray[np.intp], x0: FloatArray | None,
-               roads: list[Road] | None) -> None:  # fmt: skip
+               roads: list[Road] | None,
+               scenarios: list[EpisodeScenario | None] | None = None) -> None:  # fmt: skip
         """New episodes for ``cars``: parameters and roads drawn car after car, inputs
-        synthesised, the vehicles at ``x0`` (n, num_envs), or at rest on their roads."""
+        synthesised (each car's scenario, None: the configured one), the vehicles at ``x0``
+        (n, num_envs), or at rest on their roads."""
         c, v = self._config, self.vehicle
         phases, models = self._draw_episodes(cars, roads)
         self._phases[:, :, cars] = phases
+        configured = configured_scenario(c)
+        for j, car in enumerate(cars.tolist()):
+            own = None if scenarios is None else scenarios[j]
+            self._scenarios[car] = configured if own is None else own
         if c.piecewise is not None:
             for j, car in enumerate(cars.tolist()):
                 self._roads[car] = c.piecewise.road(c.amplitudes, phases[:, :, j])
         if self._tables is None:
             self._tables = RoadTables(c, self.num_envs, self._road_dtype)
-        self._tables.fill(cars, phases, models)
+        self._tables.fill(cars, phases, models, scenarios)
         if x0 is None:
             self._X[:, cars] = v.at_rest_on(self._tables.height[0][:, cars])
         else:
