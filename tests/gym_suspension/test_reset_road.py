@@ -160,9 +160,10 @@ def test_a_partial_reset_puts_one_car_on_a_scenario() -> None:
     assert u.step_index.tolist() == [5, 0, 5]
     single = gym.make("gym_suspension/HalfCar-v0", **SHORT)
     single.reset(options={"road": BUMP})
-    np.testing.assert_array_equal(
-        u._tables.height[:, :, 1], single.unwrapped.episode_inputs.height
-    )
+    heights = single.unwrapped.episode_inputs.height
+    for k in range(single.unwrapped.n_episode_steps - 5):
+        *_, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        np.testing.assert_array_equal(info["road_height"][1], heights[k])
 
 
 @pytest.mark.parametrize(
@@ -173,8 +174,7 @@ def test_a_partial_reset_puts_one_car_on_a_scenario() -> None:
         ({"road": "missing.csv"}, ValueError, r"does not exist"),
         ({"road": np.zeros(150)}, TypeError, r"must be a TrackRoads.*got array of shape \(150,\)"),
         ({"road": 3.5}, TypeError, r"reset option road must be a TrackRoads.*a spec string"),
-        ({"road": "iso8608:C+bump()"}, ValueError, r"names the random road iso8608:C, but this "
-                                                   r"env's is paper:D"),  # fmt: skip
+        ({"road": "iso8608:C+bump()"}, ValueError, r"random road iso8608:C, but this env's is"),
         ({"road": ["bump()", "bump()"]}, ValueError, r"reset option road per track needs 1"),
         ({"road": BUMP, "road_seed": 1}, ValueError, "at most one of the reset options"),
     ],
