@@ -17,8 +17,9 @@ Writes ``metrics.json`` (``{"config", "controllers": {NAME: {metric: {mean, std,
 max}}}}``), ``metrics.md`` and PNG figures to ``--out`` (the quarter car's table: the
 paper's figures, :mod:`baselines.evaluation.paper_figures`; every other evaluation:
 ``transmissibility.png`` and the exact PSD, :mod:`baselines.evaluation.figures`);
-``--paper`` adds ``paper.md``. On a road with events (``--env road=...``, e.g.
-``'road=speed_bump(at=10)'``) the family's evaluation adds the transient metrics
+``--paper`` adds ``paper.md``. On a road with events (``--road SPEC``, the same as
+``--env road=SPEC``, e.g. ``--road 'speed_bump(at=10)'``) the family's evaluation adds the
+transient metrics
 (:mod:`baselines.evaluation.transients`) as a second table and ``transient_response.png``
 (:mod:`baselines.evaluation.transient_figures`).
 """
@@ -66,7 +67,7 @@ from baselines.evaluation.rollout import STARTS
 from gym_suspension import ENV_ID
 from gym_suspension.envs.quarter_config import make_quarter_config
 
-FAMILY_OPTIONS = ("--env", "--start")
+FAMILY_OPTIONS = ("--env", "--start", "--road")
 """Options only the vehicles' evaluation takes: given for the quarter car, it runs there."""
 QUARTER_OUT = "results/evaluate"
 """``--out`` of the QuarterCar-v0 table; every other evaluation writes to
@@ -83,8 +84,8 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         description="Score analytic baselines, your own policies"
         + (" and trained SB3 agents" if agents else "")
         + " on the same seeded test roads of any vehicle. The quarter car's own evaluation "
-        "runs unless --env-id names another vehicle or a family option (--env, --start) "
-        "is given; then the family's evaluation runs (baselines.evaluation.vehicles).",
+        "runs unless --env-id names another vehicle or a family option (--env, --start, "
+        "--road) is given; then the family's evaluation runs (baselines.evaluation.vehicles).",
         formatter_class=HelpFormatter,
         allow_abbrev=False,  # "--env" must not silently mean "--env-id"
     )
@@ -94,7 +95,7 @@ def build_parser(prog: str = PROG, agents: bool = False) -> argparse.ArgumentPar
         choices=SCORED_ENV_IDS,
         metavar="ENV_ID",
         help=f"the vehicle, one of {list(SCORED_ENV_IDS)}; every one but QuarterCar-v0 "
-        "(and QuarterCar-v0 with --env or --start) runs the family's evaluation, "
+        "(and QuarterCar-v0 with --env, --start or --road) runs the family's evaluation, "
         "baselines.evaluation.vehicles",
     )
     parser.add_argument(
@@ -190,6 +191,16 @@ def _add_family_arguments(parser: argparse.ArgumentParser) -> None:
         "x0 = 0 (default: rest)",
     )
     parser.add_argument(
+        "--road",
+        default=None,
+        metavar="SPEC",
+        help="the road of the family's evaluation, as the envs' road keyword takes it (the "
+        "same as --env road=SPEC): events such as 'bump(height=0.08,length=0.5,at=20)', on "
+        "a random road 'iso8608:C+bump(height=0.08,length=0.5,at=50)', or the path of a "
+        ".csv/.npy/.npz profile; with events the transient table and figure are added "
+        "(default: the random road of --road-standard/--road-class)",
+    )
+    parser.add_argument(
         "--env",
         nargs="+",
         default=None,
@@ -208,7 +219,21 @@ def uses_vehicle_evaluation(args: argparse.Namespace) -> bool:
     """Whether :mod:`baselines.evaluation.vehicles` scores the command line ``args``: every
     env id but QuarterCar-v0, and QuarterCar-v0 with an option of :data:`FAMILY_OPTIONS`
     (actuator variants and nonlinear elements are the vehicles' evaluation's)."""
-    return args.env_id != ENV_ID or args.env is not None or args.start is not None
+    return (args.env_id != ENV_ID or args.env is not None or args.start is not None
+            or args.road is not None)  # fmt: skip
+
+
+def family_env_items(args: argparse.Namespace) -> dict[str, Any]:
+    """``--env`` items with ``--road`` as their ``road`` (SystemExit if both give one)."""
+    extra = env_items(args.env)
+    if args.road is not None:
+        if "road" in extra:
+            raise SystemExit(
+                f"give the road once: --road {args.road!r} or --env road={extra['road']!r}, "
+                "not both"
+            )
+        extra["road"] = args.road
+    return extra
 
 
 def main(
@@ -312,7 +337,7 @@ def _write_quarter_outputs(
 
 def _vehicle_main(args: argparse.Namespace, agent_loader: AgentLoader | None) -> dict[str, Any]:
     """The vehicles' evaluation of the command line ``args``."""
-    extra = env_items(args.env)
+    extra = family_env_items(args)
     semi = is_semi_active(extra)
     available = (
         semi_active_evaluation_controllers()
@@ -411,6 +436,7 @@ __all__ = [
     "ROAD_LENGTH",
     "build_parser",
     "controllers_help",
+    "family_env_items",
     "main",
     "parse_args",
     "uses_vehicle_evaluation",

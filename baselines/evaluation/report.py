@@ -13,6 +13,7 @@ when it ran (:mod:`baselines.evaluation.paper`).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -38,9 +39,39 @@ def jsonable(value: Any) -> Any:
     raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
+def json_safe(value: Any) -> Any:
+    """``value`` with every NaN or infinite float (a settling time that never came, say) as
+    None, in dicts, lists and tuples at any depth: JSON has no NaN (``null`` instead)."""
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+        return json_safe(value.tolist())
+    return value
+
+
+def json_text(document: Mapping[str, Any], default: Any = jsonable) -> str:
+    """``document`` as strict JSON text (no NaN: :func:`json_safe`), indented."""
+    return json.dumps(json_safe(document), indent=2, default=default, allow_nan=False)
+
+
 def write_json(document: Mapping[str, Any], path: Path) -> None:
-    """The public part of ``document`` (:func:`baselines.evaluation.common.public`) as JSON."""
-    path.write_text(json.dumps(public(document), indent=2, default=jsonable))
+    """The public part of ``document`` (:func:`baselines.evaluation.common.public`) as JSON
+    (no NaN: a value that does not exist is null)."""
+    path.write_text(json_text(public(document)))
+
+
+NOT_A_NUMBER = {"settling_time": "never"}
+"""How a table shows a metric whose value is NaN (others: "—")."""
+
+
+def cell(key: str, value: float, fmt: str) -> str:
+    """A table cell of metric ``key``: ``fmt`` of ``value``, or :data:`NOT_A_NUMBER`'s
+    word where it is NaN (a settling time that never came)."""
+    return NOT_A_NUMBER.get(key, "—") if math.isnan(value) else fmt.format(value)
 
 
 def metrics_table(
@@ -57,7 +88,7 @@ def metrics_table(
     for name, metrics in rows:
         cells = [name]
         for key, _, fmt, factor in columns:
-            text = fmt.format(metrics[key]["mean"] * factor)
+            text = cell(key, metrics[key]["mean"] * factor, fmt)
             if key in SPREAD_SHOWN and metrics[key]["std"] > 0:
                 text += " ± " + fmt.format(metrics[key]["std"] * factor)
             cells.append(text)
@@ -289,6 +320,9 @@ __all__ = [
     "report_notes",
     "TRANSIENT_METRICS",
     "transient_markdown_table",
+    "cell",
+    "json_safe",
+    "json_text",
     "write_json",
     "write_quarter_report",
     "write_report",

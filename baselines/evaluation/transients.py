@@ -223,8 +223,8 @@ def with_transients(traj: Trajectory, env: gym.Env) -> dict[str, float]:
 SETTLING_RULE = (
     f"seconds from the end of the last event (the rearmost contact leaving it) until the "
     f"heave acceleration stays within max({SETTLING_FRACTION:.0%} of its peak |a|, "
-    f"{SETTLING_FLOOR} m/s²) to the end of the episode; NaN: not settled "
-    f"{SETTLING_HOLD} s before the episode ends"
+    f"{SETTLING_FLOOR} m/s²) to the end of the episode; never (null in metrics.json) when "
+    f"not settled {SETTLING_HOLD} s before the episode ends in some episode"
 )
 
 

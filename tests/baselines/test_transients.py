@@ -7,6 +7,7 @@ evaluation's document, table and figure on an event road.
 
 from __future__ import annotations
 
+import json
 import math
 
 import gymnasium as gym
@@ -18,7 +19,12 @@ import gym_suspension  # noqa: F401
 from baselines.evaluation import transients as tr
 from baselines.evaluation.controllers import baseline_controllers
 from baselines.evaluation.metrics import metric_names
-from baselines.evaluation.report import markdown_table, transient_markdown_table
+from baselines.evaluation.report import (
+    json_text,
+    markdown_table,
+    transient_markdown_table,
+    write_report,
+)
 from baselines.evaluation.rollout import rollout
 from baselines.evaluation.scenario_tasks import SCENARIOS, scenario_yardstick
 from baselines.evaluation.transient_figures import (
@@ -167,6 +173,38 @@ def test_event_road_adds_transients_to_the_document(bump_document: dict) -> None
     table = transient_markdown_table(doc)
     assert "| peak heave acc (m/s²) |" in table and "settling time (s)" in table
     assert "peak heave" not in markdown_table(doc)  # the main table keeps its columns
+
+
+def refuse_constant(name: str) -> None:
+    raise ValueError(f"{name} in the JSON")
+
+
+def test_a_settling_time_that_never_came_is_null_in_json_and_never_in_tables(
+    bump_document: dict, tmp_path
+) -> None:
+    """0.45 s of the 1 s episode follow the bump: too short to hold the band 0.5 s."""
+    passive = bump_document["controllers"]["passive"]["settling_time"]
+    assert math.isnan(passive["mean"])
+    write_report(bump_document, tmp_path)
+    text = (tmp_path / "metrics.json").read_text()
+    doc = json.loads(text, parse_constant=refuse_constant)
+    assert doc["controllers"]["passive"]["settling_time"] == {
+        "mean": None, "std": 0.0, "min": None, "max": None
+    }  # fmt: skip
+    assert doc["controllers"]["passive"]["peak_heave_acc"]["mean"] > 1.0  # the rest as it is
+    rows = transient_markdown_table(bump_document).splitlines()
+    column = rows[0].split(" | ").index("settling time (s)")
+    passive_row = next(r for r in rows if r.startswith("| passive |"))
+    assert passive_row.split(" | ")[column] == "never"
+    markdown = (tmp_path / "metrics.md").read_text()
+    assert "| never |" in markdown and "nan" not in markdown.lower()
+
+
+def test_json_text_writes_no_nan_at_any_depth() -> None:
+    document = {"a": float("nan"), "b": [np.float64("inf"), 1.5], "c": np.array([1.0, np.nan]),
+                "d": {"e": (np.float32("nan"), 2)}, "f": np.int64(3)}  # fmt: skip
+    back = json.loads(json_text(document), parse_constant=refuse_constant)
+    assert back == {"a": None, "b": [None, 1.5], "c": [1.0, None], "d": {"e": [None, 2]}, "f": 3}
 
 
 def test_random_road_has_no_transient_metrics() -> None:

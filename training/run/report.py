@@ -28,7 +28,12 @@ from baselines.evaluation.controllers import (
     semi_active_evaluation_controllers,
 )
 from baselines.evaluation.quarter import run_evaluation
-from baselines.evaluation.report import markdown_table, quarter_markdown_table, write_quarter_report
+from baselines.evaluation.report import (
+    json_text,
+    markdown_table,
+    quarter_markdown_table,
+    write_quarter_report,
+)
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
@@ -249,7 +254,7 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         public = {k: v for k, v in document.items() if not k.startswith("_")}
-        (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
+        (out / "report.json").write_text(json_text(public, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
         (out / "report.md").write_text(title + markdown_table(document))
     with (Path(out_dir) / "report.md").open("a") as f:
