@@ -111,6 +111,15 @@ class TrainArgs:
         default_help="none",
         nargs="*",
     )
+    road: str | None = option(
+        None,
+        "the road to train and be scored on, as the envs' road keyword takes it (the same "
+        "as --env road=SPEC): events such as 'speed_bump(at=10)', on a random road "
+        "'iso8608:C+bump(height=0.08,length=0.5,at=50)', or the path of a .csv/.npy/.npz "
+        "profile",
+        default_help="the random road of --road-standard and --road-class",
+        metavar="SPEC",
+    )
     out: str = option("runs", "folder that receives the run folder")
     run_name: str | None = option(
         None, "run folder name", default_help="QuarterCar-v0-OBS_MODE__ALGO__SEED__TIME"

@@ -247,9 +247,30 @@ def evaluate_nonlinear(tmp: Path) -> None:
 
 
 SPEED_BUMP = (
-    "--env-id gym_suspension/QuarterCar-v1 --env 'road=speed_bump(at=10)' --speed 10 "
+    "--env-id gym_suspension/QuarterCar-v1 --road 'speed_bump(at=10)' --speed 10 "
     "--road-length 150 --episodes 1 --controllers passive lqr preview_lq clairvoyant"
 )
+ISO_BUMP = "--road 'iso8608:C+bump(height=0.08,length=0.5,at=50)' --env cost_weighting=iso2631"
+
+
+def evaluate_iso_bump(env_id: str) -> Callable[[Path], None]:
+    """Class C with the 80 mm bump, ISO-weighted: on a 60 m road (the bump at 50 m), the
+    transient and comfort tables, and metrics.json strict JSON (a settling time that never
+    came is null)."""
+
+    def check(tmp: Path) -> None:
+        evaluate(f"--env-id {env_id} {ISO_BUMP} --road-length 60 --controllers passive lqr "
+                 "clairvoyant", "## Transients over the event", "ISO 2631-1 Annex C",
+                 "| never |")(tmp)  # fmt: skip
+
+        def refuse(constant: str) -> None:
+            raise ValueError(f"{constant} in metrics.json")
+
+        doc = json.loads((tmp / "metrics.json").read_text(), parse_constant=refuse)
+        assert doc["transients"]["scenario"] == ["bump"]
+        assert doc["controllers"]["passive"]["settling_time"]["mean"] is None
+
+    return check
 
 
 def evaluate_speed_bump(tmp: Path) -> None:
@@ -508,6 +529,12 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     ),
     f"python -m baselines.evaluate {HALF} --policy my_policy:skyhook": evaluate_policy_half_car,
     f"python -m baselines.evaluate {SPEED_BUMP}": evaluate_speed_bump,
+    f"python -m baselines.evaluate --env-id gym_suspension/QuarterCar-v1 {ISO_BUMP}": (
+        evaluate_iso_bump("gym_suspension/QuarterCar-v1")
+    ),
+    f"python -m baselines.evaluate --env-id gym_suspension/HalfCar-v0 {ISO_BUMP}": (
+        evaluate_iso_bump("gym_suspension/HalfCar-v0")
+    ),
     "python -m training.evaluate --model PATH": evaluate_with_agent,
     f"python -m training.evaluate {HALF} --model agent.zip": evaluate_model_half_car,
     "python sweep.py --help": sweep_help,

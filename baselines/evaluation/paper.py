@@ -244,11 +244,13 @@ def stationary_section4(model: VehicleModel, amplitudes: FloatArray, coherent: b
 
 
 def stationary_section4_report(config: Any) -> dict[str, Any]:
-    """:func:`stationary_section4` of the vehicle and, if it pitches, of its pitch-locked twin."""
+    """:func:`stationary_section4` of the vehicle and, if it pitches, of its pitch-locked twin
+    (not under ``cost_weighting="iso2631"``: the We filter of the pitch has no twin)."""
     model = config.vehicle_model
     report = {config.description.name: stationary_section4(
         model, config.amplitudes, config.coherent_tracks)}  # fmt: skip
-    if "pitch" in config.description.states:
+    weighted = any(k.startswith("weighted_") for k in config.description.output_kinds)
+    if "pitch" in config.description.states and not weighted:
         twin = VehicleModel.build(without_pitch(config.description), model.dt, model.weights,
                                   model.frequencies, model.speed)  # fmt: skip
         report[twin.vehicle.name] = stationary_section4(

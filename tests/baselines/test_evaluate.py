@@ -175,6 +175,9 @@ def test_run_evaluation_rejects_bad_env_options(
         (["--road-class", "Z"], "invalid environment option.*road_class"),
         (["--speed", "-5"], "invalid environment option.*speed"),
         (["--dt", "0.5"], "invalid environment option.*dt"),
+        (["--road", "hump(at=3)"], "invalid environment option.*road must be a Scenario"),
+        (["--road", "bump()"], "QuarterCar-v0 does not take road=.*QuarterCar-v1"),
+        (["--road", "bump()", "--env", "road=pothole()"], "give the road once: --road"),
     ],
 )
 def test_main_rejects_bad_arguments(argv: list[str], match: str, tmp_path: Path) -> None:
@@ -182,6 +185,20 @@ def test_main_rejects_bad_arguments(argv: list[str], match: str, tmp_path: Path)
     with pytest.raises(SystemExit, match=match):
         main([*argv, "--out", str(out), "--no-progress", "--no-figures"])
     assert not out.exists()
+
+
+def test_road_option_is_the_env_road_keyword() -> None:
+    """``--road SPEC`` is ``--env road=SPEC``, and runs the family's evaluation."""
+    from baselines.evaluation.cli import build_parser, family_env_items, uses_vehicle_evaluation
+
+    spec = "iso8608:C+bump(height=0.08,length=0.5,at=50)"
+    parser = build_parser()
+    by_road = parser.parse_args(["--road", spec, "--env", "cost_weighting=iso2631"])
+    by_env = parser.parse_args(["--env", f"road={spec}", "cost_weighting=iso2631"])
+    expected = {"road": spec, "cost_weighting": "iso2631"}
+    assert family_env_items(by_road) == family_env_items(by_env) == expected
+    assert uses_vehicle_evaluation(by_road) and not uses_vehicle_evaluation(parser.parse_args([]))
+    assert family_env_items(parser.parse_args([])) == {}
 
 
 def test_cli_bad_arguments_exit_nonzero_with_a_message(tmp_path: Path) -> None:

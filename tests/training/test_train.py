@@ -666,6 +666,8 @@ BAD_ARGUMENTS = {
     "bad-road-class": (["--road-class", "Z"], "road_class"),
     "bad-env-value": (["--env", "max_force=-1"], "max_force"),
     "negative-seed": (["--seed", "-1"], "--seed"),
+    "road-twice": (["--road", "bump()", "--env", "road=pothole()"], "give the road once: --road"),
+    "bad-road": (["--road", "hump(at=3)"], "road must be a Scenario, a spec string"),
     "preset-of-another-algo": (["--algo", "ppo", "--preset", "sac-state"], "preset"),
     "non-integer-steps": (["--total-timesteps", "1e4"], "--total-timesteps"),
     "unknown-hyperparam": (

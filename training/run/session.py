@@ -103,10 +103,23 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> int:
     return value
 
 
+def env_items_with_road(args: Any) -> dict[str, Any]:
+    """``--env`` items with ``--road`` as their ``road`` (ValueError if both give one)."""
+    items = parse_env_items(args.env)
+    road = getattr(args, "road", None)
+    if road is not None:
+        if "road" in items:
+            raise ValueError(
+                f"give the road once: --road {road!r} or --env road={items['road']!r}, not both"
+            )
+        items["road"] = road
+    return items
+
+
 def plan_run(args: Any) -> RunPlan:
     """Validate the command line and resolve presets; raises before any training."""
     algo, env_id = _checked_choices(args)
-    env_kwargs = {**road_kwargs(args), **parse_env_items(args.env)}
+    env_kwargs = {**road_kwargs(args), **env_items_with_road(args)}
     if "obs_mode" in env_kwargs:
         raise ValueError("give the observation mode with --obs-mode, not --env obs_mode=...")
     vehicle = vehicle_of(env_id, env_kwargs)
