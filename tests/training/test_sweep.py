@@ -49,6 +49,7 @@ BROKEN = dataclasses.replace(TINY, name="tiny-broken", env_kwargs={"speed": -1.0
 # Four times the steps: still training when a tiny-state trial beside it has finished.
 SLOW = dataclasses.replace(TINY, name="tiny-slow", total_timesteps=16384)
 TEST_SUITE = {t.name: t for t in (TINY, BROKEN, SLOW)}
+SCENARIO_TASKS = ("quarter-speed-bump", "half-speed-bump", "full-pothole")
 REPS = 300  # bootstrap replications: enough to exercise the CIs, cheap
 
 
@@ -387,21 +388,24 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
 
     assert list(SUITE) == ["quarter-state", "quarter-preview", "quarter-sensors",
                            "quarter-preview-f150", "quarter-semi-active", "half-state",
-                           "full-state", "tracked-state"]  # fmt: skip
+                           "full-state", "tracked-state", *SCENARIO_TASKS]  # fmt: skip
     references = {"quarter-state": "lqr", "quarter-preview": "preview_lq",
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
                   "quarter-semi-active": "clipped_lqr", "half-state": "lqr",
-                  "full-state": "lqr", "tracked-state": "lqr"}  # fmt: skip
+                  "full-state": "lqr", "tracked-state": "lqr", "quarter-speed-bump": "lqr",
+                  "half-speed-bump": "lqr", "full-pothole": "mpc_state"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
     assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
+    assert SUITE["full-pothole"].yardstick == "constrained"
     for name, task in SUITE.items():
         check_task(task)
-        assert task.reference == references[name] and task.test_episodes == 10
+        roads = 1 if name in SCENARIO_TASKS else 10  # an event alone: one road, the same
+        assert task.reference == references[name] and task.test_episodes == roads
         for algo in ("ppo", "sac", "td3"):
             args = train.parse_args([*task.train_args(algo, 3), "--out", str(tmp_path)])
             plan = training.plan_run(args)
             assert (plan.algo, plan.obs_mode, plan.seed) == (algo, task.obs_mode, 3)
-            assert plan.total_timesteps == task.budget(algo) and plan.final_episodes == 10
+            assert plan.total_timesteps == task.budget(algo) and plan.final_episodes == roads
         assert task.budget("ppo") == task.total_timesteps
         assert task.budget("sac") == task.budget("td3") == 300_000
     with pytest.raises(ValueError, match=r"reference must be an analytic controller with obs "
@@ -424,6 +428,28 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     with pytest.raises(ValueError, match=r"reference must be an analytic controller with obs "
                                          r"mode 'state'.*'clipped_lqr'.*got 'lqr'"):  # fmt: skip
         check_task(dataclasses.replace(semi, reference="lqr"))  # not a semi-active law
+
+
+def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
+    """The scenario tasks are the yardsticks' scenarios (baselines.evaluation.scenario_tasks)
+    as suite tasks; every task of version 4 is as the committed results define it, so the
+    leaderboard still joins those sweeps with version 5's."""
+    from baselines.evaluation.scenario_tasks import SCENARIOS
+
+    assert SUITE_VERSION == "5"
+    for name in SCENARIO_TASKS:
+        task, case = SUITE[name], SCENARIOS[name]
+        assert (task.env_id, task.env_kwargs) == (case.env_id, case.env_kwargs)
+    committed = REPO / "results" / "leaderboard"
+    specs = sorted(committed.glob("*/sweep.json"))
+    assert specs, "no committed sweeps"
+    versions = set()
+    for path in specs:
+        spec = json.loads(path.read_text())
+        versions.add(spec["suite_version"])
+        for name, task in spec["tasks"].items():
+            assert Task.from_dict(task) == SUITE[name], name  # unchanged in version 5
+    assert "5" not in versions and "4" in versions
 
 
 def test_run_scores_against_the_constrained_optimum() -> None:

@@ -62,3 +62,52 @@ def test_vehicle_presets_are_picked_for_their_vehicle() -> None:
     assert quarter["total_timesteps"] == 1_000_000
     # No vehicle preset for this mode: the quarter car's applies.
     assert resolve_preset("ppo", "preview", vehicle="half") == resolve_preset("ppo", "preview")
+
+
+@pytest.mark.slow
+def test_train_py_trains_and_scores_a_scenario_task(tmp_path: Path) -> None:
+    """The suite's quarter-speed-bump task on a cheap budget: its report scores it against
+    J* and the LQR on the bump road, with the transient metrics (strict JSON)."""
+    task = SUITE["quarter-speed-bump"]
+    args = [*task.train_args("ppo", 0, total_timesteps=1024), "--n-envs", "2",
+            "--eval-freq", "1024", "--no-tensorboard", "--out", str(tmp_path),
+            "--run-name", "bump"]  # fmt: skip
+    proc = run(*args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_dir = tmp_path / "bump"
+    config = json.loads((run_dir / "run_config.json").read_text())
+    assert config["env_kwargs"]["road"] == "speed_bump(at=10)"
+
+    def refuse(constant: str) -> None:
+        raise ValueError(f"{constant} in report.json")
+
+    report = json.loads((run_dir / "report.json").read_text(), parse_constant=refuse)
+    assert report["transients"]["scenario"] == ["speed_bump"]
+    assert len(report["config"]["road_seeds"]) == 1
+    scores = run_scores(report, task)
+    assert scores["reference"]["name"] == "lqr"
+    assert scores["optimality_ratio"] >= 1.0 - 1e-9
+    assert scores["reference"]["optimality_ratio"] > 1.0
+    assert 0.0 < scores["reference"]["normalised_score"] < 1.0  # LQR: between passive and J*
+
+
+def test_road_option_of_train_py_is_the_env_road_keyword(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--road SPEC`` plans the run ``--env road=SPEC`` plans."""
+    import importlib.util
+
+    from training.run.session import plan_run
+
+    spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
+    assert spec is not None and spec.loader is not None
+    train = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclass looks itself up
+    spec.loader.exec_module(train)
+    common = ["--env-id", "gym_suspension/HalfCar-v0", "--out", str(tmp_path)]
+    by_road = plan_run(train.parse_args([*common, "--road", "speed_bump(at=10)",
+                                         "--run-name", "a"]))  # fmt: skip
+    by_env = plan_run(train.parse_args([*common, "--env", "road=speed_bump(at=10)",
+                                        "--run-name", "b"]))  # fmt: skip
+    assert by_road.env_kwargs == by_env.env_kwargs
+    assert by_road.env_kwargs["road"] == "speed_bump(at=10)"

@@ -32,8 +32,9 @@ import numpy as np
 
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 
-SUITE_VERSION = "4"
-"""Version of :data:`SUITE`; bump it whenever any task of the suite changes."""
+SUITE_VERSION = "5"
+"""Version of :data:`SUITE`; bump it whenever any task of the suite changes (version 5:
+version 4's tasks, unchanged, and three scenario tasks)."""
 
 QUARTER_CAR = ENV_ID
 """The quarter car's env id."""
@@ -41,6 +42,9 @@ QUARTER_CAR = ENV_ID
 HALF_CAR, FULL_CAR, TRACKED = (VEHICLE_ENV_IDS[v] for v in ("half", "full", "tracked"))
 """The vehicle family's env ids (their references come from
 :func:`baselines.evaluation.controllers.baseline_controllers`)."""
+
+QUARTER_V1 = VEHICLE_ENV_IDS["quarter"]
+"""The quarter car as a vehicle of the family (``QuarterCar-v1``: it takes road scenarios)."""
 
 YARDSTICK = "clairvoyant"
 """The controller whose cost is ``J*``: the exact clairvoyant optimum of each road."""
@@ -267,6 +271,51 @@ SUITE: dict[str, Task] = {
             reference="lqr",
             description="tracked vehicle (hull heave, pitch, 6 stations), state + road "
             "under the road wheels (discrete LQR)",
+            algo_budgets=_off_policy_budgets(),
+        ),
+        # Version 5: road scenarios (baselines.evaluation.scenario_tasks.SCENARIOS, the same
+        # env kwargs): the event alone, so every test road is the same road and one test
+        # episode scores a run.
+        Task(
+            name="quarter-speed-bump",
+            env_id=QUARTER_V1,
+            obs_mode="state",
+            total_timesteps=1_000_000,
+            reference="lqr",
+            env_kwargs={"road": "speed_bump(at=10)", "speed": 10.0, "road_length": 150.0},
+            description="quarter car over a 75 mm, 3.7 m speed bump at 10 m/s, state "
+            "(discrete LQR)",
+            test_episodes=1,
+            eval_episodes=1,
+            algo_budgets=_off_policy_budgets(),
+        ),
+        Task(
+            name="half-speed-bump",
+            env_id=HALF_CAR,
+            obs_mode="state",
+            total_timesteps=2_000_000,
+            reference="lqr",
+            env_kwargs={"road": "speed_bump(at=10)", "speed": 10.0, "road_length": 150.0},
+            description="half car over a 75 mm, 3.7 m speed bump at 10 m/s, state + road "
+            "under the wheels (discrete LQR)",
+            test_episodes=1,
+            eval_episodes=1,
+            algo_budgets=_off_policy_budgets(),
+        ),
+        Task(
+            name="full-pothole",
+            env_id=FULL_CAR,
+            obs_mode="state",
+            total_timesteps=2_000_000,
+            reference="mpc_state",
+            env_kwargs={"road": "pothole(depth=0.05,length=0.6,at=10)", "speed": 10.0,
+                        "road_length": 150.0},  # fmt: skip
+            yardstick=CONSTRAINED,
+            description="full car through a 50 mm deep, 0.6 m long pothole under both tracks "
+            "at 10 m/s, state + road under the wheels (MPC on the state within the 2000 N; "
+            "yardstick J*_c: J* needs more than the actuators' force)",
+            test_episodes=1,
+            eval_episodes=1,
             algo_budgets=_off_policy_budgets(),
         ),
     )
