@@ -308,8 +308,11 @@ SUITE: dict[str, Task] = {
             obs_mode="state",
             total_timesteps=2_000_000,
             reference="mpc_state",
-            env_kwargs={"road": "pothole(depth=0.05,length=0.6,at=10)", "speed": 10.0,
-                        "road_length": 150.0},  # fmt: skip
+            env_kwargs={
+                "road": "pothole(depth=0.05,length=0.6,at=10)",
+                "speed": 10.0,
+                "road_length": 150.0,
+            },
             yardstick=CONSTRAINED,
             description="full car through a 50 mm deep, 0.6 m long pothole under both tracks "
             "at 10 m/s, state + road under the wheels (MPC on the state within the 2000 N; "
