@@ -1,10 +1,10 @@
 """Scenario yardsticks: J* and the transient metrics of three event roads.
 
-Not tasks of the training suite (:data:`training.protocol.tasks.SUITE`, versioned: a new
-task changes the suite's version and every sweep's), but the yardsticks such tasks would
-have: per scenario of :data:`SCENARIOS` the exact clairvoyant optimum ``J*`` over that
-road and the transient metrics (:mod:`baselines.evaluation.transients`) of passive, LQR,
-preview LQ and the clairvoyant optimum (:func:`scenario_yardstick`).
+The yardsticks of the training suite's scenario tasks (version 5 of
+:data:`training.protocol.tasks.SUITE`, the same names and env kwargs): per scenario of
+:data:`SCENARIOS` the exact clairvoyant optimum ``J*`` over that road and the transient
+metrics (:mod:`baselines.evaluation.transients`) of passive, LQR, preview LQ and the
+clairvoyant optimum (:func:`scenario_yardstick`).
 
 - ``quarter-speed-bump``: the quarter car (``QuarterCar-v1``) over a round-top speed bump
   (75 mm over 3.7 m) at 10 m/s;
