@@ -484,6 +484,10 @@ COMFORT_BANDS: tuple[tuple[str, float, float], ...] = (
 #: factors k of the vibration total value. Translational x, y, z (Wd, Wd, Wk) are
 #: dimensionless; rotational roll (about x), pitch (about y) and yaw (about z), weighted by
 #: We, are in m/rad, so that k a_w of an angular acceleration in rad/s^2 is in m/s^2.
+#: Reference (the rotational factors and the Annex C bands above, as tabulated from the
+#: standard): phonometry, "Whole-body and hand-arm vibration",
+#: https://phonometry.dev/vibration/human/human-vibration/ (docs/vibration/human/
+#: human-vibration.md of github.com/jmrplens/phonometry).
 SEAT_COMFORT_FACTORS: Mapping[str, float] = MappingProxyType(
     {"x": 1.0, "y": 1.0, "z": 1.0, "roll": 0.63, "pitch": 0.40, "yaw": 0.20}
 )
