@@ -152,7 +152,8 @@ class QuarterCarVectorEnv(vector.QuarterCarVectorEnv):
         """v0's checks and messages (checks.parse_reset_options), as the family's request."""
         n, states = self.num_envs, self.vehicle.n_states
         road = options.get("road") if isinstance(options, dict) else None
-        if any(is_scenario_road(r) for r in [road, *(road if isinstance(road, list) else [])]):
+        per_car = road if isinstance(road, (list, tuple)) else []
+        if any(is_scenario_road(r) for r in [road, *per_car]):
             raise refuse_scenario_road(road)
         x0, roads, mask = parse_reset_options(
             options, n, lambda road: check_road(self._config, road), self.road_from_seed, states
