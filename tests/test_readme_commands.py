@@ -43,6 +43,7 @@ TRAIN_CHEAP = (
     "--total-timesteps 512 --n-envs 2 --final-episodes 1 --eval-freq 1000000 "
     "--no-progress --no-tensorboard"
 )
+SHORT_ROAD = "--env road_length=40"  # most of a cheap run is its evaluation on the road
 EVAL_CHEAP = "--episodes 1 --road-length 10 --no-figures --no-progress"
 
 
@@ -191,7 +192,8 @@ def run_by(command: str, test_file: str, *calls: str) -> Callable[[Path], None]:
 # ----- the cheap runs, by command -----------------------------------------------------
 def train(extra: str) -> Callable[[Path], None]:
     def check(tmp: Path) -> None:
-        out = run_here(f"python train.py {extra} {TRAIN_CHEAP} --out {tmp}")
+        road = "" if "--env " in extra else SHORT_ROAD
+        out = run_here(f"python train.py {extra} {TRAIN_CHEAP} {road} --out {tmp}")
         assert "run folder:" in out
         (run_dir,) = tmp.iterdir()
         assert (run_dir / "report.json").is_file() and (run_dir / "model.zip").is_file()
@@ -201,14 +203,15 @@ def train(extra: str) -> Callable[[Path], None]:
 
 def train_subprocess(tmp: Path) -> None:
     """One train.py run as a real process (the others run in this one)."""
-    run([PY, "train.py", "--obs-mode", "preview", *shlex.split(TRAIN_CHEAP), "--out", str(tmp)],
+    run([PY, "train.py", "--obs-mode", "preview", *shlex.split(f"{TRAIN_CHEAP} {SHORT_ROAD}"),
+         "--out", str(tmp)],
         ROOT)  # fmt: skip
     (run_dir,) = tmp.iterdir()
     assert "preview" in run_dir.name and (run_dir / "report.json").is_file()
 
 
 def make_train(tmp: Path) -> None:
-    out = run(make("train", f"{TRAIN_CHEAP} --out {tmp}"), ROOT)
+    out = run(make("train", f"{TRAIN_CHEAP} {SHORT_ROAD} --out {tmp}"), ROOT)
     assert "run folder:" in out.stdout
     assert (next(tmp.iterdir()) / "report.md").is_file()
 
