@@ -64,7 +64,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from baselines.control import discrete_full_information, vehicle_exosystem
+from baselines.control import (
+    DynamicLaw,
+    discrete_full_information,
+    estimator_law,
+    vehicle_exosystem,
+)
 from baselines.kalman import (
     DEFAULT_NOISE_FLOOR,
     STATE_NOISE,
@@ -85,7 +90,7 @@ FloatArray = npt.NDArray[np.float64]
 _design_cache: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}
 
 
-def _state_units(rms: FloatArray) -> FloatArray:
+def state_units(rms: FloatArray) -> FloatArray:
     """The filter's state units: the passive RMS, or for a state the road does not excite
     (the full car's roll on identical tracks, RMS ~1e-17) the median RMS instead, which
     keeps the scaled filter model well conditioned."""
@@ -112,18 +117,19 @@ def sensor_matrices(config: VehicleConfig) -> tuple[FloatArray, FloatArray, Floa
 def _design_key(
     config: VehicleConfig,
     tau: float,
-    floor: float,
+    V: FloatArray,
     Hx: FloatArray,
     Hu: FloatArray,
     scale: FloatArray,
     sensor_scale: FloatArray,
+    heights: bool,
 ) -> tuple[Any, ...]:
     """The cache key of a design: its options and the bytes of every matrix it is built from."""
     model = config.vehicle_model
     return (
         tau,
-        floor,
-        tuple(config.sensor_noise),
+        V.tobytes(),
+        heights,
         bool(config.coherent_tracks),
         *(np.ascontiguousarray(a).tobytes() for a in (model.Ad, model.Bd, model.Q, model.N,
                                                       model.R, model.Sxr, model.Sur)),
@@ -153,16 +159,19 @@ def _scaled_filter_model(
     config: VehicleConfig,
     Gamma: FloatArray,
     Hx: FloatArray,
+    Hw: FloatArray | None,
     exo_w: FloatArray,
     rho: float,
     scale: FloatArray,
     sensor_scale: FloatArray,
-    T: int,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``(F, H, W)``: the filter's transition, measurement and process noise, scaled units."""
+    """``(F, H, W)``: the filter's transition, measurement and process noise, scaled units.
+
+    ``Hx`` (p, n) and ``Hw`` (p, 2M, or None for 0) the reading's terms in the car's state
+    and the filter's road (SI)."""
     model = config.vehicle_model
     n = config.description.n_states
-    M = T * config.n_harmonics
+    M = exo_w.size
     nz = n + 2 * M
     inv = 1.0 / scale
     F = np.zeros((nz, nz))
@@ -172,6 +181,8 @@ def _scaled_filter_model(
     F = inv[:, None] * F * scale[None, :]
     H = np.zeros((Hx.shape[0], nz))
     H[:, :n] = Hx
+    if Hw is not None:
+        H[:, n:] = Hw
     H = H * scale[None, :] / sensor_scale[:, None]
     road = 0.5 * (1.0 - rho**2) * np.eye(M)
     W = np.zeros((nz, nz))
@@ -230,22 +241,46 @@ def sensor_lqg_design(
     per-step pieces.
     """
     tau, floor = check_filter_options(config, road_time_constant, noise_floor)
-    model, v = config.vehicle_model, config.description
     Hx, Hu, sensor_scale = sensor_matrices(config)
+    V = _sensor_noise_covariance(config, Hx.shape[0], sensor_scale, floor)
+    return road_filter_design(config, tau, Hx, Hu, sensor_scale, V)
+
+
+def road_filter_design(
+    config: VehicleConfig,
+    tau: float,
+    Hx: FloatArray,
+    Hu: FloatArray,
+    sensor_scale: FloatArray,
+    V: FloatArray,
+    heights: bool = False,
+) -> dict[str, np.ndarray]:
+    """The steady-state Kalman filter over ``[x; w]`` of a reading, and the law on it (cached).
+
+    The reading of step k is ``(Hx x_k + Hu u_{k-1} + heights r_k) / sensor_scale`` plus
+    noise of covariance ``V`` (in those units): ``Hx`` (p, n), ``Hu`` (p, m) SI; with
+    ``heights`` its last q entries also hold the road heights under the contacts
+    (``r_k = H w_k`` of the filter's road). The road model is the module docstring's, with
+    ``rho = exp(-dt / tau)``; keys as :func:`sensor_lqg_design`'s.
+    """
+    model, v = config.vehicle_model, config.description
     T = 1 if config.coherent_tracks else v.n_tracks  # identical tracks: one road
     amps = np.tile(config.amplitudes, T)
     exo_w = np.tile(config.frequencies, T)
-    scale = np.concatenate([_state_units(config.vehicle_rms["states"]), amps, amps * exo_w])
-    key = _design_key(config, tau, floor, Hx, Hu, scale, sensor_scale)
+    scale = np.concatenate([state_units(config.vehicle_rms["states"]), amps, amps * exo_w])
+    key = _design_key(config, tau, V, Hx, Hu, scale, sensor_scale, heights)
     if key in _design_cache:
         return _design_cache[key]
     exo = vehicle_exosystem(model)
     law = discrete_full_information(model, exo)
     expand = _filter_road_expansion(config, exo.n_harmonics, T)
     Gamma, Kw = exo.Gamma @ expand, law.Kw @ expand
+    Hw = None
+    if heights:
+        Hw = np.zeros((Hx.shape[0], expand.shape[1]))
+        Hw[-v.n_contacts :] = exo.heights @ expand
     rho = float(np.exp(-config.dt / tau))
-    F, H, W = _scaled_filter_model(config, Gamma, Hx, exo_w, rho, scale, sensor_scale, T)
-    V = _sensor_noise_covariance(config, Hx.shape[0], sensor_scale, floor)
+    F, H, W = _scaled_filter_model(config, Gamma, Hx, Hw, exo_w, rho, scale, sensor_scale)
     with single_blas_thread():
         P, iterations = filter_riccati(F, H, W, V)
     S = H @ P @ H.T + V
@@ -265,6 +300,18 @@ def sensor_lqg_design(
     }
     design.update(_per_step_pieces(config, design, Hu, exo_w, rho))
     return cache_design(_design_cache, key, design)
+
+
+def filter_dynamic_law(
+    config: VehicleConfig, design: dict[str, np.ndarray], Mx: FloatArray, Mr: FloatArray
+) -> DynamicLaw:
+    """The :class:`baselines.control.DynamicLaw` of a :func:`road_filter_design`: the
+    reading ``Mx x + Mr r`` in the filter's units, the force ``-K_z z_post``."""
+    n, m = config.description.n_states, config.description.n_inputs
+    F = design["F"]
+    B = np.zeros((F.shape[0], m))
+    B[:n] = config.vehicle_model.Bd / design["scale"][:n, None]
+    return estimator_law(F, design["H"], design["L"], design["K_z"], B, Mx, Mr)
 
 
 class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
@@ -331,6 +378,16 @@ class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
         self._z, self._u = filter_time_update(z, car, d["rot_c"], d["rot_s"]), u
         return force
 
+    @property
+    def dynamic_law(self) -> DynamicLaw:
+        """The filter and its law as a :class:`baselines.control.DynamicLaw` (the prior
+        estimate its state; forces unclipped), for
+        :func:`baselines.control.dynamic_stationary_cost`."""
+        d = self.design
+        Hx, _, sensor_scale = sensor_matrices(self.config)
+        Mr = np.zeros((Hx.shape[0], self.vehicle.n_contacts))
+        return filter_dynamic_law(self.config, d, Hx / sensor_scale[:, None], Mr)
+
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(vehicle={self.vehicle.name!r}, road_time_constant="
@@ -338,4 +395,11 @@ class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
         )
 
 
-__all__ = ["SensorLQGPolicy", "sensor_lqg_design", "sensor_matrices"]
+__all__ = [
+    "SensorLQGPolicy",
+    "filter_dynamic_law",
+    "road_filter_design",
+    "sensor_lqg_design",
+    "sensor_matrices",
+    "state_units",
+]

@@ -8,6 +8,7 @@ One module per law, every public name importable from here:
     full_information.py  the stationary discrete full-information law; Theorem 1
     preview.py           LQ preview (wheelbase preview)
     frequency.py         exact frequency-domain analysis of linear laws
+    dynamic.py           the same for laws with a state of their own (estimator laws)
     skyhook.py           skyhook with one damping from the exact stationary cost
     common.py            the array and feedforward types, the model check
 
@@ -57,7 +58,8 @@ Laws
 
 and the exact frequency-domain analysis of any law that is linear in ``x`` and the road
 (:func:`closed_loop_response`, :func:`stationary_cost`, :func:`transmissibility`,
-:func:`heave_acc_psd`).
+:func:`heave_acc_psd`), and of a law with its own state, a Kalman filter and the law on its
+estimate (:mod:`baselines.control.dynamic`: :func:`gauss_markov_cost`).
 
 Elsewhere: the policies of these laws (:mod:`baselines.policies`), the LQG from the
 ``sensors`` observation (:mod:`baselines.observer`), the force-constrained ``J*_c``
@@ -74,6 +76,11 @@ from baselines.control.clairvoyant import (
     stage_costs,
 )
 from baselines.control.common import ComplexArray, Feedforward, FloatArray
+from baselines.control.dynamic import (
+    DynamicLaw,
+    estimator_law,
+    gauss_markov_cost,
+)
 from baselines.control.exosystem import (
     VehicleExosystem,
     decode_exosystem_features,
@@ -86,6 +93,7 @@ from baselines.control.frequency import (
     exosystem_feedforward,
     heave_acc_psd,
     preview_feedforward,
+    response_cost,
     road_gains,
     stationary_cost,
     stationary_rms,
@@ -118,6 +126,7 @@ from baselines.control.skyhook import (
 
 __all__ = [
     "ComplexArray",
+    "DynamicLaw",
     "Feedforward",
     "FloatArray",
     "HarmonicResponse",
@@ -132,14 +141,17 @@ __all__ = [
     "closed_loop_response",
     "decode_exosystem_features",
     "discrete_full_information",
+    "estimator_law",
     "exosystem_feedforward",
     "exosystem_state",
+    "gauss_markov_cost",
     "heave_acc_psd",
     "height_feedforward",
     "linear_height_step",
     "preview_blocks",
     "preview_design",
     "preview_feedforward",
+    "response_cost",
     "riccati_residual",
     "road_gains",
     "road_lqr",

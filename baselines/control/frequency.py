@@ -119,12 +119,22 @@ def stationary_cost(
     m = checked_model(model)
     if K is not None and np.max(np.abs(np.linalg.eigvals(m.Ad - m.Bd @ np.asarray(K)))) >= 1.0:
         return float("inf")
-    resp = closed_loop_response(m, K, feedforward)
+    return response_cost(m, closed_loop_response(m, K, feedforward), amplitudes, coherent_tracks)
+
+
+def response_cost(
+    model: VehicleModel,
+    resp: HarmonicResponse,
+    amplitudes: npt.ArrayLike,
+    coherent_tracks: bool = False,
+) -> float:
+    """The stationary mean stage cost of a closed loop's harmonic response ``resp`` on the
+    road of ``amplitudes`` (m): :func:`stationary_cost`'s sum over the harmonics."""
     Y, U = resp.Y, resp.U
     if coherent_tracks:
         Y, U = Y.sum(axis=2, keepdims=True), U.sum(axis=2, keepdims=True)
-    V2 = (np.asarray(amplitudes, dtype=float) * m.frequencies) ** 2
-    per = np.einsum("i,hit->h", m.W, np.abs(Y) ** 2) + m.weights.force * np.sum(
+    V2 = (np.asarray(amplitudes, dtype=float) * model.frequencies) ** 2
+    per = np.einsum("i,hit->h", model.W, np.abs(Y) ** 2) + model.weights.force * np.sum(
         np.abs(U) ** 2, axis=(1, 2)
     )
     return float(0.5 * V2 @ per)
@@ -312,6 +322,7 @@ __all__ = [
     "exosystem_feedforward",
     "heave_acc_psd",
     "preview_feedforward",
+    "response_cost",
     "road_gains",
     "stationary_cost",
     "stationary_rms",

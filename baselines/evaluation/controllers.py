@@ -24,6 +24,7 @@ from baselines.policies import (
     SkyhookPolicy,
 )
 from baselines.semi_active import ACTIVE_REFERENCES, semi_active_controllers
+from baselines.state_lqg import StateLQGPolicy
 from gym_suspension import ENV_ID
 
 Registry = dict[str, ControllerSpec]
@@ -78,6 +79,11 @@ def quarter_controllers() -> Registry:
             SensorLQGPolicy,
             "LQG from body acc + susp defl (Kalman filter on car + road)",
         ),
+        "state_lqg": ControllerSpec(
+            "state",
+            StateLQGPolicy,
+            "LQG from the state (Kalman filter on car + road): J° of the state",
+        ),
         "clairvoyant": ControllerSpec(
             "state",
             lambda e: ClairvoyantPolicy(e, within_limits=True),
@@ -86,14 +92,24 @@ def quarter_controllers() -> Registry:
     }
 
 
-CAUSAL = ("passive", "skyhook", "lqr", "lqr_alpha1", "preview_lq", "optimal_alpha0", "sensor_lqg")
-"""The baselines that see no future road (no oracle, no full information)."""
+CAUSAL = (
+    "passive",
+    "skyhook",
+    "lqr",
+    "lqr_alpha1",
+    "state_lqg",
+    "preview_lq",
+    "optimal_alpha0",
+    "sensor_lqg",
+)
+"""The baselines that see no future road (no oracle, no full information), and the
+ordinary optimal full-information law (causal in the ``full`` observation)."""
 
 
 def best_causal(document: Mapping[str, Any], obs_mode: str | None = None) -> str:
     """The causal baseline of an evaluation ``document`` with the lowest mean cost (among
     those of ``obs_mode`` if given)."""
-    specs = quarter_controllers()
+    specs = {**baseline_controllers(), **quarter_controllers()}
     present = [
         c
         for c in CAUSAL
@@ -163,6 +179,12 @@ def baseline_controllers() -> Registry:
             SensorLQGPolicy,
             "LQG from body accelerations + suspension deflections (Kalman filter on vehicle "
             "+ per-track road)",
+        ),
+        "state_lqg": ControllerSpec(
+            "state",
+            StateLQGPolicy,
+            "LQG from the state and heights (Kalman filter on vehicle + per-track road): J° "
+            "of the state",
         ),
         "clairvoyant": ControllerSpec(
             "state", ClairvoyantPolicy, "clairvoyant optimum J* (oracle, unconstrained)"
