@@ -84,12 +84,12 @@ def _checked_options(
     config: VehicleConfig, road_time_constant: object, noise_floor: object
 ) -> tuple[float, float]:
     """``(tau, floor)``, checked; the floor must be > 0 (the state reading is exact)."""
-    if not isinstance(noise_floor, bool) and isinstance(noise_floor, (int, float)):
-        if noise_floor == 0:
-            raise ValueError(
-                "noise_floor must be > 0 for the state observation (an exact reading of the "
-                f"state makes the filter singular), got {noise_floor!r}"
-            )
+    real = not isinstance(noise_floor, bool) and isinstance(noise_floor, (int, float))
+    if real and noise_floor == 0:
+        raise ValueError(
+            "noise_floor must be > 0 for the state observation (an exact reading of the "
+            f"state makes the filter singular), got {noise_floor!r}"
+        )
     return check_filter_options(config, road_time_constant, noise_floor)
 
 

@@ -174,7 +174,7 @@ def gauss_markov_cost(
     T = 1 if coherent_tracks else v.n_tracks
     h = m.frequencies.size
     expand = np.eye(2 * h * v.n_tracks)
-    if T < v.n_tracks:  # one road under every track: the tracks' columns summed
+    if v.n_tracks > T:  # one road under every track: the tracks' columns summed
         expand = np.kron(np.eye(2), np.kron(np.ones((v.n_tracks, 1)), np.eye(h)))
     A = _closed_loop(m, law)
     schur = sla.schur(A, output="complex")

@@ -46,6 +46,7 @@ COLUMNS: dict[str, tuple[str, str, float]] = {
     "mean_cost": ("mean cost", "{:.4f}", 1.0),
     "optimality_ratio": ("J/J*", "{:.3f}", 1.0),
     "constrained_ratio": ("J/J*_c", "{:.3f}", 1.0),
+    "information_ratio": ("J/J°", "{:.3f}", 1.0),
     "sa_best_ratio": ("J/J_sa_best (upper ref.)", "{:.3f}", 1.0),
     "rms_body_acc": ("RMS acc (m/s²)", "{:.3f}", 1.0),
     "wk_rms_body_acc": ("Wk RMS acc", "{:.3f}", 1.0),
@@ -77,7 +78,13 @@ COLUMNS: dict[str, tuple[str, str, float]] = {
 }
 """How the tables print every metric of either evaluation: title, format, scale (SI
 metres to mm)."""
-SPREAD_SHOWN = ("mean_cost", "optimality_ratio", "constrained_ratio", "sa_best_ratio")
+SPREAD_SHOWN = (
+    "mean_cost",
+    "optimality_ratio",
+    "constrained_ratio",
+    "sa_best_ratio",
+    "information_ratio",
+)
 """The metrics whose tables cells add ``± std`` (when it is not 0)."""
 
 
@@ -219,6 +226,12 @@ def summarize(
     return {name: statistics([ep[name] for ep in per_episode]) for name in names}
 
 
+def measured_names(names: Sequence[str], episodes: Sequence[Mapping[str, float]]) -> list[str]:
+    """The metrics of ``names`` the ``episodes`` have (J/J° only where the controller's
+    observation mode has a J° law in the evaluation)."""
+    return [name for name in names if name in episodes[0]]
+
+
 def with_metric(
     summary: Mapping[str, dict[str, float]], name: str, values: npt.ArrayLike
 ) -> dict[str, dict[str, float]]:
@@ -243,6 +256,7 @@ __all__ = [
     "episode_metrics",
     "quarter_episode_metrics",
     "quarter_tire_force",
+    "measured_names",
     "metric_columns",
     "metric_names",
     "statistics",

@@ -28,7 +28,13 @@ from baselines.evaluation.common import (
     resolve_params,
     road_seeds_of,
 )
-from baselines.evaluation.metrics import METRICS, quarter_episode_metrics, summarize
+from baselines.evaluation.information import information_columns, with_information
+from baselines.evaluation.metrics import (
+    METRICS,
+    measured_names,
+    quarter_episode_metrics,
+    summarize,
+)
 from baselines.evaluation.paired import (
     PairedRuns,
     constrained_summary,
@@ -83,12 +89,20 @@ def run_evaluation(
         metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
         keep_trajectories=keep_trajectories,
     )  # fmt: skip
+    information = with_information(
+        runs.per_episode, controllers, runs.policies, constrained is not None
+    )
+    names = information_columns(names)
     document: dict[str, Any] = {
         "config": config_summary(config, seeds),
         "theorem1": theorem1_report(config),
-        "controllers": {name: summarize(eps, names) for name, eps in runs.per_episode.items()},
+        "controllers": {
+            name: summarize(eps, measured_names(names, eps))
+            for name, eps in runs.per_episode.items()
+        },  # fmt: skip
         "labels": {name: spec.label or name for name, spec in controllers.items()},
         "wall_time_s": time.perf_counter() - start,
+        "information_optimum": information,
     }
     if constrained is not None:
         document["constrained_optimum"] = constrained_summary(yardsticks, seeds)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluation.common import markdown_header, markdown_row, public
+from baselines.evaluation.information import RATIO, information_columns, information_markdown
 from baselines.evaluation.metrics import COMFORT_METRICS, METRICS, SPREAD_SHOWN, metric_columns
 from baselines.evaluation.paper import section4_markdown, write_paper_report
 from baselines.evaluation.transients import BODY_PEAKS, TRANSIENT_TAIL, scenario_label
@@ -57,6 +58,9 @@ def metrics_table(
     for name, metrics in rows:
         cells = [name]
         for key, _, fmt, factor in columns:
+            if key not in metrics:  # J/J° of a mode without its J° law in the evaluation
+                cells.append("–")
+                continue
             text = fmt.format(metrics[key]["mean"] * factor)
             if key in SPREAD_SHOWN and metrics[key]["std"] > 0:
                 text += " ± " + fmt.format(metrics[key]["std"] * factor)
@@ -91,6 +95,8 @@ def quarter_markdown_table(document: Mapping[str, Any]) -> str:
     names = list(METRICS)
     if "constrained_ratio" in next(iter(document["controllers"].values())):
         names.insert(2, "constrained_ratio")
+    if any(RATIO in m for m in document["controllers"].values()):
+        names = list(information_columns(tuple(names)))
     return metrics_table(document["controllers"], metric_columns(names))
 
 
@@ -126,6 +132,7 @@ def write_quarter_report(
             "Every controller's forces are clipped to the limit by the env; the clairvoyant "
             "oracle replays J*_c (J/J*_c = 1).\n\n"
         )
+    notes += information_markdown(document)
     (out / f"{stem}.md").write_text(
         title + quarter_markdown_table(document) + notes + labels + "\n"
     )
@@ -138,7 +145,8 @@ def markdown_table(document: Mapping[str, Any]) -> str:
     Markdown table; on a nonlinear vehicle the ratios say they are over a linear reference."""
     controllers = document["controllers"]
     apart = (*TRANSIENT_METRICS, *COMFORT_METRICS)  # the transient and comfort tables' own
-    shown = [k for k in next(iter(controllers.values())) if k not in apart]
+    every = dict.fromkeys(k for metrics in controllers.values() for k in metrics)
+    shown = [k for k in every if k not in apart]
     columns = metric_columns(shown)
     if "nonlinear" in document:  # the linear optimum is no bound of a nonlinear vehicle
         retitle = {"optimality_ratio": "J/J* (linear reference)",
@@ -214,6 +222,7 @@ def write_report(document: Mapping[str, Any], out_dir: str | Path) -> list[Path]
         f"episodes (start: {cfg['start']})\n\n"
     )
     body = title + markdown_table(document) + report_notes(document)
+    body += information_markdown(document)
     body += legend(document) + "\n"
     if "transients" in document:
         body += "\n## Transients over the event\n\n" + transient_markdown_table(document) + "\n"

@@ -10,7 +10,8 @@ each wheel at t = 0 for vehicles in absolute coordinates).
 
 :func:`run_evaluation` returns the metrics document (``{"config", "designs",
 "stationary_cost", "optimum", "controllers": {NAME: {metric: {mean, std, min, max}}},
-"section4", ...}``); :mod:`baselines.evaluation.report` writes it and
+"information_optimum", "section4", ...}``; J/J° and J° per observation mode:
+:mod:`baselines.evaluation.information`); :mod:`baselines.evaluation.report` writes it and
 :mod:`baselines.evaluation.figures` draws its figures.
 """
 
@@ -36,7 +37,8 @@ from baselines.evaluation.controllers import (
     limited_controllers,
     semi_active_evaluation_controllers,
 )
-from baselines.evaluation.metrics import episode_metrics, metric_names, summarize
+from baselines.evaluation.information import information_columns, with_information
+from baselines.evaluation.metrics import episode_metrics, measured_names, metric_names, summarize
 from baselines.evaluation.paired import (
     PairedRuns,
     constrained_summary,
@@ -136,16 +138,25 @@ def run_evaluation(
     extra = transient_names(runs.vehicle) if events else ()
     measured = tuple(dict.fromkeys(metric_names(runs.vehicle) + extra))  # VDV in both
     names = ratio_columns(measured, per_episode, yardsticks["constrained"], semi)
+    information = None
+    if not semi:  # J° per obs mode: the active laws' information, not a damper's
+        binds = yardsticks["constrained"] is not None
+        information = with_information(per_episode, controllers, policies, binds)
+        names = information_columns(names)
     document: dict[str, Any] = {
         "config": config_summary(env_id, config, seeds, start),
         "designs": design_summary(policies),
         "stationary_cost": stationary_costs(policies, config),
         "optimum": optimum_summary(optimum, seeds, config),
-        "controllers": {name: summarize(eps, names) for name, eps in per_episode.items()},
+        "controllers": {
+            name: summarize(eps, measured_names(names, eps)) for name, eps in per_episode.items()
+        },  # fmt: skip
         "labels": {name: spec.label or name for name, spec in controllers.items()},
         "wall_time_s": time.perf_counter() - began,
         "_policies": policies,
     }
+    if information is not None:
+        document["information_optimum"] = information
     add_references(document, config, yardsticks, seeds, semi)
     if events:
         add_transients(document, runs)

@@ -27,6 +27,7 @@ from baselines.evaluation.controllers import (
     quarter_limited_controllers,
     semi_active_evaluation_controllers,
 )
+from baselines.evaluation.information import information_markdown
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import markdown_table, quarter_markdown_table, write_quarter_report
 from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
@@ -251,7 +252,10 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
         public = {k: v for k, v in document.items() if not k.startswith("_")}
         (out / "report.json").write_text(json.dumps(public, indent=2, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + markdown_table(document))
+        notes = information_markdown(document)
+        (out / "report.md").write_text(
+            title + markdown_table(document) + ("\n\n" + notes if notes else "")
+        )
     with (Path(out_dir) / "report.md").open("a") as f:
         f.write(training_markdown(document.get("training", {})))
 
