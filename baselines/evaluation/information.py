@@ -14,7 +14,7 @@ on the test roads and its exact stationary expected cost (:func:`stationary_of`)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -64,14 +64,17 @@ def add_information_ratio(
     per_episode: Mapping[str, list[dict[str, float]]],
     specs: Mapping[str, ControllerSpec],
     laws: Mapping[str, str],
+    references: Mapping[str, list[dict[str, float]]] | None = None,
 ) -> None:
     """Add ``information_ratio`` (J over J° of its mode on the same road) to every episode
-    of every controller whose observation mode has a J° law in ``laws``."""
+    of every controller whose observation mode has a J° law in ``laws`` (its episodes in
+    ``references``, default ``per_episode``)."""
+    references = per_episode if references is None else references
     for name, episodes in per_episode.items():
         law = laws.get(specs[name].obs_mode)
         if law is None:
             continue
-        for ep, reference in zip(episodes, per_episode[law], strict=True):
+        for ep, reference in zip(episodes, references[law], strict=True):
             ep[RATIO] = ep["mean_cost"] / reference["mean_cost"]
 
 
@@ -145,12 +148,31 @@ def with_information(
     specs: Mapping[str, ControllerSpec],
     policies: Mapping[str, Any],
     binds: bool,
+    run_laws: Callable[[dict[str, ControllerSpec]], Any],
+    registry: Mapping[str, ControllerSpec],
 ) -> dict[str, dict[str, Any]]:
     """J/J° on every episode (:func:`add_information_ratio`) and the document's
-    ``information_optimum`` (:func:`information_summary`)."""
-    laws = information_laws(per_episode, binds)
-    add_information_ratio(per_episode, specs, laws)
-    return information_summary(per_episode, laws, policies)
+    ``information_optimum`` (:func:`information_summary`).
+
+    J° is a yardstick like J*: the J° law of every observation mode among ``specs`` that
+    did not run among them is rolled out on the same roads by ``run_laws`` (``{name: spec}
+    -> PairedRuns``, its spec from ``registry``) and kept out of the controllers (its entry
+    says ``"in_table": false``), so a controller's J/J° does not depend on which others ran.
+    """
+    modes = {spec.obs_mode for spec in specs.values()}
+    missing = {J_OPTIMUM_LAWS[m]: registry[J_OPTIMUM_LAWS[m]] for m in sorted(modes)
+               if m in J_OPTIMUM_LAWS and J_OPTIMUM_LAWS[m] not in per_episode}  # fmt: skip
+    every, built = dict(per_episode), dict(policies)
+    if missing:
+        extra = run_laws(missing)
+        every.update(extra.per_episode)
+        built.update(extra.policies)
+    laws = information_laws(every, binds)
+    add_information_ratio(per_episode, specs, laws, every)
+    summary = information_summary(every, laws, built)
+    for entry in summary.values():
+        entry["in_table"] = entry["controller"] in per_episode
+    return summary
 
 
 def information_columns(names: tuple[str, ...]) -> tuple[str, ...]:

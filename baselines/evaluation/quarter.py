@@ -28,6 +28,7 @@ from baselines.evaluation.common import (
     resolve_params,
     road_seeds_of,
 )
+from baselines.evaluation.controllers import quarter_controllers
 from baselines.evaluation.information import information_columns, with_information
 from baselines.evaluation.metrics import (
     METRICS,
@@ -90,8 +91,13 @@ def run_evaluation(
         keep_trajectories=keep_trajectories,
     )  # fmt: skip
     information = with_information(
-        runs.per_episode, controllers, runs.policies, constrained is not None
-    )
+        runs.per_episode, controllers, runs.policies, constrained is not None,
+        lambda laws: paired_rollouts(
+            ENV_ID, laws, env_kwargs, seeds, optimum=dict(yardsticks["optimum"]),
+            constrained=constrained, metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
+        ),
+        quarter_controllers(),
+    )  # fmt: skip
     names = information_columns(names)
     document: dict[str, Any] = {
         "config": config_summary(config, seeds),

@@ -141,7 +141,14 @@ def run_evaluation(
     information = None
     if not semi:  # J° per obs mode: the active laws' information, not a damper's
         binds = yardsticks["constrained"] is not None
-        information = with_information(per_episode, controllers, policies, binds)
+        information = with_information(
+            per_episode, controllers, policies, binds,
+            lambda laws: paired_rollouts(
+                env_id, laws, kwargs, seeds, start=start, optimum=optimum,
+                constrained=yardsticks["constrained"],
+            ),
+            baseline_controllers(),
+        )  # fmt: skip
         names = information_columns(names)
     document: dict[str, Any] = {
         "config": config_summary(env_id, config, seeds, start),

@@ -58,7 +58,7 @@ def _check_schema(document: dict[str, Any], names: Any) -> None:
     assert {"config", "controllers"} <= set(document)
     assert set(document["controllers"]) == set(names)
     for name, metrics in document["controllers"].items():
-        assert set(metrics) == set(METRICS), name
+        assert set(metrics) == {*METRICS, "information_ratio"}, name  # J/J°: every mode's
         for metric, stats in metrics.items():
             assert set(stats) == STATS, (name, metric)
             assert all(isinstance(v, float) for v in stats.values()), (name, metric)
