@@ -300,7 +300,9 @@ def _print_standing(document: Mapping[str, Any]) -> None:
     c = document["controllers"]
     agent = c["agent"]["mean_cost"]["mean"]
     lines = [f"\nagent mean cost {agent:.4f}, J/J* {c['agent']['optimality_ratio']['mean']:.3f}"]
-    for name in ("lqr", "preview_lq", "optimal_alpha0", "sensor_lqg", "passive"):
+    if "information_ratio" in c["agent"]:  # over J°: the best law of the agent's observations
+        lines[0] += f", J/J° {c['agent']['information_ratio']['mean']:.3f}"
+    for name in ("lqr", "state_lqg", "preview_lq", "optimal_alpha0", "sensor_lqg", "passive"):
         if name in c:
             lines.append(f"  vs {name}: cost ratio {agent / c[name]['mean_cost']['mean']:.3f}")
     for name in ("clipped_lqr", "skyhook_continuous", "active_lqr", "semi_active_best"):
