@@ -280,12 +280,21 @@ def test_run_config_and_report(bank: RunBank, key: str) -> None:
     names = set(report["controllers"])
     assert names == set(quarter_controllers()) | {"agent"}
     for name, metrics in report["controllers"].items():
-        assert set(metrics) == set(METRICS), name
+        assert set(metrics) == {*METRICS, "information_ratio"}, name
         for metric, stats in metrics.items():
             assert set(stats) == STATS, (name, metric)
             assert all(np.isfinite(v) for v in stats.values()), (name, metric)
         assert metrics["optimality_ratio"]["min"] >= 1.0 - 1e-9, name
     assert report["controllers"]["clairvoyant"]["optimality_ratio"]["mean"] == pytest.approx(1.0)
+    # J° of the agent's observations (the state LQG's cost on the same roads), and J/J°.
+    optimum = report["information_optimum"]["state"]
+    assert optimum["controller"] == "state_lqg" and optimum["stationary_cost"] > 0
+    state_lqg = report["controllers"]["state_lqg"]["mean_cost"]["mean"]
+    assert optimum["mean_cost"] == pytest.approx(state_lqg)
+    roads = report["per_road"]["controllers"]
+    ratios = np.divide(roads["agent"]["mean_cost"], roads["state_lqg"]["mean_cost"])
+    agent = report["controllers"]["agent"]["information_ratio"]
+    assert agent["mean"] == pytest.approx(np.mean(ratios), rel=1e-12)
 
     training = report["training"]
     requested = config["total_timesteps_requested"]
