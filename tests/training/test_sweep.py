@@ -116,7 +116,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
         assert row["optimality_ratio"] >= 1.0
         assert row["normalised_score"] <= 1.0
         assert row["timesteps_trained"] == 4096
-        assert row["reference"]["name"] == "lqr"
+        assert row["reference"]["name"] == "state_lqg"
         # The scores are those of the run's own report, on its fixed test roads.
         report = json.loads((out / row["run_dir"] / "report.json").read_text())
         agent = report["controllers"]["agent"]
@@ -134,7 +134,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
     low, high = state_row["ci"]
     assert ratios[0] - 1e-12 <= low <= state_row["iqm"] <= high <= ratios[1] + 1e-12
     assert state_row["normalised_ci"][0] <= state_row["normalised_iqm"]
-    assert state_row["reference"]["name"] == "lqr"
+    assert state_row["reference"]["name"] == "state_lqg"
     assert 1.0 < state_row["reference"]["optimality_ratio"] < 2.0
     assert state_row["wall_time_s"] > 0 and state_row["ci_note"] is None
     assert broken_row["seeds"] == 0 and broken_row["failed"] == 2 and broken_row["iqm"] is None
@@ -388,10 +388,10 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     assert list(SUITE) == ["quarter-state", "quarter-preview", "quarter-sensors",
                            "quarter-preview-f150", "quarter-semi-active", "half-state",
                            "full-state", "tracked-state"]  # fmt: skip
-    references = {"quarter-state": "lqr", "quarter-preview": "preview_lq",
+    references = {"quarter-state": "state_lqg", "quarter-preview": "preview_lq",
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
-                  "quarter-semi-active": "clipped_lqr", "half-state": "lqr",
-                  "full-state": "lqr", "tracked-state": "lqr"}  # fmt: skip
+                  "quarter-semi-active": "clipped_lqr", "half-state": "state_lqg",
+                  "full-state": "state_lqg", "tracked-state": "state_lqg"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
     assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
     for name, task in SUITE.items():

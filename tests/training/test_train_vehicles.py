@@ -39,8 +39,8 @@ def test_train_py_trains_and_reevaluates_on_the_half_car(tmp_path: Path) -> None
     assert min(ratios.values()) >= 1.0 - 1e-9  # J* bounds every controller, the agent too
     scores = run_scores(report, SUITE["half-state"])  # the benchmark scores this run
     assert scores["optimality_ratio"] == pytest.approx(ratios["agent"])
-    assert scores["reference"]["optimality_ratio"] == pytest.approx(ratios["lqr"])
-    assert 0.0 < scores["reference"]["normalised_score"] < 1.0  # LQR: between passive and J*
+    assert scores["reference"]["optimality_ratio"] == pytest.approx(ratios["state_lqg"])
+    assert 0.0 < scores["reference"]["normalised_score"] < 1.0  # between passive and J*
     again = run("--eval-only", str(run_dir))
     assert again.returncode == 0, again.stderr[-3000:]
     redo = json.loads((run_dir / "reevaluation" / "report.json").read_text())

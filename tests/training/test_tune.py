@@ -166,10 +166,10 @@ def test_tiny_search_records_every_trial(tmp_path: Path, monkeypatch: pytest.Mon
         assert row["command_line"].count("--hyperparams") == 1
         assert row["validation"] and row["validation"][0][0] >= 256
         assert row["best_validation_ratio"] == min(v for _, v in row["validation"])
-        assert row["test"]["reference"] == "lqr"
+        assert row["test"]["reference"] == "state_lqg"
         assert row["test"]["ratio_to_reference"] == pytest.approx(
             report["controllers"]["agent"]["mean_cost"]["mean"]
-            / report["controllers"]["lqr"]["mean_cost"]["mean"]
+            / report["controllers"]["state_lqg"]["mean_cost"]["mean"]
         )
         if row["stop"] == "completed":
             assert row["timesteps"] >= 1024 and not training["interrupted"]
