@@ -11,15 +11,24 @@ with time constant ``tau``, default one episode) with the ``state`` observation 
 reading, and the discrete full-information law on the estimate. Every step's state tells
 the filter the last step's road input, ``x_{k+1} - Ad x_k - Bd u_k = Gamma w_k``, and the
 heights where the observation holds them; the filter turns that into the road harmonics'
-phases. By certainty equivalence this is the LQG law of that information for the road
-model, the best causal law of the ``state`` observation: its cost is the
-information-limited optimum J° of the mode (``docs/yardsticks.md``).
+phases. By certainty equivalence this is the LQG law of that information for the filter's
+road model (its H2 optimum, :func:`baselines.control.gauss_markov_cost`), the best causal
+law of the ``state`` observation the baselines have: its cost is the information-limited
+optimum J° of the mode (``docs/yardsticks.md``). An episode's first reading sets the
+estimate: the state as read, the road harmonics at their minimum-variance estimate from the
+heights (0 where the observation has none); the vehicles start at rest on a road the
+filter's zero prior would otherwise contradict by centimetres.
 
 Measurement noise. The state is exact (to the observation's float32 rounding, 6e-8
 relative), but a steady-state filter with an exact reading of the state is singular, so
 the filter assumes a reading noise of ``noise_floor`` times each entry's passive RMS
-(default 1e-4, as the sensor LQG's floor). Measured on the default roads (10 test roads,
-half car): floors from 1e-6 to 1e-3 change the mean cost by under 0.1 %.
+(default 1e-4, the sensor LQG's floor). A smaller floor trusts the reading more and costs
+a little less where the heights are read: measured mean costs on the 10 default test roads
+for floors 1e-6, 1e-5, 1e-4, 1e-3: quarter car 0.10165, 0.10165, 0.10168, 0.10173; half car
+0.2247, 0.2271, 0.2311, 0.2327. At 1e-7 the filter's Riccati equation no longer solves to
+its residual check on the half car, the full car and the tracked vehicle (a ValueError);
+the default keeps three decades from there. J° of the state is the cost of this law at the
+default floor (on the half car 2.8 % above the law at 1e-6).
 """
 
 from __future__ import annotations
