@@ -131,10 +131,11 @@ def information_summary(
     out = {}
     for mode, law in laws.items():
         stationary = stationary_of(policies[law])
+        cost = None if stationary is None else stationary.pop("cost")
         entry = {
             "controller": law,
             "mean_cost": float(np.mean([ep["mean_cost"] for ep in per_episode[law]])),
-            "stationary_cost": None if stationary is None else stationary.pop("cost"),
+            "stationary_cost": cost if cost is None or np.isfinite(cost) else None,  # JSON
         }
         if stationary is not None:
             entry["stationary_road"] = stationary.pop("road")
