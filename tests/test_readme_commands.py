@@ -479,9 +479,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python train.py --algo sac --hyperparams " + HYPERPARAMS_EXAMPLE: train(
         "--algo sac --hyperparams " + HYPERPARAMS_EXAMPLE
     ),
-    "python -m baselines.evaluate": evaluate("", "clairvoyant"),
+    "python -m baselines.evaluate": evaluate("", "clairvoyant", "| J/J° |", "state_lqg"),
     "python -m baselines.evaluate --help": evaluate_help,
-    f"python -m baselines.evaluate {HALF}": evaluate(HALF, "clairvoyant", "sensor_lqg"),
+    f"python -m baselines.evaluate {HALF}": evaluate(
+        HALF, "clairvoyant", "sensor_lqg", "| J/J° |", "- state: `state_lqg`"
+    ),
     f"python -m baselines.evaluate {HALF} --env bump_stops=true tire_contact=unilateral": (
         evaluate_nonlinear
     ),
