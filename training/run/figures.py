@@ -18,6 +18,7 @@ from baselines.evaluation.paper_figures import figure_column
 
 _REFERENCE_LINES = {
     "lqr": "discrete LQR (state)",
+    "state_lqg": "state LQG (J° of the state)",
     "preview_lq": "preview LQ",
     "optimal_alpha0": "full-information optimum (α = 0)",
     "skyhook": "skyhook",
