@@ -18,7 +18,7 @@ CONTROLLER_STYLES: dict[str, dict[str, str]] = {
     "lqr": {"color": "tab:orange", "linestyle": "-"},
     "lqr_alpha1": {"color": "tab:olive", "linestyle": "-."},
     "sensor_lqg": {"color": "tab:brown", "linestyle": "--"},
-    "state_lqg": {"color": "tab:brown", "linestyle": "-"},
+    "state_lqg": {"color": "teal", "linestyle": "-"},
     "preview_lq": {"color": "tab:cyan", "linestyle": "-"},
     "optimal_alpha0": {"color": "tab:blue", "linestyle": "-"},
     "published_alpha1": {"color": "tab:red", "linestyle": "-"},

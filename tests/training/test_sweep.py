@@ -479,7 +479,7 @@ def _report(agent: float, passive: float = 0.3, star: float = 0.1, ref: float = 
             "agent": entry(agent),
             PASSIVE: entry(passive),
             YARDSTICK: entry(star),
-            "lqr": entry(ref),
+            "state_lqg": entry(ref),  # TINY's reference, quarter-state's
         },  # fmt: skip
     }
 
@@ -488,14 +488,14 @@ def test_run_scores_normalise_between_passive_and_the_optimum() -> None:
     scores = run_scores(_report(0.2), TINY)
     assert scores["optimality_ratio"] == pytest.approx(2.0)
     assert scores["normalised_score"] == pytest.approx(0.5)  # (0.3 - 0.2) / (0.3 - 0.1)
-    assert scores["reference"] == {"name": "lqr", "optimality_ratio": pytest.approx(1.5),
+    assert scores["reference"] == {"name": "state_lqg", "optimality_ratio": pytest.approx(1.5),
                                    "normalised_score": pytest.approx(0.75),
                                    "mean_cost": 0.15}  # fmt: skip
     assert run_scores(_report(0.1), TINY)["normalised_score"] == pytest.approx(1.0)
     assert run_scores(_report(0.4), TINY)["normalised_score"] == pytest.approx(-0.5)  # unclipped
-    with pytest.raises(ValueError, match=r"no controller\(s\) \['lqr'\]"):
+    with pytest.raises(ValueError, match=r"no controller\(s\) \['state_lqg'\]"):
         run_scores({"controllers": {k: v for k, v in _report(0.2)["controllers"].items()
-                                    if k != "lqr"}}, TINY)  # fmt: skip
+                                    if k != "state_lqg"}}, TINY)  # fmt: skip
 
 
 def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithms(
