@@ -22,6 +22,7 @@ import numpy as np
 from baselines.control import DynamicLaw, gauss_markov_cost, stationary_cost
 from baselines.evaluation.common import ControllerSpec
 from baselines.kalman import single_blas_thread
+from baselines.policies import LQRPolicy
 
 J_OPTIMUM_LAWS = {
     "state": "state_lqg",
@@ -112,8 +113,6 @@ def stationary_of(policy: Any) -> dict[str, Any] | None:
 def _lqr_law(policy: Any) -> DynamicLaw:
     """The discrete LQR of ``policy``'s env (heights where observed) as a static
     :class:`DynamicLaw` (no state of its own)."""
-    from baselines.policies import LQRPolicy
-
     lqr = LQRPolicy(policy.config)
     m, n, q = lqr.K.shape[0], lqr.K.shape[1], lqr.Kr.shape[1]
     return DynamicLaw(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((0, q)), np.zeros((m, 0)),
@@ -139,7 +138,7 @@ def information_summary(
         }
         if stationary is not None:
             entry["stationary_road"] = stationary.pop("road")
-            entry.update(stationary)
+            entry.update({k: v if np.isfinite(v) else None for k, v in stationary.items()})
         out[mode] = entry
     return out
 
