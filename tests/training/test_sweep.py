@@ -117,7 +117,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
         assert row["optimality_ratio"] >= 1.0
         assert row["normalised_score"] <= 1.0
         assert row["timesteps_trained"] == 4096
-        assert row["reference"]["name"] == "lqr"
+        assert row["reference"]["name"] == "state_lqg"
         # The scores are those of the run's own report, on its fixed test roads.
         report = json.loads((out / row["run_dir"] / "report.json").read_text())
         agent = report["controllers"]["agent"]
@@ -135,7 +135,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
     low, high = state_row["ci"]
     assert ratios[0] - 1e-12 <= low <= state_row["iqm"] <= high <= ratios[1] + 1e-12
     assert state_row["normalised_ci"][0] <= state_row["normalised_iqm"]
-    assert state_row["reference"]["name"] == "lqr"
+    assert state_row["reference"]["name"] == "state_lqg"
     assert 1.0 < state_row["reference"]["optimality_ratio"] < 2.0
     assert state_row["wall_time_s"] > 0 and state_row["ci_note"] is None
     assert broken_row["seeds"] == 0 and broken_row["failed"] == 2 and broken_row["iqm"] is None
@@ -389,11 +389,12 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     assert list(SUITE) == ["quarter-state", "quarter-preview", "quarter-sensors",
                            "quarter-preview-f150", "quarter-semi-active", "half-state",
                            "full-state", "tracked-state", *SCENARIO_TASKS]  # fmt: skip
-    references = {"quarter-state": "lqr", "quarter-preview": "preview_lq",
+    references = {"quarter-state": "state_lqg", "quarter-preview": "preview_lq",
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
-                  "quarter-semi-active": "clipped_lqr", "half-state": "lqr",
-                  "full-state": "lqr", "tracked-state": "lqr", "quarter-speed-bump": "lqr",
-                  "half-speed-bump": "lqr", "full-pothole": "mpc_state"}  # fmt: skip
+                  "quarter-semi-active": "clipped_lqr", "half-state": "state_lqg",
+                  "full-state": "state_lqg", "tracked-state": "state_lqg",
+                  "quarter-speed-bump": "lqr", "half-speed-bump": "lqr",
+                  "full-pothole": "mpc_state"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
     assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
     assert SUITE["full-pothole"].yardstick == "constrained"
@@ -505,7 +506,7 @@ def _report(agent: float, passive: float = 0.3, star: float = 0.1, ref: float = 
             "agent": entry(agent),
             PASSIVE: entry(passive),
             YARDSTICK: entry(star),
-            "lqr": entry(ref),
+            "state_lqg": entry(ref),  # TINY's reference, quarter-state's
         },  # fmt: skip
     }
 
@@ -514,14 +515,14 @@ def test_run_scores_normalise_between_passive_and_the_optimum() -> None:
     scores = run_scores(_report(0.2), TINY)
     assert scores["optimality_ratio"] == pytest.approx(2.0)
     assert scores["normalised_score"] == pytest.approx(0.5)  # (0.3 - 0.2) / (0.3 - 0.1)
-    assert scores["reference"] == {"name": "lqr", "optimality_ratio": pytest.approx(1.5),
+    assert scores["reference"] == {"name": "state_lqg", "optimality_ratio": pytest.approx(1.5),
                                    "normalised_score": pytest.approx(0.75),
                                    "mean_cost": 0.15}  # fmt: skip
     assert run_scores(_report(0.1), TINY)["normalised_score"] == pytest.approx(1.0)
     assert run_scores(_report(0.4), TINY)["normalised_score"] == pytest.approx(-0.5)  # unclipped
-    with pytest.raises(ValueError, match=r"no controller\(s\) \['lqr'\]"):
+    with pytest.raises(ValueError, match=r"no controller\(s\) \['state_lqg'\]"):
         run_scores({"controllers": {k: v for k, v in _report(0.2)["controllers"].items()
-                                    if k != "lqr"}}, TINY)  # fmt: skip
+                                    if k != "state_lqg"}}, TINY)  # fmt: skip
 
 
 def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithms(

@@ -27,6 +27,7 @@ from baselines.evaluation.controllers import (
     quarter_limited_controllers,
     semi_active_evaluation_controllers,
 )
+from baselines.evaluation.information import information_markdown
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import (
     json_text,
@@ -256,7 +257,10 @@ def write_run_report(document: Mapping[str, Any], out_dir: Path) -> None:
         public = {k: v for k, v in document.items() if not k.startswith("_")}
         (out / "report.json").write_text(json_text(public, default=str))
         title = f"# {env_id}: the agent against every analytic baseline\n\n"
-        (out / "report.md").write_text(title + markdown_table(document))
+        notes = information_markdown(document)
+        (out / "report.md").write_text(
+            title + markdown_table(document) + ("\n\n" + notes if notes else "")
+        )
     with (Path(out_dir) / "report.md").open("a") as f:
         f.write(training_markdown(document.get("training", {})))
 
@@ -301,7 +305,9 @@ def _print_standing(document: Mapping[str, Any]) -> None:
     c = document["controllers"]
     agent = c["agent"]["mean_cost"]["mean"]
     lines = [f"\nagent mean cost {agent:.4f}, J/J* {c['agent']['optimality_ratio']['mean']:.3f}"]
-    for name in ("lqr", "preview_lq", "optimal_alpha0", "sensor_lqg", "passive"):
+    if "information_ratio" in c["agent"]:  # over J°: the best law of the agent's observations
+        lines[0] += f", J/J° {c['agent']['information_ratio']['mean']:.3f}"
+    for name in ("lqr", "state_lqg", "preview_lq", "optimal_alpha0", "sensor_lqg", "passive"):
         if name in c:
             lines.append(f"  vs {name}: cost ratio {agent / c[name]['mean_cost']['mean']:.3f}")
     for name in ("clipped_lqr", "skyhook_continuous", "active_lqr", "semi_active_best"):
