@@ -45,7 +45,9 @@ class TrainArgs:
 
     env_id: str = option(
         ENV_ID,
-        "environment: the quarter car or a vehicle of the family",
+        "environment: the quarter car or a vehicle of the family, any version; the half car, "
+        "full car and tracked vehicle's v1 (cost weights normalised by the passive RMS) for "
+        "new work, v0 to compare with the task suite and committed results",
         choices=TRAINABLE_ENV_IDS,
     )
     algo: str = option(

@@ -49,6 +49,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from training.run.presets import PRESETS  # noqa: E402
 
+QUARTER_ID = "gym_suspension/QuarterCar-v1"
+"""The JAX rows' env: the family's quarter car (what train.py's JAX backend trains for it)."""
 PPO_ROLLOUT = 8 * 2048
 """Transitions per PPO rollout in ``ppo-state`` (8 cars x 2048 steps), kept at every size."""
 SAC_GRADIENT_RATIO = 0.25
@@ -193,7 +195,7 @@ def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
     preset = PRESETS["ppo-state"]
     n_envs = preset["n_envs"]
     algo = jax_backend.make_algo(
-        "quarter", {"obs_mode": "state"}, n_envs, preset["hyperparams"],
+        QUARTER_ID, {"obs_mode": "state"}, n_envs, preset["hyperparams"],
         norm_reward=preset["norm_reward"],
     )  # fmt: skip
     steps = jax_backend.schedule(rollouts * PPO_ROLLOUT, PPO_ROLLOUT, 0)
@@ -212,7 +214,7 @@ def jax_off_policy_row(algo: str, n_envs: int, steps: int) -> dict[str, Any]:
 
     hyper = off_policy_hyperparams(algo, n_envs)
     made = jax_backend.make_algo(
-        "quarter", {"obs_mode": "state"}, n_envs, hyper,
+        QUARTER_ID, {"obs_mode": "state"}, n_envs, hyper,
         norm_reward=PRESETS[f"{algo}-state"]["norm_reward"], algo=algo,
     )  # fmt: skip
     rollout = n_envs * int(hyper["train_freq"])

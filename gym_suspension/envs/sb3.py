@@ -194,7 +194,8 @@ class QuarterCarVecEnv(SuspensionVecEnv):
 
 class VehicleVecEnv(SuspensionVecEnv):
     """SB3 ``VecEnv`` of ``num_envs`` vehicles of ``vehicle`` ("quarter" (``QuarterCar-v1``),
-    "half", "full", "tracked")."""
+    "half", "full", "tracked"), with the env classes' defaults: those of each vehicle's
+    first id (``HalfCar-v0``). :meth:`from_env_id` builds the adapter of any version."""
 
     def __init__(self, vehicle: str, num_envs: int = 1, **kwargs: Any) -> None:
         from gym_suspension.envs import vector as vehicle_vector
@@ -202,3 +203,17 @@ class VehicleVecEnv(SuspensionVecEnv):
 
         cls = getattr(vehicle_vector, f"{vehicle_spec(vehicle).class_name}VectorEnv")
         super().__init__(cls(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))
+
+    @classmethod
+    def from_env_id(cls, env_id: str, num_envs: int = 1, **kwargs: Any) -> VehicleVecEnv:
+        """The adapter of a registered id of the family, any version: the id's registered
+        defaults (``HalfCar-v1``'s cost weights) with ``kwargs`` over them, as
+        ``gym.make(env_id, **kwargs)`` builds each of its vehicles.
+
+        A ValueError lists the ids for any other (``QuarterCar-v0`` has
+        :class:`QuarterCarVecEnv`).
+        """
+        from gym_suspension.vehicles.registry import resolve_env_id
+
+        vehicle, made = resolve_env_id(env_id, kwargs)
+        return cls(vehicle, num_envs, **made)

@@ -23,7 +23,7 @@ from gym_suspension.functional.export import FunctionalParams, functional_params
 from gym_suspension.functional.lazy_cond import lazy_where
 from gym_suspension.functional.observations import observe
 from gym_suspension.functional.pytrees import EnvState, to_device
-from gym_suspension.vehicles.registry import VEHICLES
+from gym_suspension.vehicles.registry import VEHICLES, resolve_env_id
 
 ENV_NAMES = {name: spec.jax_env_id.split("/")[-1] for name, spec in VEHICLES.items()}
 
@@ -42,6 +42,14 @@ class SuspensionGymnax(environment.Environment[EnvState, FunctionalParams]):
         self.config: VehicleConfig = make_vehicle_config(kwargs, type(self).__name__, vehicle)
         self._params = to_device(functional_params(self.config))
         self._obs_space = observation_space(self.config)
+
+    @classmethod
+    def from_env_id(cls, env_id: str, **kwargs: Any) -> SuspensionGymnax:
+        """The env of a registered id of the family, numpy or JAX, any version: the id's
+        registered defaults (``HalfCar-v1``'s cost weights) with ``kwargs`` over them, as
+        ``gym.make(env_id, **kwargs)``; a ValueError lists the ids for any other."""
+        vehicle, made = resolve_env_id(env_id, kwargs, jax_ids=True)
+        return cls(vehicle, **made)
 
     @property
     def default_params(self) -> FunctionalParams:

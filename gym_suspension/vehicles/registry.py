@@ -120,6 +120,43 @@ def vehicle_of_env_id(env_id: str) -> str | None:
     return None
 
 
+def resolve_env_id(
+    env_id: str, kwargs: Mapping[str, Any] | None = None, *, jax_ids: bool = False
+) -> tuple[str, dict[str, Any]]:
+    """The vehicle of a family id and the keywords its env is built with, as ``gym.make``.
+
+    Parameters
+    ----------
+    env_id
+        A registered numpy id of the family, any version (``gym_suspension/HalfCar-v1``);
+        with ``jax_ids`` also a JAX id (``gym_suspension/HalfCarJax-v1``).
+    kwargs
+        Keywords over the id's registered defaults; each replaces its default whole, as
+        a keyword of ``gym.make(env_id, **kwargs)`` does.
+    jax_ids
+        Accept the JAX ids too.
+
+    Returns
+    -------
+    tuple
+        ``(vehicle, keywords)``: ``("half", {"cost_weights": {...}, **kwargs})`` for
+        ``HalfCar-v1``, ``("half", dict(kwargs))`` for ``HalfCar-v0``.
+
+    Raises
+    ------
+    ValueError
+        For any other id, listing the ids allowed.
+    """
+    vehicle = vehicle_of_env_id(env_id) if isinstance(env_id, str) else None
+    spec = VEHICLES.get(vehicle or "")
+    if spec is None or not (env_id in spec.env_ids or jax_ids):
+        ids = [i for s in VEHICLES.values() for i in s.env_ids]
+        if jax_ids:
+            ids += [i for s in VEHICLES.values() for i in s.jax_env_ids]
+        raise ValueError(f"env_id must be one of {ids}, got {env_id!r}")
+    return spec.name, {**spec.defaults_of(env_id), **dict(kwargs or {})}
+
+
 def vehicle_spec(name: str) -> VehicleSpec:
     """The :class:`VehicleSpec` of ``name``, or a ValueError listing the vehicles."""
     if name not in VEHICLES:

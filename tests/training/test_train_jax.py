@@ -21,6 +21,7 @@ import pytest
 pytest.importorskip("rejax")
 
 REPO = Path(__file__).resolve().parents[2]
+QUARTER_ID = "gym_suspension/QuarterCar-v1"
 TINY = ["--n-envs", "2", "--total-timesteps", "1024", "--eval-freq", "512",
         "--eval-episodes", "1", "--final-episodes", "1", "--no-progress",
         "--hyperparams", '{"n_steps": 256, "batch_size": 128, "n_epochs": 2}',
@@ -77,7 +78,7 @@ def test_exported_policy_equals_the_jax_policy() -> None:
     from training.run import jax_backend
 
     hp = {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"log_std_init": -2.0}}
-    algo = jax_backend.make_algo("quarter", {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
+    algo = jax_backend.make_algo(QUARTER_ID, {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
                                  norm_obs=True)  # fmt: skip
     ts = algo.train_iteration(algo.init_state(jax.random.PRNGKey(0)))
     ts = ts.replace(obs_rms_state=ts.obs_rms_state.replace(mean=ts.obs_rms_state.mean + 0.1))
@@ -159,7 +160,7 @@ def test_exported_off_policy_equals_the_jax_policy(algo: str) -> None:
     from training.run import jax_backend
 
     hp = {"buffer_size": 64, "policy_kwargs": {"net_arch": [16, 8]}}
-    made = jax_backend.make_algo("quarter", {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
+    made = jax_backend.make_algo(QUARTER_ID, {"road_length": 100.0, "n_harmonics": 50}, 2, hp,
                                  norm_obs=True, algo=algo)  # fmt: skip
     ts = made.init_state(jax.random.PRNGKey(0))
     ts = ts.replace(obs_rms_state=ts.obs_rms_state.replace(mean=ts.obs_rms_state.mean + 0.1))

@@ -67,7 +67,7 @@ def schedule(total: int, rollout: int, eval_freq: int) -> Schedule:
 
 
 def make_algo(
-    vehicle: str,
+    env_id: str,
     env_kwargs: dict[str, Any],
     n_envs: int,
     hyperparams: dict[str, Any],
@@ -81,12 +81,14 @@ def make_algo(
     """rejax's ``algo`` (PPO with SB3's networks, :class:`training.run.jax_agents.SB3PPO`; SAC
     and TD3 with SB3's loops, :mod:`training.run.jax_offpolicy`) on the JAX env.
 
-    ``hyperparams`` take SB3's names (the presets'); ``env_kwargs`` include ``obs_mode``.
+    ``env_id`` is a family id (numpy or JAX, any version): the env takes its registered
+    defaults (``HalfCar-v1``'s cost weights) under ``env_kwargs``, which include
+    ``obs_mode``. ``hyperparams`` take SB3's names (the presets').
     """
     from gym_suspension.functional.gymnax_env import SuspensionGymnax
     from training.run.jax_agents import BootstrapTruncation
 
-    env = SuspensionGymnax(vehicle, **env_kwargs)
+    env = SuspensionGymnax.from_env_id(env_id, **env_kwargs)
     params = env.default_params
     if bootstrap_truncation:
         env = BootstrapTruncation(env)
@@ -201,6 +203,8 @@ class TrainResult:
     snapshots: dict[str, Any]
     compile_time_s: float
     train_time_s: float
+    env_config: Any = None
+    """The configuration of the JAX env trained on (:func:`train_plans` sets it)."""
 
 
 def train_seeds(algo: Any, plan: Schedule, seeds: Sequence[int]) -> TrainResult:
@@ -248,14 +252,13 @@ def _same_but_seed(plans: Sequence[Any]) -> None:
 
 def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
     """Train the plans' seeds in one call (what :func:`train_runs` scores and reports)."""
-    from training.run.report import vehicle_of
+    from training.run.report import family_env_id
 
     _same_but_seed(plans)
     plan = plans[0]
-    vehicle = vehicle_of(plan.env_id, plan.env_kwargs) or "quarter"
     algo = make_algo(
-        vehicle, {**plan.env_kwargs, "obs_mode": plan.obs_mode}, plan.n_envs, plan.hyperparams,
-        norm_obs=plan.norm_obs, norm_reward=plan.norm_reward, algo=plan.algo,
+        family_env_id(plan.env_id), {**plan.env_kwargs, "obs_mode": plan.obs_mode}, plan.n_envs,
+        plan.hyperparams, norm_obs=plan.norm_obs, norm_reward=plan.norm_reward, algo=plan.algo,
     )  # fmt: skip
     rollout, _ = rollout_size(plan.n_envs, plan.hyperparams)
     steps = schedule(plan.total_timesteps, rollout, plan.eval_freq)
@@ -265,6 +268,7 @@ def train_plans(plans: Sequence[Any]) -> tuple[TrainResult, Schedule]:
         f"{steps.timesteps} steps each; compiling...", flush=True,
     )  # fmt: skip
     result = train_seeds(algo, steps, [p.seed for p in plans])
+    result.env_config = algo.env.config
     print(
         f"compiled in {result.compile_time_s:.1f} s, trained in {result.train_time_s:.1f} s "
         f"({steps.timesteps * len(plans) / result.train_time_s:.0f} steps/s, all seeds)",
@@ -377,6 +381,7 @@ def write_run(plan: Any, result: TrainResult, index: int, steps: Schedule, n_see
         else {"timesteps": steps.timesteps, "n_updates": steps.timesteps // rollout * n_updates}
     )
     training = _training_section(plan, result, steps, point, n_seeds)
+    training.update(runs.trained_env(plan, result.env_config))
     if steps.timesteps != plan.total_timesteps:
         training["timesteps_note"] = runs.collection_step(plan)[1]
     runs.write_run_config(plan, trained=training)

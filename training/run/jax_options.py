@@ -113,12 +113,13 @@ def ent_coef_start(value: Any) -> tuple[float, bool]:
     )
 
 
-def check_env(vehicle: str, env_kwargs: dict[str, Any]) -> None:
-    """Build the JAX env once: its own checks (e.g. the road's FFT grid) raise ValueError."""
+def check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Build the JAX env of ``env_id`` (a family id, its registered defaults under
+    ``env_kwargs``) once: its own checks (e.g. the road's FFT grid) raise ValueError."""
     from gym_suspension.functional.gymnax_env import SuspensionGymnax
 
     try:
-        SuspensionGymnax(vehicle, **env_kwargs)
+        SuspensionGymnax.from_env_id(env_id, **env_kwargs)
     except ValueError as e:
         raise ValueError(f"--backend jax: {e}") from e
 

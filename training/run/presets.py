@@ -25,10 +25,11 @@ import copy
 import json
 from typing import Any
 
-from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
+from gym_suspension import ENV_ID, FAMILY_ENV_IDS
 
-TRAINABLE_ENV_IDS = (ENV_ID, *VEHICLE_ENV_IDS.values())
-"""The quarter car and the vehicle family (each has analytic baselines and a J*)."""
+TRAINABLE_ENV_IDS = (ENV_ID, *FAMILY_ENV_IDS)
+"""The quarter car and every version of the vehicle family's ids (each has analytic
+baselines and a J*); a run trains and is scored with its id's registered defaults."""
 
 TRAINABLE_OBS_MODES = ("state", "preview", "full", "sensors")
 """Modes with an analytic causal baseline to compare against (every mode has one)."""

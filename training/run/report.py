@@ -29,9 +29,10 @@ from baselines.evaluation.controllers import (
 )
 from baselines.evaluation.quarter import run_evaluation
 from baselines.evaluation.report import markdown_table, quarter_markdown_table, write_quarter_report
-from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
+from gym_suspension import ENV_ID, FAMILY_ENV_IDS, VEHICLE_ENV_IDS
 from gym_suspension.envs.config import VehicleConfig
 from gym_suspension.envs.quarter_config import EnvConfig
+from gym_suspension.vehicles.registry import vehicle_of_env_id
 from training.run.agents import AgentPolicy
 
 DEFAULT_FINAL_EPISODES = 10
@@ -48,17 +49,34 @@ FAMILY_ONLY_OPTIONS = frozenset(f.name for f in dataclasses.fields(VehicleConfig
 def vehicle_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
     """The family vehicle a run trains and is evaluated on, None for the quarter car's own path.
 
-    ``"half"``, ``"full"``, ``"tracked"`` for their env ids; ``"quarter"`` for the quarter
-    car with an option of :data:`FAMILY_ONLY_OPTIONS` (e.g. ``actuator="semi_active"``),
-    whose baselines and references come from the family's evaluation; None for the
-    quarter car otherwise (its own evaluation and table).
+    ``"half"``, ``"full"``, ``"tracked"`` for their env ids (every version);
+    ``"quarter"`` for ``QuarterCar-v1`` and for ``QuarterCar-v0`` with an option of
+    :data:`FAMILY_ONLY_OPTIONS` (e.g. ``actuator="semi_active"``), whose baselines and
+    references come from the family's evaluation; None for ``QuarterCar-v0`` otherwise
+    (its own evaluation and table).
     """
-    for vehicle, vehicle_id in VEHICLE_ENV_IDS.items():
-        if env_id == vehicle_id:
-            return vehicle
+    if env_id in FAMILY_ENV_IDS:
+        return vehicle_of_env_id(env_id)
     if env_id == ENV_ID and env_kwargs and FAMILY_ONLY_OPTIONS & set(env_kwargs):
         return "quarter"
     return None
+
+
+def family_env_id(env_id: str) -> str:
+    """The family id whose env a run on ``env_id`` trains on: ``env_id`` itself, and for
+    ``QuarterCar-v0`` the family's quarter car (``QuarterCar-v1``, the same defaults), which
+    its runs with a family-only option and the JAX backend train on.
+
+    Build the training env with its registered defaults under the run's options
+    (:func:`gym_suspension.vehicles.registry.resolve_env_id`), so that a later version's
+    defaults (``HalfCar-v1``'s cost weights) follow the id. A ValueError lists the ids
+    train.py takes for any other.
+    """
+    if env_id in FAMILY_ENV_IDS:
+        return env_id
+    if env_id == ENV_ID:
+        return VEHICLE_ENV_IDS["quarter"]
+    raise ValueError(f"env_id must be one of {[ENV_ID, *FAMILY_ENV_IDS]}, got {env_id!r}")
 
 
 def read_run_file(path: Path) -> dict[str, Any]:

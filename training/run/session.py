@@ -22,7 +22,7 @@ import math
 import platform
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -34,6 +34,7 @@ from baselines.evaluation.quarter import quarter_rollouts
 from gym_suspension import ENV_ID
 from gym_suspension.envs.config import make_vehicle_config
 from gym_suspension.envs.quarter_config import make_quarter_config
+from gym_suspension.vehicles.registry import resolve_env_id
 from training.run.agents import AgentPolicy, algorithm_class
 from training.run.presets import (
     TRAINABLE_ALGORITHMS,
@@ -48,6 +49,7 @@ from training.run.report import (
     DEFAULT_FINAL_EPISODES,
     REEVALUATION_DIR,
     evaluate_run,
+    family_env_id,
     final_evaluation_settings,
     read_run_file,
     require_model,
@@ -111,13 +113,14 @@ def plan_run(args: Any) -> RunPlan:
         raise ValueError("give the observation mode with --obs-mode, not --env obs_mode=...")
     vehicle = vehicle_of(env_id, env_kwargs)
     preset = _preset_with_overrides(args, algo, vehicle)
-    # Every env option checked now, by the env's own configuration.
+    # Every env option checked now, by the env's own configuration (the id's defaults too).
     if vehicle is None:
         make_quarter_config({**env_kwargs, "obs_mode": args.obs_mode})
     else:
-        make_vehicle_config({**env_kwargs, "obs_mode": args.obs_mode}, "--env", vehicle)
+        _, made = resolve_env_id(family_env_id(env_id), env_kwargs)
+        make_vehicle_config({**made, "obs_mode": args.obs_mode}, "--env", vehicle)
     total, n_envs, threads, final = _checked_counts(args, preset)
-    backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, vehicle, n_envs)
+    backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, env_id, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
     run_dir = _new_run_dir(args, env_id, algo)
@@ -213,7 +216,7 @@ def _check_backend(
     algo: str,
     hyperparams: dict[str, Any],
     env_kwargs: dict[str, Any],
-    vehicle: str | None,
+    env_id: str,
     n_envs: int,
 ) -> str:
     """``args.backend`` (default sb3), checked: for jax, everything rejax and the JAX env
@@ -226,7 +229,7 @@ def _check_backend(
 
         jax_options.check_supported(algo, hyperparams, env_kwargs)
         jax_options.rollout_size(n_envs, hyperparams)
-        jax_options.check_env(vehicle or "quarter", {**env_kwargs, "obs_mode": args.obs_mode})
+        jax_options.check_env(family_env_id(env_id), {**env_kwargs, "obs_mode": args.obs_mode})
     return backend
 
 
@@ -282,7 +285,7 @@ def make_training_env(plan: RunPlan) -> Any:
         if vehicle is None:
             venv = QuarterCarVecEnv(num_envs=plan.n_envs, **kwargs)
         else:
-            venv = VehicleVecEnv(vehicle, plan.n_envs, **kwargs)
+            venv = VehicleVecEnv.from_env_id(family_env_id(plan.env_id), plan.n_envs, **kwargs)
         venv.seed(plan.seed)
         venv = VecMonitor(venv)
     else:
@@ -472,6 +475,7 @@ def train(plan: RunPlan) -> Path:
     training = _training_section(
         plan, done, n_updates, train_time, interrupted, chosen, model_point
     )
+    training.update(trained_env(plan, venv.get_attr("config")[0]))
     write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
     document = evaluate_run(
@@ -574,6 +578,13 @@ def _training_section(
     if done != plan.total_timesteps:
         training["timesteps_note"] = collection_step(plan)[1]
     return training
+
+
+def trained_env(plan: RunPlan, config: Any) -> dict[str, Any]:
+    """What the report's ``training`` section records of the env the agent trained on: its
+    id and the cost weights of its configuration ``config`` (the id's registered defaults
+    under the run's options: ``HalfCar-v1``'s, unless ``--env cost_weights=...``)."""
+    return {"env_id": plan.env_id, "cost_weights": asdict(config.cost_weights)}
 
 
 def _ignore_stop_requests() -> None:
