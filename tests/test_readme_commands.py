@@ -464,7 +464,9 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python train.py --backend jax --algo sac --seeds 0-1": train_jax(
         "--algo sac --hyperparams '{\"learning_starts\": 128}'"
     ),
-    f"python train.py {HALF}": train(f"{HALF} --env road_length=40"),
+    "python train.py --env-id gym_suspension/HalfCar-v1": train(
+        "--env-id gym_suspension/HalfCar-v1 --env road_length=40"
+    ),
     "python train.py --env-id gym_suspension/QuarterCar-v1 --seed 1 --total-timesteps 700000 "
     "--env actuator=semi_active damper_command=force": train(
         "--env-id gym_suspension/QuarterCar-v1 --seed 1 "
