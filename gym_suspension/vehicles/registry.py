@@ -144,11 +144,14 @@ def resolve_env_id(
 
     Raises
     ------
+    TypeError
+        For an ``env_id`` that is not a str.
     ValueError
         For any other id, listing the ids allowed.
     """
-    vehicle = vehicle_of_env_id(env_id) if isinstance(env_id, str) else None
-    spec = VEHICLES.get(vehicle or "")
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a str, got {env_id!r}")
+    spec = VEHICLES.get(vehicle_of_env_id(env_id) or "")
     if spec is None or not (env_id in spec.env_ids or jax_ids):
         ids = [i for s in VEHICLES.values() for i in s.env_ids]
         if jax_ids:

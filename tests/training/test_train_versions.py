@@ -54,6 +54,8 @@ def test_resolve_env_id_gives_the_registered_defaults_under_the_keywords() -> No
                          ("gym_suspension/QuarterCar-v0", False)):  # fmt: skip
         with pytest.raises(ValueError, match=r"env_id must be one of \[.*HalfCar-v1"):
             resolve_env_id(bad, jax_ids=jax_ids)
+    with pytest.raises(TypeError, match="env_id must be a str"):
+        resolve_env_id(("half",))  # type: ignore[arg-type]
 
 
 def _vec_rewards(env_id: str, actions: np.ndarray) -> np.ndarray:
