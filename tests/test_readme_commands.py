@@ -502,8 +502,10 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         '"train.py"), "--backend", "jax", "--algo", algo',
         '@pytest.mark.parametrize("algo", ["sac", "td3"])',
     ),
-    "python train.py --env-id gym_suspension/HalfCar-v1": train(
-        "--env-id gym_suspension/HalfCar-v1 --env road_length=40"
+    "python train.py --env-id gym_suspension/HalfCar-v1": run_by(
+        "python train.py --env-id gym_suspension/HalfCar-v1",
+        "tests/training/test_train_versions.py",
+        'train.main(["--env-id", V1, *CHEAP',
     ),
     "python train.py --env-id gym_suspension/QuarterCar-v1 --seed 1 --total-timesteps 700000 "
     "--env actuator=semi_active damper_command=force": train(
