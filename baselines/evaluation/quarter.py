@@ -66,9 +66,8 @@ def run_evaluation(
     :func:`~baselines.evaluation.metrics.quarter_episode_metrics`, with the table's own
     optima: :func:`quarter_optimum` and :func:`baselines.constrained.constrained_plan`.
 
-    When ``max_force`` binds, every controller also gets ``constrained_ratio`` (J/J*_c,
-    J*_c once per road) and the ``limited`` controllers (e.g.
-    :func:`baselines.evaluation.controllers.quarter_limited_controllers`) join.
+    When ``max_force`` binds, every controller also gets ``constrained_ratio`` (J/J*_c, J*_c
+    once per road) and the ``limited`` controllers (e.g. ``quarter_limited_controllers``) join.
     """
     env_kwargs = resolve_params(ENV_ID, env_kwargs or {})
     env_kwargs.pop("obs_mode", None)
@@ -90,14 +89,7 @@ def run_evaluation(
         metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
         keep_trajectories=keep_trajectories,
     )  # fmt: skip
-    information = with_information(
-        runs.per_episode, controllers, runs.policies, constrained is not None,
-        lambda laws: paired_rollouts(
-            ENV_ID, laws, env_kwargs, seeds, optimum=dict(yardsticks["optimum"]),
-            constrained=constrained, metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
-        ),
-        quarter_controllers(),
-    )  # fmt: skip
+    information = quarter_information_optimum(env_kwargs, seeds, runs, controllers, yardsticks)
     names = information_columns(names)
     document: dict[str, Any] = {
         "config": config_summary(config, seeds),
@@ -115,6 +107,26 @@ def run_evaluation(
     if keep_trajectories:
         document["_trajectories"] = runs.trajectories
     return document
+
+
+def quarter_information_optimum(
+    env_kwargs: Mapping[str, Any],
+    seeds: Sequence[int],
+    runs: PairedRuns,
+    controllers: Mapping[str, ControllerSpec],
+    yardsticks: Mapping[str, Any],
+) -> dict[str, Any]:
+    """J° of each observation mode on the table's roads (:func:`with_information`), its law
+    rolled out on the same roads when it is not among ``controllers``."""
+    constrained = yardsticks["constrained"]
+    return with_information(
+        runs.per_episode, controllers, runs.policies, constrained is not None,
+        lambda laws: paired_rollouts(
+            ENV_ID, laws, env_kwargs, seeds, optimum=dict(yardsticks["optimum"]),
+            constrained=constrained, metrics=quarter_episode_metrics, optimum_of=quarter_optimum,
+        ),
+        quarter_controllers(),
+    )  # fmt: skip
 
 
 def quarter_optimum(env: gym.Env) -> ClairvoyantSolution:

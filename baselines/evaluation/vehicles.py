@@ -123,9 +123,8 @@ def run_evaluation(
     kwargs = evaluation_kwargs(env_id, env_kwargs, start)
     began = time.perf_counter()
     yardsticks = episode_yardsticks(env_id, kwargs, seeds, start)
-    if yardsticks["constrained"] is not None:
-        for name, spec in limited.items():
-            controllers.setdefault(name, spec)
+    if yardsticks["constrained"] is not None:  # the limited laws join, after the others
+        controllers = {**controllers, **{k: v for k, v in limited.items() if k not in controllers}}
     optimum: dict[int, tuple[float, float]] = dict(yardsticks["optimum"])
     events = road_has_events(env_id, kwargs)
     runs = paired_rollouts(
@@ -133,41 +132,74 @@ def run_evaluation(
         start=start, optimum=optimum, constrained=yardsticks["constrained"], progress=progress,
         metrics=with_transients if events else episode_metrics, keep_trajectories=events,
     )  # fmt: skip
-    per_episode, policies, config = runs.per_episode, runs.policies, runs.config
+    per_episode = runs.per_episode
     semi = is_semi_active(kwargs)
     extra = transient_names(runs.vehicle) if events else ()
     measured = tuple(dict.fromkeys(metric_names(runs.vehicle) + extra))  # VDV in both
     names = ratio_columns(measured, per_episode, yardsticks["constrained"], semi)
     information = None
     if not semi:  # J° per obs mode: the active laws' information, not a damper's
-        binds = yardsticks["constrained"] is not None
-        information = with_information(
-            per_episode, controllers, policies, binds,
-            lambda laws: paired_rollouts(
-                env_id, laws, kwargs, seeds, start=start, optimum=optimum,
-                constrained=yardsticks["constrained"],
-            ),
-            baseline_controllers(),
-        )  # fmt: skip
+        information = information_optimum(
+            env_id, kwargs, seeds, start, runs, controllers, yardsticks
+        )
         names = information_columns(names)
-    document: dict[str, Any] = {
+    document = evaluation_document(env_id, seeds, start, runs, names, controllers, optimum,
+                                   time.perf_counter() - began)  # fmt: skip
+    if information is not None:
+        document["information_optimum"] = information
+    add_references(document, runs.config, yardsticks, seeds, semi)
+    if events:
+        add_transients(document, runs)
+    return document
+
+
+def information_optimum(
+    env_id: str,
+    kwargs: Mapping[str, Any],
+    seeds: Sequence[int],
+    start: str,
+    runs: Any,
+    controllers: Mapping[str, ControllerSpec],
+    yardsticks: Mapping[str, Any],
+) -> dict[str, Any]:
+    """J° of each observation mode on the evaluation's roads (:func:`with_information`),
+    its law rolled out on the same roads when it is not among ``controllers``."""
+    constrained = yardsticks["constrained"]
+    optimum = dict(yardsticks["optimum"])
+    return with_information(
+        runs.per_episode, controllers, runs.policies, constrained is not None,
+        lambda laws: paired_rollouts(
+            env_id, laws, kwargs, seeds, start=start, optimum=optimum, constrained=constrained,
+        ),
+        baseline_controllers(),
+    )  # fmt: skip
+
+
+def evaluation_document(
+    env_id: str,
+    seeds: Sequence[int],
+    start: str,
+    runs: Any,
+    names: Sequence[str],
+    controllers: Mapping[str, ControllerSpec],
+    optimum: Mapping[int, tuple[float, float]],
+    wall_time_s: float,
+) -> dict[str, Any]:
+    """The metrics.json document of the paired ``runs`` (``"_policies"`` for figures)."""
+    policies, config = runs.policies, runs.config
+    return {
         "config": config_summary(env_id, config, seeds, start),
         "designs": design_summary(policies),
         "stationary_cost": stationary_costs(policies, config),
         "optimum": optimum_summary(optimum, seeds, config),
         "controllers": {
-            name: summarize(eps, measured_names(names, eps)) for name, eps in per_episode.items()
+            name: summarize(eps, measured_names(names, eps))
+            for name, eps in runs.per_episode.items()
         },  # fmt: skip
         "labels": {name: spec.label or name for name, spec in controllers.items()},
-        "wall_time_s": time.perf_counter() - began,
+        "wall_time_s": wall_time_s,
         "_policies": policies,
     }
-    if information is not None:
-        document["information_optimum"] = information
-    add_references(document, config, yardsticks, seeds, semi)
-    if events:
-        add_transients(document, runs)
-    return document
 
 
 def evaluation_kwargs(
