@@ -433,8 +433,10 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
 
 def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
     """The scenario tasks are the yardsticks' scenarios (baselines.evaluation.scenario_tasks)
-    as suite tasks; every task of version 4 is as the committed results define it, so the
-    leaderboard still joins those sweeps with version 5's."""
+    as suite tasks; every task of version 4 is as the committed results define it but the
+    state tasks' reference (and its name in the description): the state LQG, which beats
+    the LQR with the same observation (the semi-active task keeps its clipped LQR). The
+    committed results stay version 4's."""
     from baselines.evaluation.scenario_tasks import SCENARIOS
 
     assert SUITE_VERSION == "5"
@@ -449,7 +451,13 @@ def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
         spec = json.loads(path.read_text())
         versions.add(spec["suite_version"])
         for name, task in spec["tasks"].items():
-            assert Task.from_dict(task) == SUITE[name], name  # unchanged in version 5
+            old, now = Task.from_dict(task), SUITE[name]
+            if now.reference == "state_lqg":
+                assert (old.reference, now.reference) == ("lqr", "state_lqg"), name
+                assert "LQR" in old.description and "state LQG" in now.description, name
+                old = dataclasses.replace(old, reference=now.reference,
+                                          description=now.description)  # fmt: skip
+            assert old == now, name  # otherwise unchanged in version 5
     assert "5" not in versions and "4" in versions
 
 

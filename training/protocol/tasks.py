@@ -196,7 +196,7 @@ SUITE: dict[str, Task] = {
             obs_mode="state",
             total_timesteps=1_000_000,
             reference="state_lqg",
-            description="quarter car, full state x (discrete LQR is the best causal law)",
+            description="quarter car, full state x (state LQG: the road estimated from the state)",
             algo_budgets=_off_policy_budgets(),
         ),
         Task(
@@ -251,7 +251,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=5_000_000,
             reference="state_lqg",
             description="half car (heave, pitch, 2 wheels), state + road under the wheels "
-            "(discrete LQR)",
+            "(state LQG)",
             algo_budgets=_off_policy_budgets(),
         ),
         Task(
@@ -260,7 +260,7 @@ SUITE: dict[str, Task] = {
             obs_mode="state",
             total_timesteps=4_000_000,
             reference="state_lqg",
-            description="full car (7 DOF, 2 tracks), state + road under the wheels (discrete LQR)",
+            description="full car (7 DOF, 2 tracks), state + road under the wheels (state LQG)",
             algo_budgets=_off_policy_budgets(),
         ),
         Task(
@@ -270,7 +270,7 @@ SUITE: dict[str, Task] = {
             total_timesteps=4_000_000,
             reference="state_lqg",
             description="tracked vehicle (hull heave, pitch, 6 stations), state + road "
-            "under the road wheels (discrete LQR)",
+            "under the road wheels (state LQG)",
             algo_budgets=_off_policy_budgets(),
         ),
         # Version 5: road scenarios (baselines.evaluation.scenario_tasks.SCENARIOS, the same
