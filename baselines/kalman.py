@@ -154,6 +154,31 @@ class SensorFilterState:
         self._z[index] = 0.0
         self._u[index] = 0.0
 
+    def _start_estimate(self, nz: int, n_inputs: int) -> None:
+        """One env's estimate before its first reading: ``z_hat = 0``, no force applied."""
+        self._z = np.zeros((1, nz))  # prior estimate of the coming reading (scaled)
+        self._u = np.zeros((1, n_inputs))  # force applied over the last step, N
+        self._z_post = np.zeros_like(self._z)
+
+    def _act_on_estimate(self, z: FloatArray, n: int, max_forces: Any) -> FloatArray:
+        """The law on ``z``, the estimate after this step's reading (``n`` vehicle states),
+        then the filter's time update with the force the env applies; the forces."""
+        d = self.design
+        self._z_post = z
+        force = -(z @ d["K_z_T"])
+        u = applied_force(force, max_forces)
+        car = z[:, :n] @ d["F_xx_T"] + z[:, n:] @ d["F_xw_T"] + u @ d["B_x_T"]
+        self._z, self._u = filter_time_update(z, car, d["rot_c"], d["rot_s"]), u
+        return force
+
+    def __repr__(self) -> str:
+        vehicle = self.vehicle.name  # type: ignore[attr-defined]
+        tau, floor = self.road_time_constant, self.noise_floor  # type: ignore[attr-defined]
+        return (
+            f"{type(self).__name__}(vehicle={vehicle!r}, road_time_constant={tau:g}, "
+            f"noise_floor={floor:g})"
+        )
+
 
 def filter_riccati(
     F: FloatArray, H: FloatArray, W: FloatArray, V: FloatArray

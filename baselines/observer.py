@@ -74,11 +74,9 @@ from baselines.kalman import (
     DEFAULT_NOISE_FLOOR,
     STATE_NOISE,
     SensorFilterState,
-    applied_force,
     cache_design,
     check_filter_options,
     filter_riccati,
-    filter_time_update,
     single_blas_thread,
 )
 from baselines.policies import BaselinePolicy
@@ -360,10 +358,7 @@ class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
         self.design = sensor_lqg_design(self.config, self.road_time_constant, self.noise_floor)
         d = self.design
         self._n = self.vehicle.n_states
-        nz = self._n + 2 * d["rot_c"].size
-        self._z = np.zeros((1, nz))  # prior estimate of the coming reading (scaled)
-        self._u = np.zeros((1, self.vehicle.n_inputs))  # force applied over the last step, N
-        self._z_post = np.zeros_like(self._z)
+        self._start_estimate(self._n + 2 * d["rot_c"].size, self.vehicle.n_inputs)
 
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
         self._resize(obs.shape[0])
@@ -371,12 +366,7 @@ class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
         z = self._z
         predicted = z[:, :n] @ d["H_x_T"] + self._u @ d["H_u_T"]
         z = z + (obs - predicted) @ d["L_T"]
-        self._z_post = z
-        force = -(z @ d["K_z_T"])
-        u = applied_force(force, self._max_forces)
-        car = z[:, :n] @ d["F_xx_T"] + z[:, n:] @ d["F_xw_T"] + u @ d["B_x_T"]
-        self._z, self._u = filter_time_update(z, car, d["rot_c"], d["rot_s"]), u
-        return force
+        return self._act_on_estimate(z, n, self._max_forces)
 
     @property
     def dynamic_law(self) -> DynamicLaw:
@@ -387,12 +377,6 @@ class SensorLQGPolicy(SensorFilterState, BaselinePolicy):
         Hx, _, sensor_scale = sensor_matrices(self.config)
         Mr = np.zeros((Hx.shape[0], self.vehicle.n_contacts))
         return filter_dynamic_law(self.config, d, Hx / sensor_scale[:, None], Mr)
-
-    def __repr__(self) -> str:
-        return (
-            f"{type(self).__name__}(vehicle={self.vehicle.name!r}, road_time_constant="
-            f"{self.road_time_constant:g}, noise_floor={self.noise_floor:g})"
-        )
 
 
 __all__ = [

@@ -42,9 +42,7 @@ from baselines.control import DynamicLaw
 from baselines.kalman import (
     DEFAULT_NOISE_FLOOR,
     SensorFilterState,
-    applied_force,
     check_filter_options,
-    filter_time_update,
 )
 from baselines.observer import filter_dynamic_law, road_filter_design, state_units
 from baselines.policies import BaselinePolicy
@@ -165,9 +163,7 @@ class StateLQGPolicy(SensorFilterState, BaselinePolicy):
         self._H_T = np.ascontiguousarray(d["H"].T)
         self._n = self.vehicle.n_states
         self._start_gain = _first_estimate_gain(d, self._n, self._p)
-        self._z = np.zeros((1, d["F"].shape[0]))  # prior estimate of the coming reading
-        self._u = np.zeros((1, self.vehicle.n_inputs))  # force applied over the last step, N
-        self._z_post = np.zeros_like(self._z)
+        self._start_estimate(d["F"].shape[0], self.vehicle.n_inputs)
 
     def force(self, obs: FloatArray, steps: npt.NDArray[np.int64]) -> FloatArray:
         self._resize(obs.shape[0])
@@ -178,12 +174,7 @@ class StateLQGPolicy(SensorFilterState, BaselinePolicy):
         if start.any():  # the first reading: the state as read, the road from the heights
             z[start] = reading[start] @ self._start_gain
         z = z + (reading - z @ self._H_T) @ d["L_T"]
-        self._z_post = z
-        force = -(z @ d["K_z_T"])
-        u = applied_force(force, self._max_forces)
-        car = z[:, :n] @ d["F_xx_T"] + z[:, n:] @ d["F_xw_T"] + u @ d["B_x_T"]
-        self._z, self._u = filter_time_update(z, car, d["rot_c"], d["rot_s"]), u
-        return force
+        return self._act_on_estimate(z, n, self._max_forces)
 
     @property
     def dynamic_law(self) -> DynamicLaw:
@@ -196,12 +187,6 @@ class StateLQGPolicy(SensorFilterState, BaselinePolicy):
             Mr[n:] = np.eye(q)
         return filter_dynamic_law(
             self.config, self.design, Hx / filter_scale[:, None], Mr / filter_scale[:, None]
-        )
-
-    def __repr__(self) -> str:
-        return (
-            f"{type(self).__name__}(vehicle={self.vehicle.name!r}, road_time_constant="
-            f"{self.road_time_constant:g}, noise_floor={self.noise_floor:g})"
         )
 
 
