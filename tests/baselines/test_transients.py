@@ -211,7 +211,8 @@ def test_random_road_has_no_transient_metrics() -> None:
     doc = run_evaluation(QUARTER, {"passive": baseline_controllers()["passive"]},
                          {"road_length": 5.0}, episodes=1, limited={})  # fmt: skip
     vehicle = doc["_policies"]["passive"].model.vehicle
-    assert tuple(doc["controllers"]["passive"]) == metric_names(vehicle)
+    measured = tuple(k for k in doc["controllers"]["passive"] if k != "information_ratio")
+    assert measured == metric_names(vehicle)  # J/J° beside them; no transient metric
     assert "transients" not in doc and transient_markdown_table(doc) == ""
 
 

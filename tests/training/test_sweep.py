@@ -393,7 +393,7 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
                   "quarter-semi-active": "clipped_lqr", "half-state": "state_lqg",
                   "full-state": "state_lqg", "tracked-state": "state_lqg",
-                  "quarter-speed-bump": "lqr", "half-speed-bump": "lqr",
+                  "quarter-speed-bump": "state_lqg", "half-speed-bump": "lqr_x",
                   "full-pothole": "mpc_state"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
     assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
