@@ -95,6 +95,14 @@ class TrainArgs:
         "on the pure-JAX env, the whole loop jitted; needs the jax extra and rejax)",
         choices=("sb3", "jax"),
     )
+    residual: str | None = option(
+        None,
+        "a baseline law of the run's observation mode (e.g. lqr) whose action the agent's is "
+        "added to before the env clips the sum to the action bound; the report scores the "
+        "agent plus the law (SB3 backend)",
+        default_help="none: the agent's action alone",
+        metavar="LAW",
+    )
     device: str = option("cpu", "torch device")
     torch_threads: int | None = option(
         None,

@@ -154,6 +154,20 @@ class SensorFilterState:
         self._z[index] = 0.0
         self._u[index] = 0.0
 
+    def applied(self, force: FloatArray) -> None:
+        """Tell the filter the force (B, m) in N the env applied over the last step, when it
+        was not this law's own command (a residual agent's action added to it).
+
+        The filter predicted the coming reading with its own clipped command; this moves
+        that prediction by the difference (the car's part is linear in the force), so the
+        estimate follows the car that was driven. With the law's own command, nothing
+        changes.
+        """
+        u = np.asarray(force, dtype=float).reshape(self._u.shape)
+        n = self.design["B_x_T"].shape[1]
+        self._z[:, :n] += (u - self._u) @ self.design["B_x_T"]
+        self._u = u
+
 
 def filter_riccati(
     F: FloatArray, H: FloatArray, W: FloatArray, V: FloatArray

@@ -34,6 +34,28 @@ class ForcePolicy:
         Time-varying laws count steps since ``episode_start``; pass it (as SB3's
         ``evaluate_policy`` does) or call :meth:`reset` at each episode start.
         """
+        force, single = self._forces(observation, episode_start)
+        action = np.clip(force / self._max_forces, -1.0, 1.0).astype(np.float32)
+        return (action[0] if single else action), None
+
+    def unclipped_action(
+        self, observation: npt.ArrayLike, episode_start: npt.ArrayLike | None = None
+    ) -> FloatArray:
+        """The law's force over ``max_force`` (m,) or (B, m), not clipped to [-1, 1].
+
+        One step of the law as :meth:`predict` takes it; for a residual agent, whose action
+        is added to this one before the env clips the sum. A filter law then needs the
+        force the env applied (:meth:`baselines.kalman.SensorFilterState.applied`).
+        """
+        force, single = self._forces(observation, episode_start)
+        action = force / self._max_forces
+        return action[0] if single else action
+
+    def _forces(
+        self, observation: npt.ArrayLike, episode_start: npt.ArrayLike | None
+    ) -> tuple[FloatArray, bool]:
+        """Forces (B, m) of one step for single or batched observations, and whether the
+        observation was single; restarts the episodes of ``episode_start``."""
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
@@ -52,8 +74,7 @@ class ForcePolicy:
                 self._on_episode_start(np.flatnonzero(start))
         force = np.asarray(self.force(batch, self._steps.copy()), dtype=float).reshape(n, m)
         self._steps += 1
-        action = np.clip(force / self._max_forces, -1.0, 1.0).astype(np.float32)
-        return (action[0] if single else action), None
+        return force, single
 
     def reset(self) -> None:
         """Start a new episode (for callers that do not pass ``episode_start``)."""

@@ -136,7 +136,13 @@ def evaluate_run(
     agent_spec = ControllerSpec(
         agent.obs_mode, lambda env: agent.bind(env), f"agent ({agent.algo}, {agent.obs_mode})"
     )
-    env_id = read_run_file(run_dir / "run_config.json").get("env_id", ENV_ID)
+    config = read_run_file(run_dir / "run_config.json")
+    env_id = config.get("env_id", ENV_ID)
+    if config.get("residual") is not None:  # train.py --residual: the agent plus its law
+        from training.run.residual import check_residual, residual_spec
+
+        law = check_residual(config["residual"], env_id, agent.env_kwargs, agent.obs_mode)
+        agent_spec = residual_spec(agent_spec, law, config["residual"])
     if vehicle_of(env_id, agent.env_kwargs) is not None:
         return _evaluate_vehicle_run(
             run_dir, env_id, agent, agent_spec, episodes, seed_base, out, training

@@ -88,6 +88,8 @@ class RunPlan:
     tensorboard: bool
     backend: str = "sb3"
     """``sb3`` (Stable-Baselines3, torch) or ``jax`` (rejax on the pure-JAX env)."""
+    residual: str | None = None
+    """``--residual``: the law the agent's action is added to (:mod:`training.run.residual`)."""
 
 
 def kernel_threads() -> int:
@@ -133,6 +135,7 @@ def plan_run(args: Any) -> RunPlan:
         _, made = resolve_env_id(family_env_id(env_id), env_kwargs)
         make_vehicle_config({**made, "obs_mode": args.obs_mode}, "--env", vehicle)
     total, n_envs, threads, final = _checked_counts(args, preset)
+    residual = _check_residual(args, env_id, env_kwargs, str(getattr(args, "backend", "sb3")))
     backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, env_id, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
@@ -160,7 +163,23 @@ def plan_run(args: Any) -> RunPlan:
         progress=bool(args.progress),
         tensorboard=bool(args.tensorboard),
         backend=backend,
+        residual=residual,
     )
+
+
+def _check_residual(args: Any, env_id: str, env_kwargs: dict[str, Any], backend: str) -> str | None:
+    """``args.residual`` checked (a law of the run's observation mode, the SB3 backend)."""
+    name = getattr(args, "residual", None)
+    if name is None:
+        return None
+    if backend != "sb3":
+        raise ValueError(
+            f"--residual {name!r} needs --backend sb3; --backend {backend} has no residual policies"
+        )
+    from training.run.residual import check_residual
+
+    check_residual(name, env_id, env_kwargs, args.obs_mode)
+    return str(name)
 
 
 def _checked_choices(args: Any) -> tuple[str, str]:
@@ -305,6 +324,11 @@ def make_training_env(plan: RunPlan) -> Any:
         from stable_baselines3.common.env_util import make_vec_env
 
         venv = make_vec_env(plan.env_id, n_envs=plan.n_envs, seed=plan.seed, env_kwargs=kwargs)
+    if plan.residual is not None:  # below VecNormalize: the law sees raw observations
+        from training.run.residual import check_residual, residual_vec_env
+
+        law = check_residual(plan.residual, plan.env_id, plan.env_kwargs, plan.obs_mode)
+        venv = residual_vec_env(venv, law, plan.residual)
     if not (plan.norm_obs or plan.norm_reward):
         return venv
     gamma = plan.hyperparams.get("gamma", 0.99)
@@ -383,7 +407,13 @@ def agent_spec(model: Any, plan: RunPlan, normalizer: Any) -> ControllerSpec:
         obs_normalizer=normalizer,
         env_kwargs=plan.env_kwargs,
     )
-    return ControllerSpec(plan.obs_mode, lambda env: agent.bind(env), f"agent ({plan.algo})")
+    spec = ControllerSpec(plan.obs_mode, lambda env: agent.bind(env), f"agent ({plan.algo})")
+    if plan.residual is None:
+        return spec
+    from training.run.residual import check_residual, residual_spec
+
+    law = check_residual(plan.residual, plan.env_id, plan.env_kwargs, plan.obs_mode)
+    return residual_spec(spec, law, plan.residual)
 
 
 def _validation_seeds(plan: RunPlan) -> list[int]:
@@ -590,6 +620,8 @@ def _training_section(
     }
     if done != plan.total_timesteps:
         training["timesteps_note"] = collection_step(plan)[1]
+    if plan.residual is not None:
+        training["residual"] = plan.residual
     return training
 
 
@@ -691,6 +723,8 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
         },
         "versions": software_versions(),
     }
+    if plan.residual is not None:  # the final comparison scores the agent plus this law
+        config["residual"] = plan.residual
     if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
         from training.run.jax_options import library_versions
         from training.run.numpy_policy import MODEL_FILE
