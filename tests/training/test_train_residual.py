@@ -145,6 +145,7 @@ def test_the_report_scores_agent_plus_law(lqr_run: Path) -> None:
     config = json.loads((lqr_run / "run_config.json").read_text())
     assert report["training"]["residual"] == "lqr" and config["residual"] == "lqr"
     assert "lqr (residual)" in report["labels"]["agent"]
+    assert "- residual on `lqr`" in (lqr_run / "report.md").read_text()
 
 
 def test_zero_agent_output_costs_the_law_on_the_test_roads(

@@ -304,6 +304,11 @@ def training_markdown(training: Mapping[str, Any]) -> str:
     if "timesteps_note" in training:
         budget += f" ({training['timesteps_note']})"
     lines.append(budget)
+    if training.get("residual") is not None:
+        lines.append(
+            f"- residual on `{training['residual']}`: the agent's action is added to the "
+            "law's before the actuator limit; the `agent` row scores both together"
+        )
     jax = training.get("backend") == "jax"
     if jax:
         lines.append(
