@@ -198,6 +198,16 @@ def test_bad_residuals_are_refused(
     assert not any(tmp_path.iterdir())  # refused before any run folder
 
 
+def test_the_laws_are_the_evaluations_baselines_but_oracles() -> None:
+    from training.run.residual import residual_laws
+
+    quarter = residual_laws(ENV_ID, {})
+    assert {"lqr", "state_lqg", "sensor_lqg", "preview_lq"} <= set(quarter)
+    assert "clairvoyant" not in quarter
+    semi = residual_laws(ENV_ID, {"actuator": "semi_active"})
+    assert "clipped_lqr" in semi and not {"active_lqr", "semi_active_best"} & set(semi)
+
+
 def test_no_vector_residual_runs(train: Any, tmp_path: Path) -> None:
     argv = ["--residual", "skyhook", "--no-vector", "--algo", "sac", "--total-timesteps", "64",
             "--n-envs", "1", "--final-episodes", "1", "--eval-freq", "1000000", "--no-progress",

@@ -29,15 +29,18 @@ from baselines.evaluation.controllers import default_controllers
 FloatArray = npt.NDArray[np.float64]
 
 
+NOT_LAWS = ("clairvoyant", "semi_active_best", "active_lqr")
+"""Controllers of the evaluations that ``--residual`` refuses: the clairvoyant oracles (they
+read the episode's whole road) and the semi-active task's active reference (an ideal
+actuator, run on another env)."""
+
+
 def residual_laws(env_id: str, env_kwargs: Mapping[str, Any] | None) -> dict[str, ControllerSpec]:
-    """The laws ``--residual`` takes on ``env_id``: the evaluation's causal baselines (no
-    clairvoyant oracle), each with its observation mode."""
+    """The laws ``--residual`` takes on ``env_id`` with ``env_kwargs``: the evaluation's
+    baselines but :data:`NOT_LAWS`, each with its observation mode (on semi-active dampers
+    their laws, whose actions are damper commands)."""
     baselines, _ = default_controllers(env_id, env_kwargs)
-    return {
-        name: spec
-        for name, spec in baselines.items()
-        if not name.startswith("clairvoyant") and "best" not in name
-    }
+    return {name: spec for name, spec in baselines.items() if name not in NOT_LAWS}
 
 
 def check_residual(
@@ -147,6 +150,7 @@ def residual_vec_env(venv: Any, law_spec: ControllerSpec, name: str) -> Any:
 
 
 __all__ = [
+    "NOT_LAWS",
     "ResidualPolicy",
     "check_residual",
     "combined_action",
