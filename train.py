@@ -103,6 +103,14 @@ class TrainArgs:
         default_help="none: the agent's action alone",
         metavar="LAW",
     )
+    bc_from: str | None = option(
+        None,
+        "a baseline law of the run's observation mode (e.g. lqr) the policy imitates before "
+        "training: the law drives the cars, the policy's deterministic action is fitted to "
+        "its actions (SB3 backend)",
+        default_help="none: the policy starts untrained",
+        metavar="LAW",
+    )
     device: str = option("cpu", "torch device")
     torch_threads: int | None = option(
         None,

@@ -216,3 +216,48 @@ def test_no_vector_residual_runs(train: Any, tmp_path: Path) -> None:
     assert train.main(argv) == 0
     report = json.loads((tmp_path / "s" / "report.json").read_text())
     assert report["training"]["residual"] == "skyhook"
+
+
+@pytest.mark.parametrize("algo", ["ppo", "td3"])
+def test_behaviour_cloning_makes_the_policy_act_as_the_law(
+    algo: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """After --bc-from's fit, the untrained policy's deterministic action is the law's."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from gym_suspension.envs.sb3 import QuarterCarVecEnv
+    from training.run import clone
+    from training.run.agents import algorithm_class
+    from training.run.residual import check_residual
+
+    monkeypatch.setattr(clone, "BC_STEPS", 2048)
+    venv = VecNormalize(QuarterCarVecEnv(num_envs=2, **ROAD), norm_reward=False)
+    venv.seed(0)
+    small = {"net_arch": [64, 64]}
+    model = algorithm_class(algo)("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs=small)
+    law_spec = check_residual("lqr", ENV_ID, ROAD, "state")
+    obs, target = clone.law_demonstrations(venv, law_spec, 512)
+    before = np.mean((model.predict(obs, deterministic=True)[0] - target) ** 2)
+    mse = clone.behaviour_clone(model, algo, venv, law_spec)
+    after = np.mean((model.predict(obs, deterministic=True)[0] - target) ** 2)
+    assert mse < 1e-3 and after < 1e-3 < before
+
+
+def test_bc_from_is_recorded_and_checked(
+    train: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from training.run import clone
+
+    monkeypatch.setattr(clone, "BC_STEPS", 256)
+    monkeypatch.setattr(clone, "BC_EPOCHS", 2)
+    assert train.main(["--bc-from", "lqr", *CHEAP, "--out", str(tmp_path), "--run-name", "b"]) == 0
+    report = json.loads((tmp_path / "b" / "report.json").read_text())
+    assert report["training"]["bc_from"] == "lqr" and report["training"]["bc_mse"] >= 0
+    assert json.loads((tmp_path / "b" / "run_config.json").read_text())["bc_from"] == "lqr"
+    assert "residual" not in report["training"]
+    for extra, message in (
+        (["--bc-from", "preview_lq"], r"--bc-from 'preview_lq' observes obs_mode='preview'"),
+        (["--bc-from", "lqr", "--backend", "jax"], r"--bc-from 'lqr' needs --backend sb3"),
+    ):
+        assert train.main([*extra, *CHEAP, "--out", str(tmp_path / "x")]) == 2
+        assert __import__("re").search(message, capsys.readouterr().err)

@@ -44,18 +44,23 @@ def residual_laws(env_id: str, env_kwargs: Mapping[str, Any] | None) -> dict[str
 
 
 def check_residual(
-    name: str, env_id: str, env_kwargs: Mapping[str, Any] | None, obs_mode: str
+    name: str,
+    env_id: str,
+    env_kwargs: Mapping[str, Any] | None,
+    obs_mode: str,
+    option: str = "--residual",
 ) -> ControllerSpec:
-    """The spec of the law ``--residual name``; a ValueError for an unknown name (listing the
-    laws) or a law whose observation mode is not the run's (listing those that fit)."""
+    """The spec of the law ``--residual name`` (or ``option``: ``--bc-from``); a ValueError
+    for an unknown name (listing the laws) or a law whose observation mode is not the run's
+    (listing those that fit)."""
     laws = residual_laws(env_id, env_kwargs)
     if name not in laws:
-        raise ValueError(f"--residual must be one of {sorted(laws)} on {env_id}, got {name!r}")
+        raise ValueError(f"{option} must be one of {sorted(laws)} on {env_id}, got {name!r}")
     spec = laws[name]
     if spec.obs_mode != obs_mode:
         fit = sorted(n for n, s in laws.items() if s.obs_mode == obs_mode)
         raise ValueError(
-            f"--residual {name!r} observes obs_mode={spec.obs_mode!r} (obs modes "
+            f"{option} {name!r} observes obs_mode={spec.obs_mode!r} (obs modes "
             f"[{spec.obs_mode!r}]) but the run's --obs-mode is {obs_mode!r}; the laws for "
             f"{obs_mode!r} are {fit}"
         )

@@ -90,6 +90,8 @@ class RunPlan:
     """``sb3`` (Stable-Baselines3, torch) or ``jax`` (rejax on the pure-JAX env)."""
     residual: str | None = None
     """``--residual``: the law the agent's action is added to (:mod:`training.run.residual`)."""
+    bc_from: str | None = None
+    """``--bc-from``: the law the policy imitates before training (:mod:`training.run.clone`)."""
 
 
 def kernel_threads() -> int:
@@ -135,7 +137,8 @@ def plan_run(args: Any) -> RunPlan:
         _, made = resolve_env_id(family_env_id(env_id), env_kwargs)
         make_vehicle_config({**made, "obs_mode": args.obs_mode}, "--env", vehicle)
     total, n_envs, threads, final = _checked_counts(args, preset)
-    residual = _check_residual(args, env_id, env_kwargs, str(getattr(args, "backend", "sb3")))
+    residual = _check_law_option(args, "residual", env_id, env_kwargs)
+    bc_from = _check_law_option(args, "bc_from", env_id, env_kwargs)
     backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, env_id, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
@@ -164,21 +167,24 @@ def plan_run(args: Any) -> RunPlan:
         tensorboard=bool(args.tensorboard),
         backend=backend,
         residual=residual,
+        bc_from=bc_from,
     )
 
 
-def _check_residual(args: Any, env_id: str, env_kwargs: dict[str, Any], backend: str) -> str | None:
-    """``args.residual`` checked (a law of the run's observation mode, the SB3 backend)."""
-    name = getattr(args, "residual", None)
+def _check_law_option(args: Any, field: str, env_id: str, env_kwargs: dict[str, Any]) -> str | None:
+    """A law option (``--residual``, ``--bc-from``) checked: SB3, a law of the obs mode."""
+    name = getattr(args, field, None)
     if name is None:
         return None
+    option = "--" + field.replace("_", "-")
+    backend = str(getattr(args, "backend", "sb3"))
     if backend != "sb3":
         raise ValueError(
-            f"--residual {name!r} needs --backend sb3; --backend {backend} has no residual policies"
+            f"{option} {name!r} needs --backend sb3; --backend {backend} has no {option}"
         )
     from training.run.residual import check_residual
 
-    check_residual(name, env_id, env_kwargs, args.obs_mode)
+    check_residual(name, env_id, env_kwargs, args.obs_mode, option)
     return str(name)
 
 
@@ -497,6 +503,7 @@ def train(plan: RunPlan) -> Path:
     _start_run(plan)
     venv = make_training_env(plan)
     model = _new_model(plan, venv)
+    clone_mse = _warm_start(model, plan, venv)
     write_run_config(plan)
     curve: list[dict[str, Any]] = []
     callbacks = _callbacks(plan, curve)
@@ -519,6 +526,8 @@ def train(plan: RunPlan) -> Path:
         plan, done, n_updates, train_time, interrupted, chosen, model_point
     )
     training.update(trained_env(plan, venv.get_attr("config")[0]))
+    if plan.bc_from is not None:
+        training.update(bc_from=plan.bc_from, bc_mse=clone_mse)
     write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
     document = evaluate_run(
@@ -533,6 +542,19 @@ def train(plan: RunPlan) -> Path:
     write_run_report(document, plan.run_dir)
     venv.close()
     return plan.run_dir
+
+
+def _warm_start(model: Any, plan: RunPlan, venv: Any) -> float | None:
+    """``--bc-from``: clone the law into ``model``'s policy; the fit's mean squared error."""
+    if plan.bc_from is None:
+        return None
+    from training.run.clone import BC_STEPS, behaviour_clone
+    from training.run.residual import check_residual
+
+    law = check_residual(plan.bc_from, plan.env_id, plan.env_kwargs, plan.obs_mode, "--bc-from")
+    mse = behaviour_clone(model, plan.algo, venv, law)
+    print(f"behaviour cloning: {BC_STEPS} steps of {plan.bc_from}, fit mse {mse:.3g}", flush=True)
+    return mse
 
 
 def _start_run(plan: RunPlan) -> None:
@@ -725,6 +747,8 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
     }
     if plan.residual is not None:  # the final comparison scores the agent plus this law
         config["residual"] = plan.residual
+    if plan.bc_from is not None:
+        config["bc_from"] = plan.bc_from
     if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
         from training.run.jax_options import library_versions
         from training.run.numpy_policy import MODEL_FILE
