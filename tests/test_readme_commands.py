@@ -496,6 +496,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "tests/training/test_train_residual.py",
         'train.main(["--residual", "lqr", *CHEAP',
     ),
+    "python train.py --bc-from lqr --total-timesteps 200000": run_by(
+        "python train.py --bc-from lqr --total-timesteps 200000",
+        "tests/training/test_train_residual.py",
+        'train.main(["--bc-from", "lqr", *CHEAP',
+    ),
     "python train.py --backend jax --seeds 0-4": run_by(
         "python train.py --backend jax --seeds 0-4",
         "tests/training/test_train_jax.py",
