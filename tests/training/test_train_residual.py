@@ -258,6 +258,7 @@ def test_bc_from_is_recorded_and_checked(
     for extra, message in (
         (["--bc-from", "preview_lq"], r"--bc-from 'preview_lq' observes obs_mode='preview'"),
         (["--bc-from", "lqr", "--backend", "jax"], r"--bc-from 'lqr' needs --backend sb3"),
+        (["--bc-from", "lqr", "--residual", "lqr"], r"--bc-from 'lqr' and --residual 'lqr' do"),
     ):
         assert train.main([*extra, *CHEAP, "--out", str(tmp_path / "x")]) == 2
         assert __import__("re").search(message, capsys.readouterr().err)

@@ -177,6 +177,11 @@ def _check_law_option(args: Any, field: str, env_id: str, env_kwargs: dict[str, 
     if name is None:
         return None
     option = "--" + field.replace("_", "-")
+    if field == "bc_from" and getattr(args, "residual", None) is not None:
+        raise ValueError(
+            f"--bc-from {name!r} and --residual {args.residual!r} do not combine: a residual "
+            "agent starts at its law already (its zero action is the law's)"
+        )
     backend = str(getattr(args, "backend", "sb3"))
     if backend != "sb3":
         raise ValueError(
