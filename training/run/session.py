@@ -88,6 +88,10 @@ class RunPlan:
     tensorboard: bool
     backend: str = "sb3"
     """``sb3`` (Stable-Baselines3, torch) or ``jax`` (rejax on the pure-JAX env)."""
+    residual: str | None = None
+    """``--residual``: the law the agent's action is added to (:mod:`training.run.residual`)."""
+    bc_from: str | None = None
+    """``--bc-from``: the law the policy imitates before training (:mod:`training.run.clone`)."""
 
 
 def kernel_threads() -> int:
@@ -133,6 +137,8 @@ def plan_run(args: Any) -> RunPlan:
         _, made = resolve_env_id(family_env_id(env_id), env_kwargs)
         make_vehicle_config({**made, "obs_mode": args.obs_mode}, "--env", vehicle)
     total, n_envs, threads, final = _checked_counts(args, preset)
+    residual = _check_law_option(args, "residual", env_id, env_kwargs)
+    bc_from = _check_law_option(args, "bc_from", env_id, env_kwargs)
     backend = _check_backend(args, algo, preset["hyperparams"], env_kwargs, env_id, n_envs)
     if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
@@ -160,7 +166,31 @@ def plan_run(args: Any) -> RunPlan:
         progress=bool(args.progress),
         tensorboard=bool(args.tensorboard),
         backend=backend,
+        residual=residual,
+        bc_from=bc_from,
     )
+
+
+def _check_law_option(args: Any, field: str, env_id: str, env_kwargs: dict[str, Any]) -> str | None:
+    """A law option (``--residual``, ``--bc-from``) checked: SB3, a law of the obs mode."""
+    name = getattr(args, field, None)
+    if name is None:
+        return None
+    option = "--" + field.replace("_", "-")
+    if field == "bc_from" and getattr(args, "residual", None) is not None:
+        raise ValueError(
+            f"--bc-from {name!r} and --residual {args.residual!r} do not combine: a residual "
+            "agent starts at its law already (its zero action is the law's)"
+        )
+    backend = str(getattr(args, "backend", "sb3"))
+    if backend != "sb3":
+        raise ValueError(
+            f"{option} {name!r} needs --backend sb3; --backend {backend} has no {option}"
+        )
+    from training.run.residual import check_residual
+
+    check_residual(name, env_id, env_kwargs, args.obs_mode, option)
+    return str(name)
 
 
 def _checked_choices(args: Any) -> tuple[str, str]:
@@ -305,6 +335,11 @@ def make_training_env(plan: RunPlan) -> Any:
         from stable_baselines3.common.env_util import make_vec_env
 
         venv = make_vec_env(plan.env_id, n_envs=plan.n_envs, seed=plan.seed, env_kwargs=kwargs)
+    if plan.residual is not None:  # below VecNormalize: the law sees raw observations
+        from training.run.residual import check_residual, residual_vec_env
+
+        law = check_residual(plan.residual, plan.env_id, plan.env_kwargs, plan.obs_mode)
+        venv = residual_vec_env(venv, law, plan.residual)
     if not (plan.norm_obs or plan.norm_reward):
         return venv
     gamma = plan.hyperparams.get("gamma", 0.99)
@@ -383,7 +418,13 @@ def agent_spec(model: Any, plan: RunPlan, normalizer: Any) -> ControllerSpec:
         obs_normalizer=normalizer,
         env_kwargs=plan.env_kwargs,
     )
-    return ControllerSpec(plan.obs_mode, lambda env: agent.bind(env), f"agent ({plan.algo})")
+    spec = ControllerSpec(plan.obs_mode, lambda env: agent.bind(env), f"agent ({plan.algo})")
+    if plan.residual is None:
+        return spec
+    from training.run.residual import check_residual, residual_spec
+
+    law = check_residual(plan.residual, plan.env_id, plan.env_kwargs, plan.obs_mode)
+    return residual_spec(spec, law, plan.residual)
 
 
 def _validation_seeds(plan: RunPlan) -> list[int]:
@@ -467,6 +508,7 @@ def train(plan: RunPlan) -> Path:
     _start_run(plan)
     venv = make_training_env(plan)
     model = _new_model(plan, venv)
+    clone_mse = _warm_start(model, plan, venv)
     write_run_config(plan)
     curve: list[dict[str, Any]] = []
     callbacks = _callbacks(plan, curve)
@@ -489,6 +531,8 @@ def train(plan: RunPlan) -> Path:
         plan, done, n_updates, train_time, interrupted, chosen, model_point
     )
     training.update(trained_env(plan, venv.get_attr("config")[0]))
+    if plan.bc_from is not None:
+        training.update(bc_from=plan.bc_from, bc_mse=clone_mse)
     write_run_config(plan, trained=training)
     (plan.run_dir / "learning_curve.json").write_text(json.dumps(curve, indent=2))
     document = evaluate_run(
@@ -503,6 +547,19 @@ def train(plan: RunPlan) -> Path:
     write_run_report(document, plan.run_dir)
     venv.close()
     return plan.run_dir
+
+
+def _warm_start(model: Any, plan: RunPlan, venv: Any) -> float | None:
+    """``--bc-from``: clone the law into ``model``'s policy; the fit's mean squared error."""
+    if plan.bc_from is None:
+        return None
+    from training.run.clone import BC_STEPS, behaviour_clone
+    from training.run.residual import check_residual
+
+    law = check_residual(plan.bc_from, plan.env_id, plan.env_kwargs, plan.obs_mode, "--bc-from")
+    mse = behaviour_clone(model, plan.algo, venv, law)
+    print(f"behaviour cloning: {BC_STEPS} steps of {plan.bc_from}, fit mse {mse:.3g}", flush=True)
+    return mse
 
 
 def _start_run(plan: RunPlan) -> None:
@@ -590,6 +647,8 @@ def _training_section(
     }
     if done != plan.total_timesteps:
         training["timesteps_note"] = collection_step(plan)[1]
+    if plan.residual is not None:
+        training["residual"] = plan.residual
     return training
 
 
@@ -691,6 +750,10 @@ def write_run_config(plan: RunPlan, trained: Mapping[str, Any] | None = None) ->
         },
         "versions": software_versions(),
     }
+    if plan.residual is not None:  # the final comparison scores the agent plus this law
+        config["residual"] = plan.residual
+    if plan.bc_from is not None:
+        config["bc_from"] = plan.bc_from
     if plan.backend == "jax":  # AgentPolicy.load reads the exported policy by this key
         from training.run.jax_options import library_versions
         from training.run.numpy_policy import MODEL_FILE
