@@ -85,10 +85,10 @@ def test_train_py_trains_and_scores_a_scenario_task(tmp_path: Path) -> None:
     assert report["transients"]["scenario"] == ["speed_bump"]
     assert len(report["config"]["road_seeds"]) == 1
     scores = run_scores(report, task)
-    assert scores["reference"]["name"] == "lqr"
+    assert scores["reference"]["name"] == task.reference == "state_lqg"
     assert scores["optimality_ratio"] >= 1.0 - 1e-9
     assert scores["reference"]["optimality_ratio"] > 1.0
-    assert 0.0 < scores["reference"]["normalised_score"] < 1.0  # LQR: between passive and J*
+    assert 0.0 < scores["reference"]["normalised_score"] < 1.0  # between passive and J*
 
 
 def test_road_option_of_train_py_is_the_env_road_keyword(
