@@ -44,20 +44,37 @@ def actuator_forces(
     """``(u, c)``: the (m,) forces the step applies (N) and the dampers' coefficients.
 
     Ideal and lag: ``u = clip(a, -1, 1) max_force`` (with the lag ``u`` is the command).
-    Semi-active: ``c = c_min + (clip(a) + 1) / 2 (c_max - c_min)``, force
-    ``clip(-c v, -max_force, max_force)`` from the relative velocity ``v`` at the start of
-    the step, passed through the step's own ``clip(f / max_force) max_force`` as the
-    numpy env does; ``c`` is 0 for the other actuators.
+    Semi-active: the damping ``c`` the action sets under ``damper_command``
+    (:func:`damper_damping`), force ``clip(-c v, -max_force, max_force)`` from the
+    relative velocity ``v`` at the start of the step, passed through the step's own
+    ``clip(f / max_force) max_force`` as the numpy env does; ``c`` is 0 for the other
+    actuators.
     """
     p = params
     a = jnp.clip(jnp.asarray(action, p.Ad.dtype).reshape(p.n_inputs), -1.0, 1.0)
     if p.actuator != "semi_active":
         return a * p.max_forces, jnp.zeros_like(a)
-    c_min, c_max = p.damping_range[0], p.damping_range[1]
-    c = c_min + 0.5 * (a + 1.0) * (c_max - c_min)
     v = p.damper_velocity @ state.x
+    c = damper_damping(a, v, p)
     force = jnp.minimum(jnp.maximum(-c * v, -p.max_forces), p.max_forces)
     return jnp.clip(force / p.max_forces, -1.0, 1.0) * p.max_forces, c
+
+
+def damper_damping(a: jax.Array, v: jax.Array, params: FunctionalParams) -> jax.Array:
+    """The (m,) damping of clipped actions ``a`` at relative velocities ``v`` (N s/m), as
+    :func:`gym_suspension.vehicles.semi_active.damping_of_command` sets it.
+
+    ``"damping"``: ``c = c_min + (a + 1) / 2 (c_max - c_min)``. ``"force"``: the dissipative
+    force closest to the demand ``-b v + a max_force``, ``c = clip(b - a max_force / v)``
+    (``clip(b)`` where ``v = 0``), ``b`` the passive damping.
+    """
+    p = params
+    c_min, c_max = p.damping_range[0], p.damping_range[1]
+    if p.damper_command != "force":
+        return c_min + 0.5 * (a + 1.0) * (c_max - c_min)
+    moving = v != 0.0
+    extra = -a * p.max_forces / jnp.where(moving, v, 1.0)
+    return jnp.clip(jnp.where(moving, extra, 0.0) + p.passive_damping, c_min, c_max)
 
 
 def transition(state: EnvState, action: jax.Array, params: FunctionalParams) -> EnvState:

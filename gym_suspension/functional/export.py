@@ -48,6 +48,7 @@ class FunctionalParams:
     vehicle: str = static()
     obs_mode: str = static()
     actuator: str = static()  # "ideal", "lag" or "semi_active"
+    damper_command: str = static()  # semi-active: "damping" or "force" (what the action sets)
     n_steps: int = static()  # steps of an episode (truncation)
     n_period: int = static()  # rows of the road tables: the FFT grid's period
     n_states: int = static()
@@ -86,6 +87,7 @@ class FunctionalParams:
     # ----- leaves: actuators ---------------------------------------------------------------
     damper_velocity: FloatArray  # (m, n)
     damping_range: FloatArray  # (2,) N s/m
+    passive_damping: FloatArray  # (m,) N s/m, the dampers the semi-active ones replace (0 else)
     # ----- leaves: observations ------------------------------------------------------------
     inv_state_scale: FloatArray  # (n,)
     road_rms: FloatArray  # () m
@@ -139,11 +141,6 @@ def check_ported(config: VehicleConfig) -> int:
             "param_ranges (domain randomisation) is numpy-only: the JAX env runs one "
             f"discrete model; got param_ranges={config.param_ranges!r}"
         )
-    if config.damper_command == "force":
-        raise ValueError(
-            "damper_command='force' is numpy-only: the JAX env's semi-active dampers take "
-            f"the damping command; got damper_command={config.damper_command!r}"
-        )
     if config.road is not None or config.cost_weighting != "none":
         raise ValueError(
             "road scenarios and cost_weighting are numpy-only: the JAX env drives the random "
@@ -172,6 +169,7 @@ def functional_params(config: VehicleConfig) -> FunctionalParams:
     if np.any(v.Eh):  # LinearVehicle.at_rest_on: x0 = -A^-1 Eh r0
         rest = -np.linalg.solve(v.A, v.Eh)
     damping = c.damping_range if c.actuator == "semi_active" else (0.0, 0.0)
+    passive = c.damper.passive_damping if c.damper is not None else np.zeros(v.n_inputs)
     Ca, Da = v.body_acc_at_actuators
     arrays: dict[str, Any] = {
         "dt": c.dt, "Ad": model.Ad, "Bd": model.Bd, "C": v.C, "Du": v.Du, "Dr": v.Dr,
@@ -179,6 +177,7 @@ def functional_params(config: VehicleConfig) -> FunctionalParams:
         "max_forces": c.max_forces, "rattle_space": c.rattle_space, "Tx": v.tire.Tx,
         "Th": v.tire.Th, "Tv": v.tire.Tv, "static_load": v.tire.static_load,
         "rest_map": rest, "damper_velocity": v.actuator_velocity, "damping_range": damping,
+        "passive_damping": passive,
         "inv_state_scale": 1.0 / c.vehicle_rms["states"], "road_rms": c.road_rms,
         "obs_limit": OBS_LIMIT, "Ca": Ca, "Da": Da,
         "sensor_acc_rms": c.vehicle_rms["sensor_acc"],
@@ -192,6 +191,7 @@ def functional_params(config: VehicleConfig) -> FunctionalParams:
     leaves = {name: np.array(value) for name, value in arrays.items()}
     return FunctionalParams(
         vehicle=c.vehicle, obs_mode=c.obs_mode, actuator=c.actuator,
+        damper_command=c.damper.command if c.damper is not None else "damping",
         n_steps=c.n_episode_steps, n_period=n_period, n_states=v.n_states,
         n_inputs=v.n_inputs, n_contacts=v.n_contacts, n_tracks=v.n_tracks,
         n_harmonics=c.n_harmonics, n_preview=offsets.size,

@@ -65,13 +65,6 @@ def test_quarter_car_v0_keeps_its_surface():
         QuarterCarV0(**FORCE, **SHORT)
 
 
-def test_the_jax_env_refuses_the_force_command():
-    from gym_suspension.functional.export import check_ported
-
-    with pytest.raises(ValueError, match=r"damper_command='force' is numpy-only"):
-        check_ported(Q(**FORCE, road_length=20.48).config)
-
-
 def test_the_force_command_realises_the_closest_dissipative_force():
     """c = clip(b - a M / v): the projection of the demand -b v + a M on the damper's forces."""
     d = Q(**FORCE, max_force=1500.0, **SHORT).config.damper

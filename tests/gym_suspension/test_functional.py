@@ -92,15 +92,17 @@ def relative(a: Any, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
-def relative_errors(vehicle: str, actuator: str, seed: int = 0) -> dict[str, float]:
+def relative_errors(
+    vehicle: str, actuator: str, seed: int = 0, **env_kwargs: Any
+) -> dict[str, float]:
     """Max relative error of obs (per mode), reward, cost and state over one episode.
 
     One compiled episode per vehicle and actuator: the preview env runs (its tables
     hold every column the other modes read) and each mode's own params observe its
     states; each numpy env (one per mode) runs on the same road and actions.
     """
-    envs = {mode: gym.make(NUMPY_IDS[vehicle], **SHORT, obs_mode=mode,
-                           actuator=actuator).unwrapped for mode in OBS_MODES}  # fmt: skip
+    envs = {mode: gym.make(NUMPY_IDS[vehicle], **SHORT, obs_mode=mode, actuator=actuator,
+                           **env_kwargs).unwrapped for mode in OBS_MODES}  # fmt: skip
     params = {mode: to_device(functional_params(env.config)) for mode, env in envs.items()}
     run, others = params["preview"], tuple(params[m] for m in OBS_MODES)
     m = envs["state"].action_space.shape[0]
@@ -137,15 +139,23 @@ def test_equal_to_numpy_x64(vehicle: str, actuator: str) -> None:
     assert max(errors.values()) < 1e-12, errors
 
 
-# The two largest vehicles, between them the non-ideal actuators (every case is one
-# compile of seconds; the x64 tests cover every vehicle and every actuator).
-FLOAT32_CASES = [("full", "semi_active"), ("tracked", "lag")]
+def test_force_command_equal_to_numpy_x64() -> None:
+    """The semi-active dampers' force demand (``damper_command="force"``) as the numpy env's,
+    on the half car (two dampers, the rear one's road the front's delayed)."""
+    with jax.enable_x64(True):
+        errors = relative_errors("half", "semi_active", damper_command="force")
+    assert max(errors.values()) < 1e-12, errors
 
 
-@pytest.mark.parametrize(("vehicle", "actuator"), FLOAT32_CASES)
-def test_equal_to_numpy_float32(vehicle: str, actuator: str) -> None:
+# The two largest vehicles, between them the non-ideal actuators and both damper commands
+# (every case is one compile of seconds; the x64 tests cover every vehicle and actuator).
+FLOAT32_CASES = [("full", "semi_active", {"damper_command": "force"}), ("tracked", "lag", {})]
+
+
+@pytest.mark.parametrize(("vehicle", "actuator", "env_kwargs"), FLOAT32_CASES)
+def test_equal_to_numpy_float32(vehicle: str, actuator: str, env_kwargs: dict) -> None:
     with jax.enable_x64(False):
-        errors = relative_errors(vehicle, actuator)
+        errors = relative_errors(vehicle, actuator, **env_kwargs)
     assert max(errors.values()) < 1e-5, errors
 
 
