@@ -7,7 +7,7 @@ LQR 1.620, sensor LQG 1.611, state LQG 1.610; half car 1.402, 1.233, 1.201; trac
 
 from __future__ import annotations
 
-import hashlib
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -28,6 +28,7 @@ from baselines.policies import LQRPolicy
 from baselines.state_lqg import StateLQGPolicy, state_lqg_design
 
 QUARTER, HALF = "gym_suspension/QuarterCar-v1", "gym_suspension/HalfCar-v0"
+DATA = Path(__file__).resolve().parents[1] / "data"
 SHORT = {"n_harmonics": 20, "road_length": 60.0}
 """A short road with few harmonics: the filter's design takes milliseconds."""
 
@@ -216,22 +217,26 @@ def test_gauss_markov_cost_refuses_bad_input() -> None:
 
 
 # ----- the existing laws are unchanged ------------------------------------------------------
-BEFORE = {
-    ("gym_suspension/QuarterCar-v0", "sensor_lqg"): "2ecb1f89cbd442efc777fb956656a5e55dc1895b",
-    ("gym_suspension/QuarterCar-v0", "lqr"): "bceff8c6af40683b58200fa78e0f46d1ad8f926e",
-    ("gym_suspension/QuarterCar-v0", "preview_lq"): "cd1dc19b2c8326312ca10eedd86bf19fadcbec9f",
-    ("gym_suspension/HalfCar-v0", "sensor_lqg"): "db3623296a437758d35fc5226762087b7c47ea55",
-    ("gym_suspension/HalfCar-v0", "lqr"): "80c9063d4980377f187055ea5422872418c3bb8d",
-    ("gym_suspension/HalfCar-v0", "full_information_discrete"): (
-        "acd4ed331f71e6d77275fdf0e39cea1ed7f1ab59"
-    ),
-}
-"""SHA-1 of the actions of one 60 m episode (road seed 5), recorded before the state LQG
-shared the sensor LQG's filter design."""
+BEFORE = [
+    ("gym_suspension/QuarterCar-v0", "sensor_lqg", 1e-9),
+    ("gym_suspension/QuarterCar-v0", "lqr", 1e-9),
+    ("gym_suspension/QuarterCar-v0", "preview_lq", 1e-9),
+    ("gym_suspension/HalfCar-v0", "sensor_lqg", 1e-5),
+    ("gym_suspension/HalfCar-v0", "lqr", 1e-9),
+    ("gym_suspension/HalfCar-v0", "full_information_discrete", 1e-9),
+]
+"""The laws' actions over one 60 m episode (road seed 5), recorded in
+``tests/data/laws_before_state_lqg.npz`` (``actions0`` .. in this order) by the code
+before the state LQG shared the sensor LQG's filter design (commit 157306a), with the
+largest difference allowed, relative to the largest action. The code is the same; the
+bits are not across CPUs: OpenBLAS's kernels round differently (Haswell against
+Prescott moves the half car's sensor LQG by 4.8e-7 of its largest action, its filter's
+Riccati design amplifying the rounding, and the others by at most 4.3e-12)."""
 
 
-@pytest.mark.parametrize(("env_id", "name"), list(BEFORE))
-def test_existing_laws_act_bit_for_bit_as_before(env_id: str, name: str) -> None:
+@pytest.mark.parametrize(("case", "env_id", "name", "tol"),
+                         [(i, *case) for i, case in enumerate(BEFORE)])  # fmt: skip
+def test_existing_laws_act_as_before(case: int, env_id: str, name: str, tol: float) -> None:
     spec = baseline_controllers()[name]
     env = gym.make(env_id, obs_mode=spec.obs_mode, road_length=60.0)
     policy = spec.build(env)
@@ -242,4 +247,5 @@ def test_existing_laws_act_bit_for_bit_as_before(env_id: str, name: str) -> None
         actions.append(action)
         obs, *_ = env.step(action)
     env.close()
-    assert hashlib.sha1(np.array(actions).tobytes()).hexdigest() == BEFORE[(env_id, name)]
+    before = np.load(DATA / "laws_before_state_lqg.npz")[f"actions{case}"]
+    np.testing.assert_allclose(actions, before, rtol=0, atol=tol * np.max(np.abs(before)))

@@ -184,7 +184,7 @@ def test_the_rule_on_another_road_and_with_iso_weighting() -> None:
     for kind in default:
         assert rough[kind] == pytest.approx(2.0 * default[kind], rel=1e-12)  # 4x the PSD
     iso = output_scales("half", cost_weighting="iso2631")
-    assert iso["susp_defl"] == default["susp_defl"]
+    assert iso["susp_defl"] == pytest.approx(default["susp_defl"], rel=1e-12)
     assert 0.2 * default["body_acc"] < iso["body_acc"] < default["body_acc"]
     env = gym.make("gym_suspension/HalfCar-v0", cost_weighting="iso2631")
     model, c = env.unwrapped.model, env.unwrapped.config

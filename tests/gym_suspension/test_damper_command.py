@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import hashlib
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +13,6 @@ from baselines.semi_active_best import closest_damping
 from gym_suspension.envs.env import HalfCarEnv, VehicleEnv
 from gym_suspension.envs.quarter_env import QuarterCarEnv as QuarterCarV0
 from gym_suspension.envs.vector import VehicleVectorEnv
-from gym_suspension.physics import kernel
 from gym_suspension.vehicles.semi_active import (
     DAMPER_COMMANDS,
     action_of_damping,
@@ -185,36 +184,43 @@ def test_the_state_observation_tells_the_relative_velocity():
         assert s[2] * obs[2] - s[3] * obs[3] == pytest.approx(v, rel=1e-6, abs=1e-9)
 
 
-# Recorded on commit 5529c44, before damper_command existed (compiled step, x86-64 Linux):
-# 200 steps of random actions in [-1.2, 1.2] from reset(seed=3), digest of the observations,
-# rewards and forces.
 BEFORE = [
-    ("gym_suspension/QuarterCar-v0", SEMI, "082d2f2e675041d6"),
-    ("gym_suspension/QuarterCar-v1", SEMI, "082d2f2e675041d6"),
-    ("gym_suspension/HalfCar-v0", SEMI, "8596b56559fda830"),
-    ("gym_suspension/QuarterCar-v0", {}, "3c06396e8c3faaf2"),
-    ("gym_suspension/FullCar-v0", {}, "aa6a87dd73d4509d"),
+    ("gym_suspension/QuarterCar-v0", SEMI),
+    ("gym_suspension/QuarterCar-v1", SEMI),
+    ("gym_suspension/HalfCar-v0", SEMI),
+    ("gym_suspension/QuarterCar-v0", {}),
+    ("gym_suspension/FullCar-v0", {}),
 ]
+"""Episodes recorded in ``tests/data/damper_command_before.npz`` (``obs0``, ``reward0``,
+``force0``, .. in this order) by commit 5529c44, before damper_command existed: 200 steps
+of random actions in [-1.2, 1.2] from ``reset(seed=3)``. Compared to 1e-10 of each
+quantity's largest magnitude (and the float32 observations to one float32 rounding), not
+bit for bit: the compiled step's vector width and OpenBLAS's kernels differ between CPUs
+(SSE2 against AVX2 moves rewards and forces by at most 3e-14 of their largest)."""
 
 
-def episode_digest(env_id: str, kwargs: dict, seed: int = 3, steps: int = 200) -> str:
+def episode(env_id: str, kwargs: dict, seed: int = 3, steps: int = 200) -> dict[str, np.ndarray]:
     env = gym.make(env_id, **kwargs)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    digest = hashlib.sha256(obs.tobytes())
+    run: dict[str, list] = {"obs": [obs], "reward": [], "force": []}
     for _ in range(steps):
         action = rng.uniform(-1.2, 1.2, env.action_space.shape[0]).astype(np.float32)
         obs, reward, _, _, info = env.step(action)
-        digest.update(obs.tobytes())
-        digest.update(np.float64(reward).tobytes())
-        digest.update(np.asarray(info["force"], float).tobytes())
-    return digest.hexdigest()[:16]
+        run["obs"].append(obs)
+        run["reward"].append(reward)
+        run["force"].append(np.atleast_1d(np.asarray(info["force"], float)))
+    return {name: np.array(values) for name, values in run.items()}
 
 
-@pytest.mark.skipif(kernel.compiled is None, reason="digests recorded with the compiled step")
-@pytest.mark.parametrize(("env_id", "kwargs", "expected"), BEFORE)
-def test_old_behaviour_is_unchanged_bit_for_bit(env_id, kwargs, expected):
-    assert episode_digest(env_id, kwargs) == expected
+@pytest.mark.parametrize(("case", "env_id", "kwargs"), [(i, *c) for i, c in enumerate(BEFORE)])
+def test_old_behaviour_is_unchanged(case, env_id, kwargs):
+    recorded = np.load(Path(__file__).resolve().parents[1] / "data" / "damper_command_before.npz")
+    for name, values in episode(env_id, kwargs).items():
+        before = recorded[f"{name}{case}"]
+        rtol = np.finfo(np.float32).eps if before.dtype == np.float32 else 0.0
+        atol = 1e-10 * np.max(np.abs(before))
+        np.testing.assert_allclose(values, before, rtol=rtol, atol=atol, err_msg=name)
 
 
 def test_the_default_command_is_the_old_affine_map_bit_for_bit():

@@ -387,16 +387,21 @@ def test_the_suite_is_valid_and_every_task_is_an_accepted_train_py_run(tmp_path:
     train = _load("train_script", REPO / "train.py")
 
     assert list(SUITE) == ["quarter-state", "quarter-preview", "quarter-sensors",
-                           "quarter-preview-f150", "quarter-semi-active", "half-state",
-                           "full-state", "tracked-state", *SCENARIO_TASKS]  # fmt: skip
+                           "quarter-preview-f150", "quarter-semi-active",
+                           "quarter-semi-active-force", "half-state", "full-state",
+                           "tracked-state", *SCENARIO_TASKS]  # fmt: skip
     references = {"quarter-state": "state_lqg", "quarter-preview": "preview_lq",
                   "quarter-sensors": "sensor_lqg", "quarter-preview-f150": "mpc_preview",
-                  "quarter-semi-active": "clipped_lqr", "half-state": "state_lqg",
+                  "quarter-semi-active": "clipped_lqr",
+                  "quarter-semi-active-force": "clipped_lqr", "half-state": "state_lqg",
                   "full-state": "state_lqg", "tracked-state": "state_lqg",
                   "quarter-speed-bump": "state_lqg", "half-speed-bump": "lqr_x",
                   "full-pothole": "mpc_state"}  # fmt: skip
     assert SUITE["quarter-preview-f150"].yardstick == "constrained"
     assert SUITE["quarter-semi-active"].yardstick == "semi_active_best"
+    force = SUITE["quarter-semi-active-force"]
+    assert force.yardstick == "semi_active_best" and force.env_id.endswith("QuarterCar-v1")
+    assert force.env_kwargs == {"actuator": "semi_active", "damper_command": "force"}
     assert SUITE["full-pothole"].yardstick == "constrained"
     for name, task in SUITE.items():
         check_task(task)

@@ -34,7 +34,8 @@ from gym_suspension import ENV_ID, VEHICLE_ENV_IDS
 
 SUITE_VERSION = "5"
 """Version of :data:`SUITE`; bump it whenever any task of the suite changes (version 5:
-version 4's tasks, unchanged, and three scenario tasks)."""
+version 4's tasks, the state tasks referenced to the state LQG, three scenario tasks and
+the semi-active damper under a force demand)."""
 
 QUARTER_CAR = ENV_ID
 """The quarter car's env id."""
@@ -240,6 +241,22 @@ SUITE: dict[str, Task] = {
             description="quarter car with a semi-active damper (c in [300, 5000] N s/m) in "
             "place of its passive one, state (clipped LQR; yardstick: the clairvoyant "
             "semi-active best found, an upper reference; J* beside it, the lower bound)",
+            algo_budgets=_off_policy_budgets(),
+        ),
+        # Version 5: the same damper commanded by a force demand (damper_command="force",
+        # QuarterCar-v1; docs/semi_active.md): action 0 is the passive damper, and a policy
+        # linear in the state is a linear force law, which the damper's clip makes switch.
+        Task(
+            name="quarter-semi-active-force",
+            env_id=QUARTER_V1,
+            obs_mode="state",
+            total_timesteps=1_000_000,
+            reference="clipped_lqr",
+            env_kwargs={"actuator": "semi_active", "damper_command": "force"},
+            yardstick=SEMI_ACTIVE,
+            description="quarter car with a semi-active damper (c in [300, 5000] N s/m) "
+            "commanded by a force demand over the passive damper's, state (clipped LQR; "
+            "yardstick: the clairvoyant semi-active best found, J* beside it)",
             algo_budgets=_off_policy_budgets(),
         ),
         # The vehicle family: budgets of the ppo-VEHICLE-state presets (about 12 minutes of
