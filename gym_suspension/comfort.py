@@ -18,7 +18,6 @@ from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
-from scipy import signal
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -185,6 +184,8 @@ def weighting_state_space(
     B = np.zeros((0, 1))
     C = np.zeros((1, 0))
     D = np.ones((1, 1))
+    from scipy import signal  # imported where used: scipy.signal takes most of a second
+
     for num, den in weighting_sections(weighting):
         a, b, c, d = signal.tf2ss(num, den)
         k = A.shape[0]
@@ -465,6 +466,8 @@ def acceleration_psd(
         raise ValueError(f"nperseg must satisfy 2 <= nperseg <= {n}, got {nperseg}")
     else:
         seg = int(nperseg)
+    from scipy import signal
+
     return signal.welch(a, fs=1.0 / step, window="hann", nperseg=seg, detrend="constant")
 
 

@@ -356,16 +356,6 @@ def aggregate_committed_leaderboard(tmp: Path) -> None:
         ("quarter-state", "ppo"), ("quarter-preview", "ppo")}  # fmt: skip
 
 
-def sweep_and_aggregate(tmp: Path) -> None:
-    out = tmp / "sweep"
-    run([PY, "sweep.py", "--tasks", "quarter-state", "--algos", "ppo", "--seeds", "1",
-         "--total-timesteps", "1024", "--out", str(out)], ROOT)  # fmt: skip
-    run_here(f"python sweep.py --aggregate {out}")
-    board = json.loads((out / "leaderboard.json").read_text())
-    rows = board["rows"] if isinstance(board, dict) else board
-    assert any(r["task"] == "quarter-state" and r["algo"] == "ppo" for r in rows)
-
-
 def make_bench(tmp: Path) -> None:
     out = run(make("bench", f"--smoke --markdown {tmp / 'bench.md'}"), ROOT)
     assert "CartPoleVectorEnv" in out.stdout
@@ -571,8 +561,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python -m training.evaluate --model PATH": evaluate_with_agent,
     f"python -m training.evaluate {HALF} --model agent.zip": evaluate_model_half_car,
     "python sweep.py --help": sweep_help,
-    "python sweep.py": sweep_and_aggregate,
-    "python sweep.py --aggregate DIR": sweep_and_aggregate,
+    # test_sweep runs real sweeps (Ray, train.py trials) and rebuilds their leaderboards.
+    "python sweep.py": run_by("python sweep.py", "tests/training/test_sweep.py", "run_sweep("),
+    "python sweep.py --aggregate DIR": run_by(
+        "python sweep.py --aggregate DIR", "tests/training/test_sweep.py", '"--aggregate"'
+    ),
     "python sweep.py --aggregate results/leaderboard": aggregate_committed_leaderboard,
     "python sweep.py --list-tasks": sweep_tasks,
     'pip install -e ".[train]"': pip_editable,

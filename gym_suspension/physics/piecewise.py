@@ -44,7 +44,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
-from scipy.optimize import brentq
 
 from gym_suspension.physics.discrete import VehicleModel
 from gym_suspension.physics.step import StepResult, stage_cost, vehicle_step
@@ -584,6 +583,8 @@ class PiecewiseVehicle:
         if not wrong(b):
             return b, False  # a violation of rounding size only: switch at the sample
         # the field is continuous: a time error dt gives a state error ~dt^2
+        from scipy.optimize import brentq  # imported where used (a fifth of a second)
+
         return brentq(self._guard_along, a, b, args=args, xtol=ROOT_XTOL), False
 
 
