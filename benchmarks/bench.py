@@ -35,6 +35,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import gym_suspension  # noqa: E402,F401  (registers the env)
+from benchmarks.machine import blas_report, blas_text, cpu_model  # noqa: E402
 from gym_suspension.envs.quarter_vector import QuarterCarVectorEnv  # noqa: E402
 from gym_suspension.physics import kernel as vehicle_kernel  # noqa: E402
 
@@ -48,17 +49,6 @@ TARGET_CARS = (1, 16, 256, 4096)
 def best_of(run: Callable[[], float], repeats: int) -> float:
     """Smallest of ``repeats`` results of ``run`` (each returns seconds per unit)."""
     return min(run() for _ in range(repeats))
-
-
-def blas_report() -> dict[str, Any]:
-    from threadpoolctl import threadpool_info
-
-    pools = [
-        {k: p.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
-        for p in threadpool_info()
-    ]
-    env = {k: os.environ.get(k, "unset") for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")}
-    return {"threadpools": pools, "env": env, "cpus": os.cpu_count()}
 
 
 def kernel_width() -> int | None:
@@ -394,17 +384,6 @@ def baselines(quick: bool) -> dict[str, float] | None:
 
 
 # ----- report ----------------------------------------------------------------------------------
-def cpu_model() -> str:
-    """The CPU's model name (as ``lscpu`` prints it), for the tables it writes."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def verdict(value: float, target: float, higher_is_better: bool) -> str:
     ok = value >= target if higher_is_better else value <= target
     return "met" if ok else "MISSED"
@@ -552,16 +531,11 @@ def markdown_table(rows: list[tuple[str, ...]], results: dict[str, Any]) -> str:
         "|" + "---|" * len(HEADER),
     ]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
-    pools = ", ".join(
-        f"{p['internal_api']} {p['version']} ({p['architecture']}, {p['num_threads']} threads)"
-        for p in results["blas"]["threadpools"]
-    )
-    env = ", ".join(f"{k}={v}" for k, v in results["blas"]["env"].items())
     lines += [
         "",
         f"One `make bench` run on {results['cpu']} ({results['blas']['cpus']} cores), "
         f"Python {results['python']}, numpy {results['numpy']}, gymnasium "
-        f"{results['gymnasium']}; BLAS {pools}; {env}; compiled step with "
+        f"{results['gymnasium']}; BLAS {blas_text(results['blas'])}; compiled step with "
         f"{results['kernel_vector_bits']}-bit vectors.",
     ]
     return "\n".join(lines) + "\n"

@@ -34,6 +34,7 @@ import scipy.sparse as sp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import gym_suspension  # noqa: E402,F401  (registers the env)
 from baselines import constrained, riccati  # noqa: E402
+from benchmarks.machine import blas_pools  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 MAX_FORCE = 150.0  # N; binds on about 60 % of the steps of the default road
@@ -51,13 +52,6 @@ SETTINGS = {  # tolerances near 1e-9 for every solver, as in the module docstrin
 def best_of(run: Callable[[int], float], repeats: int) -> float:
     """Smallest of ``repeats`` results of ``run(i)`` (each returns seconds)."""
     return min(run(i) for i in range(repeats))
-
-
-def blas_report() -> list[dict[str, Any]]:
-    from threadpoolctl import threadpool_info
-
-    keys = ("internal_api", "version", "num_threads", "architecture")
-    return [{k: pool.get(k) for k in keys} for pool in threadpool_info()]
 
 
 def episodes(rattle_space: float | None) -> list[dict[str, Any]]:
@@ -191,7 +185,7 @@ def main() -> None:
     parser.add_argument("--json", help="write the results to this file")
     args = parser.parse_args()
     results: dict[str, Any] = {
-        "blas": blas_report(),
+        "blas": blas_pools(),
         "cpus": os.cpu_count(),
         "load_average": os.getloadavg(),
     }

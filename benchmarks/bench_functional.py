@@ -12,9 +12,9 @@ observations, float32 (JAX's default). Prints the CPU and the library versions.
 from __future__ import annotations
 
 import argparse
-import platform
-import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -22,22 +22,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import gym_suspension
-from gym_suspension.functional import SuspensionGymnax, core
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import gym_suspension  # noqa: E402
+from benchmarks.machine import cpu_model  # noqa: E402
+from gym_suspension.functional import SuspensionGymnax, core  # noqa: E402
 
 NUMPY_IDS = {"quarter": "QuarterCar-v0", "half": "HalfCar-v0", "full": "FullCar-v0",
              "tracked": "TrackedVehicle-v0"}  # fmt: skip
 STEPS = 1000
-
-
-def cpu_name() -> str:
-    """``lscpu``'s model name (platform.processor() as a fallback)."""
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        return next(line.split(":", 1)[1].strip() for line in out.splitlines()
-                    if line.startswith("Model name"))  # fmt: skip
-    except (OSError, subprocess.CalledProcessError, StopIteration):
-        return platform.processor() or "unknown"
 
 
 def jax_rate(vehicle: str, n_envs: int) -> tuple[float, float]:
@@ -88,7 +80,7 @@ def main() -> None:
     parser.add_argument("--vehicles", nargs="+", default=list(NUMPY_IDS))
     parser.add_argument("--sizes", nargs="+", type=int, default=[1, 256, 4096])
     args = parser.parse_args()
-    print(f"CPU: {cpu_name()}; jax {jax.__version__} ({jax.default_backend()}), numpy "
+    print(f"CPU: {cpu_model()}; jax {jax.__version__} ({jax.default_backend()}), numpy "
           f"{np.__version__}, gymnasium {gym.__version__}, gym-suspension "
           f"{gym_suspension.__version__}; {STEPS} steps, float32, state obs")  # fmt: skip
     print("| vehicle | envs | JAX compile (s) | JAX steps/s | C vector env steps/s | JAX / C |")

@@ -44,19 +44,12 @@ from baselines.policies import (  # noqa: E402
     PreviewPolicy,
 )
 from baselines.riccati import matrix_clairvoyant_optimum  # noqa: E402
+from benchmarks.machine import blas_pools  # noqa: E402
 
 ENV_ID = "gym_suspension/QuarterCar-v0"
 MAX_FORCE = 150.0  # N
 TARGET_MS = 1.0  # per step at horizon 50 (the design's MPC target)
 MODES = ("state", "preview", "full")
-
-
-def blas_report() -> list[dict[str, Any]]:
-    """The BLAS/OpenMP pools numpy and scipy use (threadpoolctl)."""
-    from threadpoolctl import threadpool_info
-
-    keys = ("internal_api", "version", "num_threads", "architecture")
-    return [{k: pool.get(k) for k in keys} for pool in threadpool_info()]
 
 
 def time_policy(mode: str, horizon: int, steps: int, repeats: int, solver: str) -> dict[str, Any]:
@@ -162,7 +155,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--seeds", type=int, default=5, help="roads of the cost table")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    results: dict[str, Any] = {"blas": blas_report(), "loadavg": os.getloadavg()}
+    results: dict[str, Any] = {"blas": blas_pools(), "loadavg": os.getloadavg()}
     print("BLAS:", json.dumps(results["blas"]))
     print(f"load average {results['loadavg']}, cpus {os.cpu_count()}")
     print(f"max_force {MAX_FORCE} N, horizon {args.horizon}, target {TARGET_MS} ms/step")

@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/bench_training.py [--n-envs 8 16 32 64 128 256] [--rollouts 2]
                                         [--sac-n-envs 4 16 64] [--sac-steps 6000]
-                                        [--td3-n-envs 4] [--jax-seeds 1 5]
+                                        [--td3-n-envs 4] [--jax-seeds 1 10]
                                         [--jax-off-policy sac td3] [--jax-off-steps 20000]
                                         [--markdown table.md] [--json out.json]
 
@@ -27,7 +27,8 @@ For each ``n_envs`` it measures, with one torch thread:
   ``step_async`` + ``step_wait``, timed by a wrapper): the env is the bottleneck only
   when this share is large.
 
-Prints the CPU model and the load average: other work on the machine lowers every rate.
+Prints the CPU, the BLAS and the libraries with its table (other work on the machine lowers
+every rate; the JSON records the load average).
 """
 
 from __future__ import annotations
@@ -37,8 +38,6 @@ import copy
 import importlib.util
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -47,6 +46,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.machine import blas_report, blas_text, cpu_model, library_versions  # noqa: E402
 from training.run.presets import PRESETS  # noqa: E402
 
 QUARTER_ID = "gym_suspension/QuarterCar-v1"
@@ -58,18 +58,10 @@ SAC_GRADIENT_RATIO = 0.25
 16 per 16 steps of 4 cars)."""
 DEFAULT_N_ENVS = (8, 16, 32, 64, 128, 256)
 DEFAULT_SAC_N_ENVS = (4, 16, 64)
-
-
-def cpu_model() -> str:
-    """``Model name`` from lscpu (else the platform's processor string)."""
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        for line in out.splitlines():
-            if line.startswith("Model name:"):
-                return line.split(":", 1)[1].strip()
-    except (OSError, subprocess.CalledProcessError):
-        pass
-    return platform.processor() or "unknown"
+LIBRARIES = ("stable-baselines3", "torch", "jax", "jaxlib", "rejax", "flax", "optax")
+JAX_TARGETS = {("ppo", 1): 20.0, ("ppo", 10): 40.0, ("sac", 1): 10.0, ("td3", 1): 10.0}
+"""Speed-up targets of the JAX backend over SB3 (same algorithm, networks and cars): PPO
+one seed 20x, ten seeds in one call 40x in total, SAC and TD3 10x."""
 
 
 def _timed(venv: Any) -> Any:
@@ -176,18 +168,6 @@ def sac_row(n_envs: int, steps: int, algo: str = "sac") -> dict[str, Any]:
     return {**row, **result}
 
 
-def library_versions() -> dict[str, str | None]:
-    from importlib import metadata
-
-    versions: dict[str, str | None] = {}
-    for dist in ("stable-baselines3", "torch", "jax", "jaxlib", "rejax", "flax", "optax"):
-        try:
-            versions[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            versions[dist] = None
-    return versions
-
-
 def jax_ppo_row(n_seeds: int, rollouts: int) -> dict[str, Any]:
     """rejax PPO (train.py's JAX backend) at ``ppo-state``: ``n_seeds`` in one vmapped call."""
     from training.run import jax_backend
@@ -234,23 +214,31 @@ def jax_markdown(doc: dict[str, Any]) -> str:
     lines = [
         "",
         "| trainer | cars x steps | seeds in one call | train steps/s (all seeds) | "
-        "compile (s) | vs SB3, same algo and cars |",
-        "|---|---|---:|---:|---:|---:|",
+        "compile (s) | vs SB3, same algo and cars | target |",
+        "|---|---|---:|---:|---:|---:|---|",
     ]
     for r in doc["jax_rows"]:
-        base = sb3.get((r.get("base", "ppo"), r["n_envs"]))
+        algo = r.get("base", "ppo")
+        base = sb3.get((algo, r["n_envs"]))
         ratio = f"{r['steps_per_s'] / base:.1f}x" if base else "-"
+        target = JAX_TARGETS.get((algo, r["seeds"]))
+        verdict = "" if target is None or not base else (
+            f">= {target:.0f}x: {'met' if r['steps_per_s'] / base >= target else 'MISSED'}"
+        )  # fmt: skip
         lines.append(
             f"| {r['algo']} | {r['n_envs']} x {r['n_steps']} | {r['seeds']} | "
-            f"{r['steps_per_s']:.0f} | {r['compile_s']:.1f} | {ratio} |"
+            f"{r['steps_per_s']:.0f} | {r['compile_s']:.1f} | {ratio} | {verdict} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def markdown(doc: dict[str, Any]) -> str:
     lines = [
-        f"CPU: {doc['cpu']}; load average (1 min) at start {doc['load_start']:.1f}, at end "
-        f"{doc['load_end']:.1f}; 1 torch thread.",
+        "# Training throughput",
+        "",
+        "Written by `python benchmarks/bench_training.py --markdown docs/training_performance.md`"
+        ": SB3 and the JAX backend (rejax) training on the quarter car, one run on one "
+        "machine, every ratio against the SB3 row measured in the same run.",
         "",
         "| algo | n_envs | train steps/s | env.step alone, steps/s | time in env.step |",
         "|---|---:|---:|---:|---:|",
@@ -260,10 +248,14 @@ def markdown(doc: dict[str, Any]) -> str:
             f"| {r['algo']} | {r['n_envs']} | {r['steps_per_s']:.0f} | {r['env_steps_per_s']:.0f} "
             f"| {100 * r['env_share']:.1f} % |"
         )
-    versions = ", ".join(f"{k} {v}" for k, v in doc.get("versions", {}).items() if v)
-    lines += ["", f"Libraries: {versions}."] if versions else []
     if doc.get("jax_rows"):
         lines.append(jax_markdown(doc))
+    versions = ", ".join(f"{k} {v}" for k, v in doc.get("versions", {}).items() if v)
+    lines += [
+        "",
+        f"CPU: {doc['cpu']} ({doc['blas']['cpus']} cores); 1 torch thread; BLAS "
+        f"{blas_text(doc['blas'])}; {versions}.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -277,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         "--jax-seeds",
         type=int,
         nargs="*",
-        default=[1, 5],
+        default=[1, 10],
         help="seed counts of the JAX backend's PPO rows (none: skip them)",
     )
     p.add_argument("--jax-rollouts", type=int, default=6, help="PPO rollouts per JAX seed")
@@ -300,8 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    doc: dict[str, Any] = {"cpu": cpu_model(), "load_start": os.getloadavg()[0], "rows": []}
-    print(f"CPU: {doc['cpu']}; load average {doc['load_start']:.2f}", flush=True)
+    doc: dict[str, Any] = {"cpu": cpu_model(), "blas": blas_report(), "rows": []}
+    doc["load_start"] = os.getloadavg()[0]
+    print(f"CPU: {doc['cpu']}; BLAS {blas_text(doc['blas'])}", flush=True)
     jobs = [("ppo", n) for n in args.n_envs] + [("sac", n) for n in args.sac_n_envs]
     jobs += [("td3", n) for n in args.td3_n_envs]
     for algo, n in jobs:
@@ -313,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{row['env_steps_per_s']:9.0f} steps/s, {100 * row['env_share']:.1f} % in env.step",
             flush=True,
         )
-    doc["versions"] = library_versions()
+    doc["versions"] = library_versions(LIBRARIES)
     doc["jax_rows"] = _jax_rows(args.jax_seeds, args.jax_rollouts)
     doc["jax_rows"] += _jax_off_policy_rows(args.jax_off_policy, args.jax_off_steps)
     doc["load_end"] = os.getloadavg()[0]

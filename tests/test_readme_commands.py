@@ -30,6 +30,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -47,12 +48,20 @@ SHORT_ROAD = "--env road_length=40"  # most of a cheap run is its evaluation on 
 EVAL_CHEAP = "--episodes 1 --road-length 10 --no-figures --no-progress"
 
 
+def load_script(path: Path) -> Any:
+    """The module of a script outside the packages (``train.py``, a benchmark), loaded once."""
+    name = f"shown_{path.stem}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # its dataclasses look their module up while being built
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
 def _generated() -> tuple[str, ...]:
-    spec = importlib.util.spec_from_file_location("gen_pages", DOCS / "_scripts" / "gen_pages.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return tuple(module.GENERATED)
+    return tuple(load_script(DOCS / "_scripts" / "gen_pages.py").GENERATED)
 
 
 def shown_pages() -> dict[str, str]:
@@ -159,15 +168,8 @@ def make(target: str, args: str = "") -> list[str]:
 
 
 def script_parser(script: str) -> Callable[[list[str]], object]:
-    """The argument parser of a top-level script (``train.py``, ``tune.py``), loaded once."""
-    name = f"shown_{Path(script).stem}"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, ROOT / script)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module  # its dataclasses look their module up while being built
-        spec.loader.exec_module(module)
-    module = sys.modules[name]
+    """The argument parser of a top-level script (``train.py``, ``tune.py``)."""
+    module = load_script(ROOT / script)
     if hasattr(module, "parse_args"):
         return module.parse_args
     return module.build_parser().parse_args
@@ -224,9 +226,11 @@ def make_train_preview(tmp: Path) -> None:
 
 
 def make_paper(tmp: Path) -> None:
-    run(make("paper", f"--episodes 1 --quick --out {tmp}"), ROOT)
-    for name in ("metrics.json", "paper.md", "fig3_body_acc.png"):
-        assert (tmp / name).is_file(), name
+    """The target runs the command below with ARGS; test_evaluate runs that command, as
+    the Makefile has it, with ``--episodes 1 --quick`` (not a second time here)."""
+    paper_command(tmp)
+    source = (ROOT / "tests" / "baselines" / "test_evaluate.py").read_text()
+    assert "_make_paper_args()" in source and '"--episodes", "1", "--quick"' in source
 
 
 def paper_command(tmp: Path) -> None:
@@ -453,7 +457,26 @@ def bench_training(tmp: Path) -> None:
                    "--sac-steps 64 --td3-n-envs --jax-seeds --jax-off-policy "
                    f"--markdown {tmp / 't.md'}")  # fmt: skip
     assert "CPU:" in out
-    assert "| ppo | 8 |" in (tmp / "t.md").read_text()
+    page = (tmp / "t.md").read_text()
+    assert "| ppo | 8 |" in page and "BLAS" in page and "load average" not in page
+    # The JAX rows' table against the targets, on made-up rates: PPO at 25x one seed's
+    # SB3 rate meets 20x, ten seeds at 30x miss 40x.
+    bench = load_script(ROOT / "benchmarks" / "bench_training.py")
+    rows = [{"algo": "ppo", "n_envs": 8, "steps_per_s": 1000.0}]
+    jax_rows = [
+        {
+            "algo": "ppo (rejax)",
+            "base": "ppo",
+            "n_envs": 8,
+            "n_steps": 2048,
+            "seeds": s,
+            "steps_per_s": rate,
+            "compile_s": 9.0,
+        }
+        for s, rate in ((1, 25e3), (10, 30e3))
+    ]
+    table = bench.jax_markdown({"rows": rows, "jax_rows": jax_rows})
+    assert "| 25.0x | >= 20x: met |" in table and "| 30.0x | >= 40x: MISSED |" in table
 
 
 HALF = "--env-id gym_suspension/HalfCar-v0"
@@ -579,7 +602,7 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "doc = run_search(",
         "cli.main([",
     ),
-    "python benchmarks/bench_training.py": bench_training,
+    "python benchmarks/bench_training.py --markdown docs/training_performance.md": bench_training,
 }
 
 

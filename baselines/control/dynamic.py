@@ -22,7 +22,8 @@ state is then one triangular solve, and the diagonal of ``T`` gives the closed-l
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, fields
 
 import numpy as np
 import numpy.typing as npt
@@ -142,6 +143,30 @@ def _state_road_covariance(
     return np.hstack([y.real, -w * y.imag])
 
 
+_COST_CACHE_SIZE = 16
+_cost_cache: dict[str, float] = {}
+"""Costs of :func:`gauss_markov_cost` by the digest of everything they depend on: an
+evaluation asks for the same configuration's J° again and again (its report, each score
+of a policy, each re-evaluation), and each costs seconds on the larger vehicles."""
+
+
+def _cost_key(model: VehicleModel, law: DynamicLaw, *values: object) -> str:
+    """SHA-1 of what the cost depends on: the model's discrete matrices, weights, harmonic
+    grid, per-harmonic road gains, contact phases and delays (the exosystem), the contacts'
+    tracks, the vehicle's output maps, the law's matrices and ``values`` (the road's
+    amplitudes, time constant and coherence)."""
+    digest = hashlib.sha1()
+    v = model.vehicle
+    arrays = [model.Ad, model.Bd, model.W, model.frequencies, model.gains, model.contact_phase,
+              model.delays, v.tracks, v.C, v.Du, v.Dr, model.dt, model.weights.force]  # fmt: skip
+    arrays += [getattr(law, f.name) for f in fields(law)]
+    for value in (*arrays, *values):
+        a = np.ascontiguousarray(value)
+        digest.update(f"{a.dtype.str}{a.shape}".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
 def gauss_markov_cost(
     model: VehicleModel,
     law: DynamicLaw,
@@ -163,13 +188,25 @@ def gauss_markov_cost(
     ``E[s w']`` by :func:`_state_road_covariance`, ``E[s s']`` by a Stein equation
     (``scipy.linalg.solve_discrete_lyapunov``), and the cost is the trace of the stage
     cost's quadratic form against them. Infinite when the closed loop is unstable; forces
-    unclipped.
+    unclipped. Kept for the same inputs (by value) within a process.
     """
     m = checked_model(model)
     _check_law(m, law)
     tau = float(road_time_constant)
     if not (np.isfinite(tau) and tau > 0.0):
         raise ValueError(f"road_time_constant must be finite and > 0 s, got {road_time_constant!r}")
+    key = _cost_key(m, law, amplitudes, tau, bool(coherent_tracks))
+    if key not in _cost_cache:
+        if len(_cost_cache) >= _COST_CACHE_SIZE:
+            _cost_cache.pop(next(iter(_cost_cache)))
+        _cost_cache[key] = _stationary_gauss_markov(m, law, amplitudes, tau, coherent_tracks)
+    return _cost_cache[key]
+
+
+def _stationary_gauss_markov(
+    m: VehicleModel, law: DynamicLaw, amplitudes: npt.ArrayLike, tau: float, coherent_tracks: bool
+) -> float:
+    """:func:`gauss_markov_cost` of checked inputs, computed."""
     v = m.vehicle
     T = 1 if coherent_tracks else v.n_tracks
     h = m.frequencies.size

@@ -202,6 +202,27 @@ def test_j_optimum_of_the_state_is_below_the_lqr(env_id: str) -> None:
     assert j_lqg < gauss_markov_cost(model, _static(lqr), c.amplitudes, tau)
 
 
+def test_gauss_markov_cost_is_kept_by_value_and_only_for_the_same_inputs() -> None:
+    """The same inputs (other objects, equal values) give the kept cost; another speed
+    (other frequencies and wheelbase delay, the same discrete matrices) or time constant
+    is computed."""
+    from baselines.control import dynamic
+
+    def cost(speed: float, tau: float) -> float:
+        env = _make(HALF, speed=speed, **SHORT)
+        law = _static(LQRPolicy(env))
+        return gauss_markov_cost(env.unwrapped.model, law, env.unwrapped.config.amplitudes, tau)
+
+    dynamic._cost_cache.clear()
+    first = cost(20.0, 1.0)
+    assert len(dynamic._cost_cache) == 1
+    assert cost(20.0, 1.0) == first and len(dynamic._cost_cache) == 1
+    slower, longer = cost(15.0, 1.0), cost(20.0, 2.0)
+    assert len(dynamic._cost_cache) == 3 and first not in (slower, longer)
+    dynamic._cost_cache.clear()
+    assert cost(20.0, 1.0) == first  # computed again: the same number
+
+
 def test_gauss_markov_cost_refuses_bad_input() -> None:
     env = _make(QUARTER, **SHORT)
     model, c = env.unwrapped.model, env.unwrapped.config
