@@ -258,15 +258,17 @@ def task_table() -> list[str]:
     from training.protocol.tasks import SUITE, SUITE_VERSION
 
     lines = [f"Task suite version {SUITE_VERSION} (`python sweep.py --list-tasks`):", "",
-             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | reference | yardstick |",
-             "|---|---|---|---:|---:|---|---|"]  # fmt: skip
+             "| task | env id | obs mode | PPO steps | SAC/TD3 steps | budgets equal in | "
+             "reference | yardstick |",
+             "|---|---|---|---:|---:|---|---|---|"]  # fmt: skip
     for task in SUITE.values():
+        same = task.budget("ppo") == task.budget("sac") == task.budget("td3")
         lines.append(
             f"| `{task.name}` | `{task.env_id.split('/')[1]}` | `{task.obs_mode}` | "
-            f"{task.budget('ppo'):,} | {task.budget('sac'):,} | `{task.reference}` | "
-            f"{task.yardstick} |"
+            f"{task.budget('ppo'):,} | {task.budget('sac'):,} | "
+            f"{'steps' if same else 'wall time (SB3)'} | `{task.reference}` | {task.yardstick} |"
         )
-    lines.append("")
+    lines += ["", BUDGET_RULE, ""]
     lines += [f"- `{task.name}`: {task.description}" for task in SUITE.values()]
     return lines
 
@@ -299,6 +301,12 @@ def leaderboard_page() -> None:
 LEADERBOARD_INTRO = """Generated at every docs build from `results/leaderboard/`, which
 `python sweep.py --aggregate results/leaderboard` writes from the committed trials. How the
 tasks, the scores and the statistics are defined is on [the task suite page](suite.md)."""
+
+BUDGET_RULE = """Budgets equal in wall time give each algorithm about the same minutes of SB3
+training on a 2-core CPU: SAC and TD3 take one gradient step per environment step and
+train about ten times fewer steps per second than PPO, so they get 300 k steps where PPO
+gets millions. A JAX-backend row trains the same number of steps as the SB3 row of its
+algorithm, in less time."""
 
 LEADERBOARD_MACHINE = """Each run is an ordinary `train.py` run of the task's budget, on a
 2-core x86-64 CPU with one torch thread per run (the trials do not record the CPU model);

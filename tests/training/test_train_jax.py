@@ -130,14 +130,19 @@ def test_fast_permutation_equals_jax_permutation(n: int) -> None:
         )
 
 
+# SAC on the semi-active damper under a force demand (the suite's quarter-semi-active-force
+# task), TD3 on the active quarter car.
+OFF_POLICY_ENVS = {"sac": ['actuator="semi_active"', 'damper_command="force"'], "td3": []}
+
+
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_run_writes_the_exact_evaluation(algo: str, tmp_path: Path) -> None:
     hp = '{"learning_starts": 100, "buffer_size": 1000, "batch_size": 32}'
     cmd = [sys.executable, str(REPO / "train.py"), "--backend", "jax", "--algo", algo,
-           "--n-envs", "2", "--total-timesteps", "400", "--eval-freq", "200",
-           "--eval-episodes", "1", "--final-episodes", "1", "--no-progress",
-           "--hyperparams", hp, "--env", "road_length=100", "n_harmonics=50",
-           "--out", str(tmp_path), "--run-name", "tiny"]  # fmt: skip
+           "--env-id", QUARTER_ID, "--n-envs", "2", "--total-timesteps", "400",
+           "--eval-freq", "200", "--eval-episodes", "1", "--final-episodes", "1",
+           "--no-progress", "--hyperparams", hp, "--env", "road_length=100", "n_harmonics=50",
+           *OFF_POLICY_ENVS[algo], "--out", str(tmp_path), "--run-name", "tiny"]  # fmt: skip
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     run = next(tmp_path.glob("tiny*"))
@@ -150,6 +155,12 @@ def test_off_policy_run_writes_the_exact_evaluation(algo: str, tmp_path: Path) -
     assert training["total_timesteps_trained"] == -(-400 // (2 * freq)) * 2 * freq
     assert len(json.loads((run / "learning_curve.json").read_text())) == 2
     assert (run / "model.npz").exists()
+    if OFF_POLICY_ENVS[algo]:  # scored against the semi-active laws and references
+        agent = report["controllers"]["agent"]
+        assert {"skyhook_continuous", "clipped_lqr"} <= set(report["controllers"])
+        assert np.isfinite(agent["sa_best_ratio"]["mean"])
+        config = json.loads((run / "run_config.json").read_text())
+        assert config["env_kwargs"]["damper_command"] == "force"
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

@@ -19,7 +19,7 @@ def test_a_run_at_150_newtons_reports_mpc_and_the_constrained_optimum(tmp_path: 
     task = SUITE["quarter-preview-f150"]
     args = [*task.train_args("ppo", 0, total_timesteps=1024), "--n-envs", "2",
             "--final-episodes", "2", "--eval-freq", "0", "--no-tensorboard",
-            "--env", "max_force=150.0", "road_length=60.0",
+            "--env", "max_force=150.0", "road_length=60.0", "n_harmonics=50",
             "--out", str(tmp_path), "--run-name", "f150"]  # fmt: skip
     proc = subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=900)  # fmt: skip
@@ -64,7 +64,7 @@ def test_train_py_on_the_semi_active_quarter_car_reports_its_laws_and_references
 ) -> None:
     args = ["--total-timesteps", "1024", "--n-envs", "2", "--final-episodes", "1",
             "--eval-freq", "0", "--no-progress", "--no-tensorboard",
-            "--env", 'actuator="semi_active"', "road_length=40.0",
+            "--env", 'actuator="semi_active"', "road_length=40.0", "n_harmonics=50",
             "--out", str(tmp_path), "--run-name", "sa"]  # fmt: skip
     proc = subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=900)  # fmt: skip
@@ -100,7 +100,7 @@ def test_train_py_on_the_semi_active_quarter_car_reports_its_laws_and_references
 def test_a_vehicle_run_under_a_binding_limit_reports_mpc(tmp_path: Path) -> None:
     args = ["--env-id", "gym_suspension/HalfCar-v0", "--total-timesteps", "1024",
             "--n-envs", "2", "--final-episodes", "1", "--eval-freq", "0", "--no-progress",
-            "--no-tensorboard", "--env", "max_force=150.0", "road_length=40.0",
+            "--no-tensorboard", "--env", "max_force=150.0", "road_length=40.0", "n_harmonics=50",
             "--out", str(tmp_path), "--run-name", "half150"]  # fmt: skip
     proc = subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=900)  # fmt: skip

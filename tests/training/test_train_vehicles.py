@@ -15,7 +15,7 @@ from training.run.presets import resolve_preset
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--total-timesteps", "1024", "--n-envs", "2", "--final-episodes", "1",
         "--eval-freq", "1024", "--eval-episodes", "1", "--no-progress", "--no-tensorboard",
-        "--env", "road_length=60.0"]  # fmt: skip
+        "--env", "road_length=60.0", "n_harmonics=50"]  # fmt: skip
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
