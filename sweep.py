@@ -3,10 +3,13 @@
     python sweep.py                                       # every task and algorithm, 5 seeds
     python sweep.py --tasks quarter-state --algos ppo --seeds 3
     python sweep.py --address auto                        # join a running Ray cluster
+    python sweep.py --backend jax --tasks quarter-state   # rejax: a trial trains all seeds
     python sweep.py --aggregate results/sweep             # rebuild the leaderboard only
 
 Each trial is an ordinary ``train.py`` run (its command is in
-``OUT/trials/<trial>/trial.json``, so any trial reproduces alone). Results, the
+``OUT/trials/<trial>/trial.json``, so any trial reproduces alone); with ``--backend jax``
+a trial is one ``train.py --backend jax --seeds 0-(N-1)`` call per task and algorithm, a
+run folder per seed. Results, the
 ``train.py`` run folders (models, checkpoints, reports) and Tune's experiment state go
 under ``--out``; the leaderboard (``leaderboard.json``, ``leaderboard.md``, ``figures/``)
 is written there at the end. Run the same command again to resume an interrupted sweep:
@@ -57,6 +60,13 @@ class SweepArgs:
     )
     torch_threads: int | None = option(
         None, "train.py --torch-threads of every trial", default_help="1"
+    )
+    backend: str | None = option(
+        None,
+        "train.py --backend: sb3 (a trial per seed) or jax (a trial per task and algorithm "
+        "that trains all its seeds in one vmapped call; ppo, sac, td3 on random roads)",
+        default_help="sb3; with --resume the sweep's",
+        choices=("sb3", "jax"),
     )
     out: str = option(
         "results/sweep", "sweep folder: results, run folders, Tune state, leaderboard"
@@ -147,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             seeds=args.seeds,
             total_timesteps=args.total_timesteps,
             torch_threads=args.torch_threads,
+            backend=args.backend,
             address=args.address,
             max_concurrent=args.max_concurrent,
             cpus_per_trial=args.cpus_per_trial,

@@ -31,6 +31,7 @@ if settings is not None:
 # first, they overlap with everything else instead of leaving one worker alone at the end.
 SLOW_FILES_FIRST = (
     "tests/training/test_sweep.py",
+    "tests/training/test_sweep_jax.py",
     "tests/test_readme_commands.py",
     "tests/training/test_train.py",
     "tests/training/test_train_jax.py",

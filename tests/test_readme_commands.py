@@ -575,6 +575,11 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "python sweep.py --aggregate DIR": sweep_and_aggregate,
     "python sweep.py --aggregate results/leaderboard": aggregate_committed_leaderboard,
     "python sweep.py --list-tasks": sweep_tasks,
+    "python sweep.py --backend jax --tasks quarter-state quarter-preview --algos ppo sac": run_by(
+        "python sweep.py --backend jax --tasks quarter-state quarter-preview --algos ppo sac",
+        "tests/training/test_sweep_jax.py",
+        'run_sweep(out, backend="jax"',
+    ),
     'pip install -e ".[train]"': pip_editable,
     'pip install "gym-suspension[train] @ git+<repository URL>"': pip_git,
     "tensorboard --logdir runs": tensorboard,

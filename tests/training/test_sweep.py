@@ -140,7 +140,7 @@ def test_tiny_sweep_trains_every_seed_and_builds_the_leaderboard(finished_sweep:
     assert state_row["wall_time_s"] > 0 and state_row["ci_note"] is None
     assert broken_row["seeds"] == 0 and broken_row["failed"] == 2 and broken_row["iqm"] is None
     md = (out / "leaderboard.md").read_text()
-    assert "| tiny-state | ppo | 2 |" in md and "## Failed trials" in md
+    assert "| tiny-state | ppo (sb3) | 2 |" in md and "## Failed trials" in md
     assert (out / "figures" / "performance_profile_tiny-state.png").stat().st_size > 0
     assert not (out / "figures" / "performance_profile_tiny-broken.png").exists()
 
@@ -167,7 +167,7 @@ def test_aggregate_rebuilds_the_same_leaderboard(
     (out / "leaderboard.md").unlink()
     rc = sweep.main(["--aggregate", str(out), "--bootstrap-reps", str(REPS)])
     assert rc == 0
-    assert "| tiny-state | ppo | 2 |" in capsys.readouterr().out
+    assert "| tiny-state | ppo (sb3) | 2 |" in capsys.readouterr().out
     assert json.loads((out / "leaderboard.json").read_text()) == before
 
 
@@ -280,7 +280,7 @@ def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
     assert board["sweeps"] == ["off", "ppo"]
     assert {r["run_dir"] for r in board["results"]} == {"off/trials/x/run", "ppo/trials/x/run"}
     md = (tmp_path / "board" / "leaderboard.md").read_text()
-    assert f"| tiny-state | sac | 2 | {TINY.budget('sac')} |" in md
+    assert f"| tiny-state | sac (sb3) | 2 | {TINY.budget('sac')} |" in md
     # Each sweep's own leaderboard is rebuilt with it, with the same bootstrap: same rows.
     rows = {(r["task"], r["algo"]): r for r in board["rows"]}
     for part, algos in (("ppo", ["ppo"]), ("off", ["sac", "td3"])):
@@ -290,8 +290,8 @@ def test_sweeps_in_subfolders_make_one_leaderboard(tmp_path: Path) -> None:
         assert all(r == rows[r["task"], r["algo"]] for r in own["rows"])
         assert (tmp_path / "board" / part / "leaderboard.md").is_file()
     _synthetic_sweep(tmp_path / "board" / "again", ["ppo"], {"ppo": [0.2]})
-    with pytest.raises(SweepError, match=r"task 'tiny-state' with algo 'ppo' is in sweeps again "
-                                         r"and ppo: keep one"):  # fmt: skip
+    with pytest.raises(SweepError, match=r"task 'tiny-state' with algo 'ppo' \(sb3\) is in sweeps "
+                                         r"again and ppo: keep one"):  # fmt: skip
         write_leaderboard(tmp_path / "board", reps=REPS)
 
 
@@ -564,14 +564,15 @@ def test_leaderboard_of_synthetic_trials_handles_one_seed_and_compares_algorithm
     assert sac["ci"] is None and sac["normalised_ci"] is None
     assert sac["ci_note"] == "CI undefined with fewer than 2 finished seeds"
     assert (sac["failed"], sac["unfinished"]) == (1, 1)
+    assert (ppo["label"], sac["label"]) == ("ppo (sb3)", "sac (sb3)")  # runs without backend
     pairs = {(p["x"], p["y"]): p for p in board["probability_of_improvement"]["pairs"]}
-    assert pairs["ppo", "sac"]["p"] == pytest.approx(1.0)  # every ppo run beats sac's
-    assert pairs["sac", "ppo"]["p"] == pytest.approx(0.0)
-    assert pairs["ppo", "sac"]["ci"] is None  # sac has one run
+    assert pairs["ppo (sb3)", "sac (sb3)"]["p"] == pytest.approx(1.0)  # every ppo run beats sac's
+    assert pairs["sac (sb3)", "ppo (sb3)"]["p"] == pytest.approx(0.0)
+    assert pairs["ppo (sb3)", "sac (sb3)"]["ci"] is None  # sac has one run
     assert {r["status"] for r in board["results"]} == {"finished", "failed", "pending"}
     md = (out / "leaderboard.md").read_text()
     assert "CI undefined with fewer than 2 finished seeds; 1 failed; 1 not finished" in md
-    assert "| ppo | sac | 1.000 |" in md
+    assert "| ppo (sb3) | sac (sb3) | 1.000 |" in md
     assert (out / "figures" / "probability_of_improvement.png").stat().st_size > 0
 
 

@@ -135,7 +135,13 @@ class Task:
         return int(self.algo_budgets.get(algo, self.total_timesteps))
 
     def train_args(
-        self, algo: str, seed: int, *, total_timesteps: int | None = None, torch_threads: int = 1
+        self,
+        algo: str,
+        seed: int | list[int],
+        *,
+        total_timesteps: int | None = None,
+        torch_threads: int = 1,
+        backend: str = "sb3",
     ) -> list[str]:
         """The ``train.py`` arguments of one run of this task (without ``--out``/``--run-name``).
 
@@ -143,27 +149,32 @@ class Task:
         ----------
         algo : str
             ``train.py --algo``.
-        seed : int
-            ``train.py --seed``.
+        seed : int or list of int
+            ``train.py --seed``; a list is ``--seeds`` (one call of several seeds).
         total_timesteps : int, optional
             Overrides the task's budget.
         torch_threads : int
             ``train.py --torch-threads``.
+        backend : str
+            ``train.py --backend`` (``sb3``, the default, is not written).
 
         Returns
         -------
         list of str
         """
         steps = self.budget(algo) if total_timesteps is None else total_timesteps
+        seeding = ("--seeds", seeds_text(seed)) if isinstance(seed, list) else ("--seed", str(seed))
         args = [
             *("--env-id", self.env_id, "--algo", algo, "--obs-mode", self.obs_mode),
-            *("--seed", str(seed)),
+            *seeding,
             *("--total-timesteps", str(steps), "--torch-threads", str(torch_threads)),
             *("--final-episodes", str(self.test_episodes), "--eval-freq", str(self.eval_freq)),
             *("--eval-episodes", str(self.eval_episodes), "--no-progress"),
         ]
         if self.n_envs is not None:
             args += ["--n-envs", str(self.n_envs)]
+        if backend != "sb3":
+            args += ["--backend", backend]
         if self.env_kwargs:
             args += ["--env", *(f"{k}={json.dumps(v)}" for k, v in self.env_kwargs.items())]
         return args
@@ -176,6 +187,13 @@ class Task:
     def from_dict(cls, data: Mapping[str, Any]) -> Task:
         """The inverse of :meth:`to_dict`."""
         return cls(**copy.deepcopy(dict(data)))
+
+
+def seeds_text(seeds: list[int]) -> str:
+    """``train.py --seeds`` of ``seeds``: ``0-4`` when they are consecutive, else ``0,3,7``."""
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(map(str, seeds))
 
 
 OFF_POLICY_STEPS = 300_000

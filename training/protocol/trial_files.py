@@ -10,6 +10,10 @@ A sweep folder ``OUT`` holds:
   the exact ``train.py`` command, the error of a failed attempt, the run's scores),
   ``train.log`` / ``train.err`` (the run's stdout / stderr, appended per attempt) and
   ``run/``, the ``train.py`` run folder (models, ``report.json``, checkpoints, figures).
+- With ``backend`` ``jax`` a trial trains every seed in one ``train.py --backend jax
+  --seeds 0-(N-1)`` call instead: ``trials/TASK__ALGO__all-seeds/`` holds one run folder
+  per seed (``run__SEED``; ``run`` with a single seed) and ``trial.json`` the scores of
+  each (``results``, by seed) where an SB3 trial has its run's (``result``).
 - ``results.json``, ``leaderboard.json``, ``leaderboard.md``, ``figures/``: written by
   :func:`training.sweep.leaderboard.write_leaderboard`.
 
@@ -37,6 +41,12 @@ TUNE_NAME = "tune"
 TRIALS_DIR = "trials"
 TRIAL_FILE = "trial.json"
 RUN_NAME = "run"
+ALL_SEEDS = "all-seeds"
+"""The last part of the name of a trial that trains every seed in one call (``--backend jax``)."""
+BACKENDS = ("sb3", "jax")
+"""Sweep backends: one ``train.py`` run per seed (SB3), or every seed in one call (JAX)."""
+LIBRARIES = {"sb3": "sb3", "jax": "rejax"}
+"""The training library of each ``train.py --backend`` (the leaderboard's ``ALGO (LIBRARY)``)."""
 INSTALL_HINT = (
     'sweeps need the "sweep" extra (ray[tune], optuna, rliable): '
     'pip install -e ".[train,sweep]" (add -c constraints-cpu.txt on a CPU-only machine)'
@@ -58,9 +68,24 @@ def require(*modules: str) -> None:
             raise ImportError(f"{INSTALL_HINT} (missing: {name}: {e})") from e
 
 
-def trial_name(task: str, algo: str, seed: int) -> str:
-    """The folder name of a trial: ``TASK__ALGO__seedN``."""
-    return f"{task}__{algo}__seed{seed}"
+def trial_name(task: str, algo: str, seed: int | None) -> str:
+    """The folder name of a trial: ``TASK__ALGO__seedN``; ``TASK__ALGO__all-seeds`` for the
+    trial that trains every seed at once (seed None, ``--backend jax``)."""
+    return f"{task}__{algo}__{ALL_SEEDS if seed is None else f'seed{seed}'}"
+
+
+def run_library(report: Mapping[str, Any]) -> str:
+    """The training library of a run from its ``report.json``: the ``backend`` its training
+    section records (``jax``: rejax); a run that records none is an SB3 run."""
+    return LIBRARIES[str(report.get("training", {}).get("backend", "sb3"))]
+
+
+def seed_result(state: Mapping[str, Any], seed: int) -> dict[str, Any] | None:
+    """The scores of ``seed``'s run in a finished trial's ``trial.json``: its ``result``, or
+    the seed's entry of ``results`` in a trial of every seed."""
+    if "results" in state:
+        return state["results"].get(str(seed))
+    return state.get("result")
 
 
 @dataclass
@@ -79,6 +104,9 @@ class SweepSpec:
         Budget override for every task; None keeps each task's budget.
     torch_threads : int
         ``train.py --torch-threads`` of every trial.
+    backend : str
+        ``train.py --backend``: ``sb3`` (a trial per seed) or ``jax`` (a trial per task and
+        algorithm that trains every seed in one call).
     suite_version : str
         :data:`training.protocol.tasks.SUITE_VERSION` when the sweep was created.
     """
@@ -88,6 +116,7 @@ class SweepSpec:
     seeds: list[int]
     total_timesteps: int | None = None
     torch_threads: int = 1
+    backend: str = "sb3"
     suite_version: str = SUITE_VERSION
     created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat())
 
@@ -100,6 +129,7 @@ class SweepSpec:
             "seeds": list(self.seeds),
             "total_timesteps": self.total_timesteps,
             "torch_threads": self.torch_threads,
+            "backend": self.backend,
         }
 
     def to_json(self) -> dict[str, Any]:
@@ -113,6 +143,7 @@ class SweepSpec:
             seeds=[int(s) for s in data["seeds"]],
             total_timesteps=data.get("total_timesteps"),
             torch_threads=int(data.get("torch_threads", 1)),
+            backend=str(data.get("backend", "sb3")),  # sweeps before --backend: SB3's
             suite_version=str(data["suite_version"]),
             created=str(data.get("created", "")),
         )
@@ -121,15 +152,24 @@ class SweepSpec:
         """Every (task, algo, seed) of the sweep, tasks outermost."""
         return [(t, a, s) for t in self.tasks for a in self.algos for s in self.seeds]
 
+    def trial_seed(self, seed: int) -> int | None:
+        """The seed of the trial that trains ``seed``: itself, or None (all seeds, JAX)."""
+        return None if self.backend == "jax" else seed
+
     def budget(self, task: str, algo: str) -> int:
         """Training steps of a trial of ``algo`` on ``task``."""
         return self.total_timesteps or self.tasks[task].budget(algo)
 
-    def command(self, task: str, algo: str, seed: int, out: Path, python: str) -> list[str]:
-        """The ``train.py`` command line of one trial."""
-        args = self.tasks[task].train_args(
-            algo, seed, total_timesteps=self.total_timesteps, torch_threads=self.torch_threads
-        )
+    def train_args(self, task: str, algo: str, seed: int | None) -> list[str]:
+        """The ``train.py`` arguments of one trial (seed None: every seed in one call)."""
+        return self.tasks[task].train_args(
+            algo, self.seeds if seed is None else seed, total_timesteps=self.total_timesteps,
+            torch_threads=self.torch_threads, backend=self.backend,
+        )  # fmt: skip
+
+    def command(self, task: str, algo: str, seed: int | None, out: Path, python: str) -> list[str]:
+        """The ``train.py`` command line of one trial (seed None: every seed in one call)."""
+        args = self.train_args(task, algo, seed)
         folder = Path(out) / TRIALS_DIR / trial_name(task, algo, seed)
         return [python, str(TRAIN_SCRIPT), *args, "--out", str(folder), "--run-name", RUN_NAME]
 

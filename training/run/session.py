@@ -305,10 +305,16 @@ def plan_runs(args: Any) -> list[RunPlan]:
     for seed in seeds:
         one = copy.copy(args)
         one.seed = seed
-        if args.run_name and len(seeds) > 1:
-            one.run_name = f"{args.run_name}__{seed}"
+        if args.run_name:
+            one.run_name = seed_run_name(args.run_name, seed, len(seeds))
         plans.append(plan_run(one))
     return plans
+
+
+def seed_run_name(run_name: str, seed: int, n_seeds: int) -> str:
+    """The run folder of ``seed`` of a ``--run-name RUN_NAME`` call of ``n_seeds`` seeds:
+    ``RUN_NAME__SEED``, or ``RUN_NAME`` itself for a single seed."""
+    return f"{run_name}__{seed}" if n_seeds > 1 else run_name
 
 
 def make_training_env(plan: RunPlan) -> Any:

@@ -22,6 +22,7 @@ import os
 import shutil
 import signal
 import socket
+import statistics
 import sys
 import threading
 import time
@@ -32,6 +33,7 @@ from typing import Any
 
 from training.protocol.tasks import SUITE, Task, select_tasks
 from training.protocol.trial_files import (
+    BACKENDS,
     RUN_NAME,
     SPEC_FILE,
     TRIAL_FILE,
@@ -43,11 +45,13 @@ from training.protocol.trial_files import (
     read_json,
     read_spec,
     require,
+    run_library,
     trial_name,
     write_json,
 )
+from training.sweep.backend_check import check_backend
 from training.sweep.leaderboard import write_leaderboard
-from training.sweep.trial_process import execute_train_py
+from training.sweep.trial_process import execute_train_runs
 
 DEFAULT_SEEDS = 5
 DEFAULT_MAX_FAILURES = 1
@@ -65,7 +69,8 @@ def _differences(stored: Mapping[str, Any], wanted: Mapping[str, Any]) -> list[s
                     changed = sorted(k for k in b[name] if a[name].get(k) != b[name].get(k))
                     diffs.append(f"task {name!r} differs in {changed}")
         elif stored.get(key) != wanted[key]:
-            diffs.append(f"{key} {stored.get(key)!r} here, {wanted[key]!r} asked for")
+            name = "--backend" if key == "backend" else key  # the option, as given
+            diffs.append(f"{name} {stored.get(key)!r} here, {wanted[key]!r} asked for")
     return diffs
 
 
@@ -98,6 +103,7 @@ def plan_sweep(
     seeds: int | None = None,
     total_timesteps: int | None = None,
     torch_threads: int | None = None,
+    backend: str | None = None,
     resume: bool = False,
     suite: Mapping[str, Task] = SUITE,
 ) -> tuple[SweepSpec, bool]:
@@ -113,12 +119,13 @@ def plan_sweep(
         The sweep folder (see the module docstring for its layout).
     tasks, algos : sequence of str, optional
         Task names of ``suite`` (default all) and ``train.py`` algorithms (default all).
-    seeds : int, optional
-        Seeds per task and algorithm, ``0 .. seeds - 1`` (default 5).
-    total_timesteps : int, optional
-        Budget of every trial instead of each task's.
-    torch_threads : int, optional
-        ``train.py --torch-threads`` (default 1).
+    seeds, total_timesteps, torch_threads : int, optional
+        Seeds per task and algorithm, ``0 .. seeds - 1`` (default 5); the budget of every
+        trial instead of each task's; ``train.py --torch-threads`` (default 1).
+    backend : str, optional
+        ``sb3`` (default: a trial per seed) or ``jax`` (a trial per task and algorithm,
+        every seed in one call); a JAX sweep's every (task, algo) is checked to be one
+        the JAX backend trains (:func:`training.sweep.backend_check.check_backend`).
     resume : bool
         Continue the sweep stored in ``out`` as it is.
     suite : mapping of str to Task
@@ -132,14 +139,24 @@ def plan_sweep(
     out = Path(out)
     stored = _stored_sweep(out, resume)
     _check_counts(seeds, total_timesteps, torch_threads)
+    options = {"tasks": tasks, "algos": algos, "seeds": seeds, "backend": backend,
+               "total_timesteps": total_timesteps, "torch_threads": torch_threads}  # fmt: skip
     if resume:
         assert stored is not None
-        wanted = _given_options(tasks, algos, seeds, total_timesteps, torch_threads, suite)
-        _check_resumable(stored, out, wanted)
-        return stored, True
-    spec = _new_spec(tasks, algos, seeds, total_timesteps, torch_threads, suite)
+        _check_resumable(stored, out, _given_options(options, suite))
+        spec, resuming = stored, True
+    else:
+        spec = _new_spec(options, suite)
+        resuming = _same_sweep(stored, spec, out)
+    check_backend(spec)
+    return spec, resuming
+
+
+def _same_sweep(stored: SweepSpec | None, spec: SweepSpec, out: Path) -> bool:
+    """Whether ``out`` holds ``spec`` already (it resumes; ``spec`` takes its creation
+    time); refuses a folder that holds a different sweep."""
     if stored is None:
-        return spec, False
+        return False
     diffs = _differences(stored.identity(), spec.identity())
     if diffs:
         raise SweepError(
@@ -147,7 +164,7 @@ def plan_sweep(
             f"--out, or pass --resume to continue the sweep stored there"
         )
     spec.created = stored.created
-    return spec, True
+    return True
 
 
 def _stored_sweep(out: Path, resume: bool) -> SweepSpec | None:
@@ -173,27 +190,25 @@ def _check_counts(seeds: Any, total_timesteps: Any, torch_threads: Any) -> None:
         _check_count("--torch-threads", torch_threads)
 
 
-def _given_options(
-    tasks: Sequence[str] | None,
-    algos: Sequence[str] | None,
-    seeds: int | None,
-    total_timesteps: int | None,
-    torch_threads: int | None,
-    suite: Mapping[str, Task],
-) -> dict[str, Any]:
+def _given_options(options: Mapping[str, Any], suite: Mapping[str, Task]) -> dict[str, Any]:
     """The identity fields of a sweep that the options given ask for (the others: any)."""
     wanted: dict[str, Any] = {}
-    if tasks is not None:
-        wanted["tasks"] = {t.name: t.to_dict() for t in select_tasks(tasks, suite)}
-    if algos is not None:
-        wanted["algos"] = _check_algos(algos)
-    if seeds is not None:
-        wanted["seeds"] = list(range(seeds))
-    if total_timesteps is not None:
-        wanted["total_timesteps"] = total_timesteps
-    if torch_threads is not None:
-        wanted["torch_threads"] = torch_threads
+    if options["tasks"] is not None:
+        wanted["tasks"] = {t.name: t.to_dict() for t in select_tasks(options["tasks"], suite)}
+    if options["algos"] is not None:
+        wanted["algos"] = _check_algos(options["algos"])
+    if options["seeds"] is not None:
+        wanted["seeds"] = list(range(options["seeds"]))
+    for key in ("total_timesteps", "torch_threads", "backend"):
+        if options[key] is not None:
+            wanted[key] = _check_backend(options[key]) if key == "backend" else options[key]
     return wanted
+
+
+def _check_backend(backend: Any) -> str:
+    if backend not in BACKENDS:
+        raise SweepError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    return str(backend)
 
 
 def _check_resumable(stored: SweepSpec, out: Path, wanted: Mapping[str, Any]) -> None:
@@ -206,33 +221,29 @@ def _check_resumable(stored: SweepSpec, out: Path, wanted: Mapping[str, Any]) ->
         )
 
 
-def _new_spec(
-    tasks: Sequence[str] | None,
-    algos: Sequence[str] | None,
-    seeds: int | None,
-    total_timesteps: int | None,
-    torch_threads: int | None,
-    suite: Mapping[str, Task],
-) -> SweepSpec:
+def _new_spec(options: Mapping[str, Any], suite: Mapping[str, Task]) -> SweepSpec:
     """The sweep the options ask for, with the defaults for those left out."""
     from training.run.presets import TRAINABLE_ALGORITHMS
 
+    algos, seeds, threads = options["algos"], options["seeds"], options["torch_threads"]
     return SweepSpec(
-        tasks={t.name: t for t in select_tasks(tasks, suite)},
+        tasks={t.name: t for t in select_tasks(options["tasks"], suite)},
         algos=_check_algos(TRAINABLE_ALGORITHMS if algos is None else algos),
         seeds=list(range(DEFAULT_SEEDS if seeds is None else seeds)),
-        total_timesteps=total_timesteps,
-        torch_threads=1 if torch_threads is None else torch_threads,
+        total_timesteps=options["total_timesteps"],
+        torch_threads=1 if threads is None else threads,
+        backend=_check_backend("sb3" if options["backend"] is None else options["backend"]),
     )
 
 
 def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any) -> dict:
-    """One trial: run (or reuse) the ``train.py`` run and return its result row.
+    """One trial: run (or reuse) its ``train.py`` call and return its result row.
 
     Parameters
     ----------
     config : dict
-        ``task``, ``algo``, ``seed``.
+        ``task``, ``algo``, ``seed``; without a ``seed`` the trial trains every seed of
+        the sweep in one call (``--backend jax``), a run folder and result per seed.
     spec : SweepSpec
     out : Path
         The sweep folder.
@@ -250,45 +261,74 @@ def run_trial(config: Mapping[str, Any], spec: SweepSpec, out: Path, report: Any
         When ``train.py`` fails; ``trial.json`` then holds status ``failed`` and the
         error, and Tune retries the trial up to ``max_failures`` times.
     """
-    from training.protocol.tasks import run_scores
-
-    task, algo, seed = str(config["task"]), str(config["algo"]), int(config["seed"])
+    task, algo = str(config["task"]), str(config["algo"])
+    seed = None if config.get("seed") is None else int(config["seed"])
     folder = Path(out) / TRIALS_DIR / trial_name(task, algo, seed)
     command = spec.command(task, algo, seed, out, sys.executable)
-    identity = {"task": task, "algo": algo, "seed": seed}
-    state, document = execute_train_py(command, folder, identity, report)
+    seeding = {"seeds": spec.seeds} if seed is None else {"seed": seed}
+    identity = {"task": task, "algo": algo, **seeding}
+    runs = _run_names(spec, seed)
+    state, documents = execute_train_runs(command, folder, identity, report, list(runs.values()))
     if state.get("status") == "finished":
         return state
-    training = document.get("training", {})
-    scores = run_scores(document, spec.tasks[task])
-    state.update(
-        status="finished",
-        finished=now(),
-        error=None,
-        result={
-            **scores,
-            "timesteps_requested": training.get("total_timesteps_requested"),
-            "timesteps_trained": training.get("total_timesteps_trained"),
-            "train_time_s": training.get("train_time_s"),
-            "run_wall_time_s": training.get("wall_time_s"),
-            "trial_time_s": state.pop("seconds"),
-            "warnings": training.get("warnings", []),
-            "run_dir": str((folder / RUN_NAME).relative_to(out)),
-        },
-    )
+    share = state.pop("seconds") / len(runs)  # one call trained every run: each one's share
+    results = {
+        str(s): _run_result(document, spec.tasks[task], folder / name, out, share)
+        for (s, name), document in zip(runs.items(), documents, strict=True)
+    }
+    state.update(status="finished", finished=now(), error=None)
+    if seed is None:
+        state["results"] = results
+    else:
+        state["result"] = results[str(seed)]
     write_json(folder / TRIAL_FILE, state)
     return state
 
 
+def _run_names(spec: SweepSpec, seed: int | None) -> dict[int, str]:
+    """The run folder of each seed of the trial of ``seed`` (None: every seed in one call,
+    named as ``train.py --run-name run --seeds ...`` names them)."""
+    if seed is not None:
+        return {seed: RUN_NAME}
+    from training.run.session import seed_run_name
+
+    return {s: seed_run_name(RUN_NAME, s, len(spec.seeds)) for s in spec.seeds}
+
+
+def _run_result(
+    document: Mapping[str, Any], task: Task, run_dir: Path, out: Path, seconds: float
+) -> dict[str, Any]:
+    """A run's entry of ``trial.json``: its scores, library, steps and times."""
+    from training.protocol.tasks import run_scores
+
+    training = document.get("training", {})
+    return {
+        **run_scores(document, task),
+        "library": run_library(document),
+        "timesteps_requested": training.get("total_timesteps_requested"),
+        "timesteps_trained": training.get("total_timesteps_trained"),
+        "train_time_s": training.get("train_time_s"),
+        "run_wall_time_s": training.get("wall_time_s"),
+        "trial_time_s": seconds,
+        "warnings": training.get("warnings", []),
+        "run_dir": str(run_dir.relative_to(out)),
+    }
+
+
 def _final_metrics(state: Mapping[str, Any]) -> dict[str, Any]:
-    result = state["result"]
+    """What a trial reports to Tune at its end (a trial of every seed: their means)."""
+    results = list(state["results"].values()) if "results" in state else [state["result"]]
+
+    def mean(value: Any) -> float:
+        return statistics.fmean(value(r) for r in results)
+
     return {
         "final": True,
-        "optimality_ratio": result["optimality_ratio"],
-        "normalised_score": result["normalised_score"],
-        "reference_ratio": result["reference"]["optimality_ratio"],
-        "timesteps": result["timesteps_trained"],
-        "trial_time_s": result["trial_time_s"],
+        "optimality_ratio": mean(lambda r: r["optimality_ratio"]),
+        "normalised_score": mean(lambda r: r["normalised_score"]),
+        "reference_ratio": mean(lambda r: r["reference"]["optimality_ratio"]),
+        "timesteps": mean(lambda r: r["timesteps_trained"]),
+        "trial_time_s": sum(r["trial_time_s"] for r in results),
     }
 
 
@@ -308,7 +348,7 @@ def make_trainable(spec: SweepSpec, out: Path) -> Any:
 
 def _trial_dirname(trial: Any) -> str:
     c = trial.config
-    return trial_name(c["task"], c["algo"], c["seed"])
+    return trial_name(c["task"], c["algo"], c.get("seed"))
 
 
 def _stop_after_callback(n: int) -> Any:
@@ -440,6 +480,7 @@ def run_sweep(
     seeds: int | None = None,
     total_timesteps: int | None = None,
     torch_threads: int | None = None,
+    backend: str | None = None,
     address: str | None = None,
     max_concurrent: int | None = None,
     cpus_per_trial: float = 1.0,
@@ -451,11 +492,12 @@ def run_sweep(
     verbose: int = 1,
     suite: Mapping[str, Task] = SUITE,
 ) -> SweepOutcome:
-    """Run (or resume) a sweep into ``out`` and write its leaderboard.
+    """Run (or resume) a sweep into ``out`` and write its leaderboard (what it did: a
+    :class:`SweepOutcome`).
 
     Parameters
     ----------
-    out, tasks, algos, seeds, total_timesteps, torch_threads, resume, suite
+    out, tasks, algos, seeds, total_timesteps, torch_threads, backend, resume, suite
         The sweep and its folder, as in :func:`plan_sweep`.
     address : str, optional
         Ray cluster to join (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``); default a
@@ -474,17 +516,13 @@ def run_sweep(
         Bootstrap replications of the leaderboard's CIs.
     verbose : int
         Tune's verbosity (0 silent, 1 a status table, 2 every result).
-
-    Returns
-    -------
-    SweepOutcome
     """
     start = time.perf_counter()
     out = Path(out).resolve()
     _check_run_options(max_failures, max_concurrent, stop_after, cpus_per_trial)
     spec, resuming = plan_sweep(
         out, tasks=tasks, algos=algos, seeds=seeds, total_timesteps=total_timesteps,
-        torch_threads=torch_threads, resume=resume, suite=suite,
+        torch_threads=torch_threads, backend=backend, resume=resume, suite=suite,
     )  # fmt: skip
     _run_trials(spec, out, resuming, address=address, cpus_per_trial=cpus_per_trial,
                 max_concurrent=max_concurrent, max_failures=max_failures,
@@ -581,11 +619,7 @@ def _tuner(
         callbacks = [] if stop_after is None else [_stop_after_callback(stop_after)]
         tuner = tune.Tuner(
             trainable,
-            param_space={
-                "task": tune.grid_search(list(spec.tasks)),
-                "algo": tune.grid_search(spec.algos),
-                "seed": tune.grid_search(spec.seeds),
-            },
+            param_space=_grid(spec),
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=max_concurrent,
                 trial_name_creator=_trial_dirname,
@@ -602,24 +636,33 @@ def _tuner(
     return tuner
 
 
+def _grid(spec: SweepSpec) -> dict[str, Any]:
+    """Tune's grid: a trial per (task, algo, seed); per (task, algo) with ``--backend jax``,
+    whose one ``train.py`` call trains every seed."""
+    from ray import tune
+
+    grid = {"task": tune.grid_search(list(spec.tasks)), "algo": tune.grid_search(spec.algos)}
+    if spec.trial_seed(spec.seeds[0]) is not None:
+        grid["seed"] = tune.grid_search(spec.seeds)
+    return grid
+
+
 def _record_errors(grid: Any, out: Path) -> None:
     """Trials Tune reports as errored whose ``trial.json`` does not say so (e.g. a dead worker)."""
     for result in grid:
         if result.error is None:
             continue
         config = result.config or {}
-        if not {"task", "algo", "seed"} <= set(config):
+        if not {"task", "algo"} <= set(config):
             continue
-        folder = out / TRIALS_DIR / trial_name(config["task"], config["algo"], config["seed"])
+        folder = out / TRIALS_DIR / trial_name(config["task"], config["algo"], config.get("seed"))
         state = read_json(folder / TRIAL_FILE)
         if state.get("status") != "failed":
             folder.mkdir(parents=True, exist_ok=True)
             lines = [s for s in str(result.error).strip().splitlines() if s.strip()]
             state.update(
                 trial=folder.name,
-                task=config["task"],
-                algo=config["algo"],
-                seed=config["seed"],
+                **{k: config[k] for k in ("task", "algo", "seed") if k in config},
                 status="failed",
                 error=lines[-1] if lines else repr(result.error),
             )

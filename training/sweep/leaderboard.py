@@ -1,14 +1,20 @@
 """The leaderboard of a sweep: rliable aggregates with stratified-bootstrap CIs, and figures.
 
-Per task and algorithm, over the finished seeds: the IQM and mean of J/J* (lower is
+Per task and entrant, over the finished seeds: the IQM and mean of J/J* (lower is
 better, 1 optimal) and of the normalised score (higher is better, 1 optimal, 0 passive),
 each with a 95 % stratified bootstrap CI (rliable's estimator: percentile method, a fixed
 random state so that a rebuilt leaderboard is identical; computed for all replications at
 once by :mod:`training.sweep.bootstrap`, to the same numbers as
 :func:`rliable.library.get_interval_estimates`).
 With fewer than two seeds a CI is undefined: the row says so (``ci_note``) and its CIs
-are null. Between algorithms: the probability of improvement ``P(X > Y)`` of the
+are null. Between entrants: the probability of improvement ``P(X > Y)`` of the
 normalised score, averaged over the tasks both ran (rliable's definition), with CI.
+
+An entrant is an algorithm as one library trains it, labelled ``ALGO (LIBRARY)``:
+``ppo (sb3)``, ``ppo (rejax)``. The library is the one the run's report records
+(:func:`training.protocol.trial_files.run_library`; a trial that has not finished: its
+sweep's backend's), so a folder may hold an SB3 sweep and a JAX sweep of the same
+algorithm side by side, a row each.
 
 Figures (``figures/``): per task the performance profile, the fraction of runs with
 ``J/J* <= tau`` against ``tau`` with its CI band, the task's analytic reference as a
@@ -34,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from training.protocol.trial_files import (
+    LIBRARIES,
     SPEC_FILE,
     TRIAL_FILE,
     TRIALS_DIR,
@@ -41,6 +48,7 @@ from training.protocol.trial_files import (
     SweepSpec,
     read_spec,
     require,
+    seed_result,
     trial_name,
 )
 from training.sweep import bootstrap
@@ -52,6 +60,24 @@ PROFILE_REPS = 2000
 """At most this many for a performance profile's CI band (rliable's default there)."""
 CI_UNDEFINED = "CI undefined with fewer than 2 finished seeds"
 FIGURES = "figures"
+
+
+def label(algo: str, library: str) -> str:
+    """An entrant's name on the leaderboard: ``ppo (sb3)``, ``ppo (rejax)``."""
+    return f"{algo} ({library})"
+
+
+def entrants(results: Sequence[Mapping[str, Any]], spec: SweepSpec) -> list[tuple[str, str]]:
+    """The (algo, library) pairs of ``results``: in the sweep's algorithm order, each
+    algorithm's libraries in :data:`LIBRARIES`' order (SB3 first)."""
+    found = {(r["algo"], r["library"]) for r in results}
+    libraries = list(LIBRARIES.values())
+    order = {algo: i for i, algo in enumerate(spec.algos)}
+    return sorted(found, key=lambda e: (order.get(e[0], len(order)), libraries.index(e[1])))
+
+
+def _labels(results: Sequence[Mapping[str, Any]], spec: SweepSpec) -> list[str]:
+    return [label(*entrant) for entrant in entrants(results, spec)]
 
 
 def _clean(value: Any) -> Any:
@@ -73,11 +99,14 @@ def combined_spec(specs: Sequence[SweepSpec], names: Sequence[str]) -> SweepSpec
     Their suite versions may differ (the suite grew between them): the tasks they share
     must then be defined the same; the union's ``suite_version`` lists them (``"2+3"``).
 
+    Their backends may differ (a row per library); the union's ``backend`` lists them
+    (``"jax+sb3"``).
+
     Raises
     ------
     SweepError
         When they differ in budget override or torch threads, define a shared task
-        differently, or two of them hold the same task and algorithm.
+        differently, or two of them hold the same task and algorithm of one backend.
     """
     first = specs[0]
     for spec, name in zip(specs[1:], names[1:], strict=True):
@@ -88,18 +117,19 @@ def combined_spec(specs: Sequence[SweepSpec], names: Sequence[str]) -> SweepSpec
                     f"{getattr(first, key)!r}: one leaderboard needs the same"
                 )
     tasks: dict[str, Any] = {}
-    owner: dict[tuple[str, str], str] = {}
+    owner: dict[tuple[str, str, str], str] = {}
     for spec, name in zip(specs, names, strict=True):
         for task_name, task in spec.tasks.items():
             if tasks.setdefault(task_name, task) != task:
                 raise SweepError(f"task {task_name!r} is defined differently in sweep {name}")
             for algo in spec.algos:
-                if (task_name, algo) in owner:
+                key = (task_name, algo, spec.backend)
+                if key in owner:
                     raise SweepError(
-                        f"task {task_name!r} with algo {algo!r} is in sweeps "
-                        f"{owner[task_name, algo]} and {name}: keep one"
+                        f"task {task_name!r} with algo {algo!r} ({LIBRARIES[spec.backend]}) "
+                        f"is in sweeps {owner[key]} and {name}: keep one"
                     )
-                owner[task_name, algo] = name
+                owner[key] = name
     from training.run.presets import TRAINABLE_ALGORITHMS
 
     algos = list(dict.fromkeys(a for spec in specs for a in spec.algos))
@@ -111,6 +141,7 @@ def combined_spec(specs: Sequence[SweepSpec], names: Sequence[str]) -> SweepSpec
         seeds=sorted({s for spec in specs for s in spec.seeds}),
         total_timesteps=first.total_timesteps,
         torch_threads=first.torch_threads,
+        backend="+".join(sorted({spec.backend for spec in specs})),
         suite_version="+".join(sorted({spec.suite_version for spec in specs})),
         created=min(spec.created for spec in specs),
     )
@@ -140,13 +171,14 @@ def collect_results(out: Path, spec: SweepSpec | None = None) -> list[dict[str, 
     """One row per trial of the sweep in ``out``, finished or not.
 
     ``status`` is ``finished``, ``failed`` (with ``error``), ``unfinished`` (started,
-    interrupted) or ``pending`` (never started).
+    interrupted) or ``pending`` (never started). A trial that trained every seed in one
+    call (``--backend jax``) gives a row per seed, each with its own run's scores.
     """
     out = Path(out)
     spec = read_spec(out) if spec is None else spec
     rows = []
     for task, algo, seed in spec.trials():
-        name = trial_name(task, algo, seed)
+        name = trial_name(task, algo, spec.trial_seed(seed))
         path = out / TRIALS_DIR / name / TRIAL_FILE
         try:
             state = json.loads(path.read_text())
@@ -157,6 +189,7 @@ def collect_results(out: Path, spec: SweepSpec | None = None) -> list[dict[str, 
             "trial": name,
             "task": task,
             "algo": algo,
+            "library": LIBRARIES[spec.backend],  # the run's own, once it has finished
             "seed": seed,
             "status": "unfinished" if status == "running" else status,
             "attempts": len(state.get("attempts", [])),
@@ -164,7 +197,7 @@ def collect_results(out: Path, spec: SweepSpec | None = None) -> list[dict[str, 
             "command": state.get("command_line"),
         }
         if status == "finished":
-            row.update(state["result"])
+            row.update(seed_result(state, seed) or {})
         rows.append(row)
     return rows
 
@@ -191,24 +224,31 @@ def _mean(values: Sequence[Any]) -> float | None:
 def leaderboard_rows(
     results: Sequence[Mapping[str, Any]], spec: SweepSpec, reps: int = DEFAULT_REPS
 ) -> list[dict[str, Any]]:
-    """Per task and algorithm: IQM, mean and CIs of J/J* and of the normalised score."""
+    """Per task and entrant: IQM, mean and CIs of J/J* and of the normalised score."""
     rows = []
     for task in spec.tasks:
-        for algo in spec.algos:
-            cell = [r for r in results if r["task"] == task and r["algo"] == algo]
+        for entrant in entrants(results, spec):
+            cell = [r for r in results if (r["task"], (r["algo"], r["library"])) == (task, entrant)]
             if cell:  # else a pair that none of the combined sweeps ran
-                rows.append(_row(cell, spec, task, algo, reps))
+                rows.append(_row(cell, spec, task, entrant, reps))
     return rows
 
 
 def _row(
-    cell: Sequence[Mapping[str, Any]], spec: SweepSpec, task: str, algo: str, reps: int
+    cell: Sequence[Mapping[str, Any]],
+    spec: SweepSpec,
+    task: str,
+    entrant: tuple[str, str],
+    reps: int,
 ) -> dict[str, Any]:
-    """The leaderboard row of one (task, algo) from its trials' results."""
+    """The leaderboard row of one (task, (algo, library)) from its trials' results."""
     done = [r for r in cell if r["status"] == "finished"]
+    algo, library = entrant
     row: dict[str, Any] = {
         "task": task,
         "algo": algo,
+        "library": library,
+        "label": label(algo, library),
         "seeds": len(done),
         "seed_list": [r["seed"] for r in done],
         "failed": sum(r["status"] == "failed" for r in cell),
@@ -275,32 +315,32 @@ def _aggregates(done: Sequence[Mapping[str, Any]], reps: int) -> dict[str, Any]:
     }
 
 
-def _scores_by_algo(
+def _scores_by_entrant(
     results: Sequence[Mapping[str, Any]], spec: SweepSpec, key: str
 ) -> dict[str, dict[str, list[float]]]:
-    """``{algo: {task: [score of each finished seed]}}``."""
-    table: dict[str, dict[str, list[float]]] = {a: {} for a in spec.algos}
+    """``{label: {task: [score of each finished seed]}}``, entrants in order."""
+    table: dict[str, dict[str, list[float]]] = {e: {} for e in _labels(results, spec)}
     for r in results:
         if r["status"] == "finished" and r.get(key) is not None:
-            table[r["algo"]].setdefault(r["task"], []).append(float(r[key]))
+            table[label(r["algo"], r["library"])].setdefault(r["task"], []).append(float(r[key]))
     return table
 
 
 def probability_of_improvement(
     results: Sequence[Mapping[str, Any]], spec: SweepSpec, reps: int = DEFAULT_REPS
 ) -> dict[str, Any]:
-    """``P(X > Y)`` of the normalised score for every ordered pair of algorithms.
+    """``P(X > Y)`` of the normalised score for every ordered pair of entrants (labels).
 
-    Over the tasks both algorithms have finished runs of; when an algorithm has more
+    Over the tasks both entrants have finished runs of; when an entrant has more
     runs of one task than of another, each task keeps its first ``k`` runs (the fewest of
     them), since the bootstrap needs a (runs x tasks) matrix.
     """
     from rliable import metrics
 
-    scores = _scores_by_algo(results, spec, "normalised_score")
+    scores = _scores_by_entrant(results, spec, "normalised_score")
     pairs = []
-    for x in spec.algos:
-        for y in spec.algos:
+    for x in scores:
+        for y in scores:
             if x == y:
                 continue
             tasks = [t for t in spec.tasks if scores[x].get(t) and scores[y].get(t)]
@@ -341,13 +381,13 @@ def performance_profile(
     reps: int = DEFAULT_REPS,
     drawn: dict[tuple, Path] | None = None,
 ) -> str | None:
-    """Fraction of runs with ``J/J* <= tau`` per algorithm (rliable), with CI bands.
+    """Fraction of runs with ``J/J* <= tau`` per entrant (rliable), with CI bands.
 
     ``drawn`` remembers the figures drawn so far by what they show: a figure identical to
     one of them (a sweep's own task in a folder of sweeps) is copied, not drawn again.
     """
-    ratios = _scores_by_algo(results, spec, "optimality_ratio")
-    runs = {a: np.array(ratios[a].get(task, []))[:, None] for a in spec.algos}
+    ratios = _scores_by_entrant(results, spec, "optimality_ratio")
+    runs = {a: np.array(ratios[a].get(task, []))[:, None] for a in ratios}
     runs = {a: r for a, r in runs.items() if r.size}
     if not runs:
         return None
@@ -371,16 +411,16 @@ def performance_profile(
 def _draw_profile(
     task: str, runs: Mapping[str, np.ndarray], name: str, reference: float, path: Path, reps: int
 ) -> None:
-    """Draw the performance profile of ``runs`` (``{algo: (runs, 1) J/J*}``) into ``path``."""
+    """Draw the performance profile of ``runs`` (``{label: (runs, 1) J/J*}``) into ``path``."""
     every = np.concatenate([r.ravel() for r in runs.values()] + [[reference, 1.0]])
     hi = float(every.max())
     taus = np.linspace(1.0, hi + 0.05 * (hi - 1.0) + 1e-3, 201)
     profile = bootstrap.run_profile(taus)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
-    for algo, scores in runs.items():
-        label = f"{algo} ({scores.shape[0]} runs)"
-        (line,) = ax.step(taus, profile(scores[None])[0], where="post", lw=1.8, label=label)
+    for entrant, scores in runs.items():
+        legend = f"{entrant}, {scores.shape[0]} runs"
+        (line,) = ax.step(taus, profile(scores[None])[0], where="post", lw=1.8, label=legend)
         if scores.shape[0] >= 2:  # a band needs runs to resample
             ci = bootstrap.interval([scores], profile, min(reps, PROFILE_REPS))
             ax.fill_between(taus, ci[0], ci[1], step="post", alpha=0.2, color=line.get_color())
@@ -396,7 +436,8 @@ def _draw_profile(
 
 
 def improvement_matrix(poi: Mapping[str, Any], algos: Sequence[str], path: Path) -> str | None:
-    """Heat map of ``P(row > column)`` (normalised score); None with fewer than 2 algorithms."""
+    """Heat map of ``P(row > column)`` (normalised score) of the entrants ``algos`` (labels);
+    None with fewer than 2."""
     if len(algos) < 2:
         return None
     matrix = np.full((len(algos), len(algos)), np.nan)
@@ -480,7 +521,7 @@ def markdown(board: Mapping[str, Any]) -> str:
             note.append(f"{r['unfinished']} not finished")
         wall = "n/a" if r["wall_time_s"] is None else f"{r['wall_time_s']:.0f} s"
         lines.append(
-            f"| {r['task']} | {r['algo']} | {r['seeds']} | {r['budget']} "
+            f"| {r['task']} | {r['label']} | {r['seeds']} | {r['budget']} "
             f"| {_fmt(r['iqm'])}{_fmt_ci(r['ci'])} "
             f"| {_fmt(r['mean'])} | {_fmt(r['normalised_iqm'])}{_fmt_ci(r['normalised_ci'])} "
             f"| {ref['name']} ({_fmt(ref['optimality_ratio'])}, "
@@ -594,7 +635,8 @@ def _draw_figures(
         made = performance_profile(results, spec, task, path, reps, drawn)
         if made:
             figures.append(str(Path(made).relative_to(out)))
-    made = improvement_matrix(poi, spec.algos, figures_dir / "probability_of_improvement.png")
+    labels = _labels(results, spec)
+    made = improvement_matrix(poi, labels, figures_dir / "probability_of_improvement.png")
     if made:
         figures.append(str(Path(made).relative_to(out)))
     return figures

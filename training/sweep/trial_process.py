@@ -177,36 +177,53 @@ def execute_train_py(
         When train.py fails or was interrupted; ``trial.json`` then holds status
         ``failed`` and the error.
     """
+    state, (document,) = execute_train_runs(command, folder, identity, report, [RUN_NAME])
+    return state, document
+
+
+def execute_train_runs(
+    command: Sequence[str],
+    folder: Path,
+    identity: Mapping[str, Any],
+    report: Any,
+    runs: Sequence[str],
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """:func:`execute_train_py` of a train.py call that writes the run folders ``runs``
+    in ``folder`` (``--seeds``: one per seed); its state and each run's report, in order.
+
+    The call is one attempt: an interrupted or failed one leaves no run folder behind, and
+    the next attempt trains every seed again.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     command = list(command)
     state = read_json(folder / TRIAL_FILE)
-    finished = _finished_report(folder, state, command)
+    finished = _finished_reports(folder, state, command, runs)
     if finished is not None:
         return state, finished
-    state, attempt = _new_attempt(folder, state, command, identity)
+    state, attempt = _new_attempt(folder, state, command, identity, runs)
     returncode, err_offset = _run_attempt(command, folder, state, attempt, report)
-    error, document = _outcome(folder, returncode, err_offset)
+    error, documents = _outcome(folder, returncode, err_offset, runs)
     if error is not None:
         attempt["error"] = error
         state.update(status="failed", error=error)
         write_json(folder / TRIAL_FILE, state)
         raise RuntimeError(f"trial {folder.name} failed: {error}")
-    return state, document
+    return state, documents
 
 
-def _finished_report(
-    folder: Path, state: Mapping[str, Any], command: list[str]
-) -> dict[str, Any] | None:
-    """The report.json of a run that finished with this command (None: run it)."""
-    report_path = folder / RUN_NAME / "report.json"
+def _finished_reports(
+    folder: Path, state: Mapping[str, Any], command: list[str], runs: Sequence[str]
+) -> list[dict[str, Any]] | None:
+    """The report.json of each run of a call that finished with this command (None: run it)."""
+    paths = [folder / run / "report.json" for run in runs]
     if (
         state.get("status") == "finished"
         and same_run(state.get("command"), command)
-        and report_path.is_file()
+        and all(path.is_file() for path in paths)
     ):
         # finished before the sweep was interrupted: not run again
-        return json.loads(report_path.read_text())
+        return [json.loads(path.read_text()) for path in paths]
     return None
 
 
@@ -238,7 +255,11 @@ def _run_attempt(
 
 
 def _new_attempt(
-    folder: Path, state: Mapping[str, Any], command: list[str], identity: Mapping[str, Any]
+    folder: Path,
+    state: Mapping[str, Any],
+    command: list[str],
+    identity: Mapping[str, Any],
+    runs: Sequence[str],
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The trial's state with a new attempt recorded (and written), and that attempt.
 
@@ -250,9 +271,9 @@ def _new_attempt(
         if "ended" not in earlier:
             earlier["interrupted"] = True  # the sweep stopped while it ran
             _stop_leftover(earlier.get("pid"), folder)
-    run_dir = folder / RUN_NAME
-    if run_dir.exists():
-        shutil.rmtree(run_dir)  # what an interrupted or failed attempt left
+    for run in runs:
+        if (folder / run).exists():
+            shutil.rmtree(folder / run)  # what an interrupted or failed attempt left
     attempt: dict[str, Any] = {"attempt": len(attempts) + 1, "started": now(), "pid": None}
     attempts.append(attempt)
     new_state = {
@@ -296,21 +317,25 @@ def _launch(
     return proc, log_offset, err_offset
 
 
-def _outcome(folder: Path, returncode: int, err_offset: int) -> tuple[str | None, dict[str, Any]]:
-    """The error of an ended attempt (None if it trained its budget) and its report.json."""
-    report_path = folder / RUN_NAME / "report.json"
+def _outcome(
+    folder: Path, returncode: int, err_offset: int, runs: Sequence[str]
+) -> tuple[str | None, list[dict[str, Any]]]:
+    """The error of an ended attempt (None if it trained its budget) and its reports."""
     if returncode != 0:
         with (folder / "train.err").open() as f:
             f.seek(err_offset)
-            return _error_text(f.read()[-4000:], returncode), {}
-    if not report_path.is_file():
-        return f"train.py exited with code 0 but wrote no {report_path}", {}
-    document = json.loads(report_path.read_text())
-    training = document.get("training", {})
-    if training.get("interrupted"):
-        # On SIGINT/SIGTERM train.py saves and reports what it trained: not the budget.
-        return (
-            f"train.py was interrupted after {training.get('total_timesteps_trained')} "
-            f"of {training.get('total_timesteps_requested')} steps"
-        ), document
-    return None, document
+            return _error_text(f.read()[-4000:], returncode), []
+    documents = []
+    for run in runs:
+        report_path = folder / run / "report.json"
+        if not report_path.is_file():
+            return f"train.py exited with code 0 but wrote no {report_path}", documents
+        documents.append(json.loads(report_path.read_text()))
+        training = documents[-1].get("training", {})
+        if training.get("interrupted"):
+            # On SIGINT/SIGTERM train.py saves and reports what it trained: not the budget.
+            return (
+                f"train.py was interrupted after {training.get('total_timesteps_trained')} "
+                f"of {training.get('total_timesteps_requested')} steps"
+            ), documents
+    return None, documents
