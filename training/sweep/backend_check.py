@@ -56,7 +56,8 @@ def check_backend(spec: SweepSpec) -> None:
                 try:
                     session.plan_run(options)  # the first seed: the others plan the same
                 except (TypeError, ValueError) as e:
+                    flag = f"--backend {spec.backend}"
                     raise SweepError(
-                        f"--backend {spec.backend}: task {task!r} with --algos {algo} cannot "
-                        f"run on it: {e}"
+                        f"{flag}: task {task!r} with --algos {algo} cannot run on it: "
+                        f"{str(e).removeprefix(flag + ': ')}"
                     ) from e
