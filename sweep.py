@@ -82,7 +82,7 @@ class SweepArgs:
     cpus_per_trial: float = option(1.0, "CPUs reserved for each trial")
     max_failures: int = option(1, "retries of a failing trial before it is reported as failed")
     resume: bool = option(
-        False, "continue the sweep stored in --out as it is (its tasks, algorithms, seeds)"
+        False, "continue the sweep stored in --out as it is (its tasks, algorithms, seeds, backend)"
     )
     retry_failed: bool = option(False, "on a resumed sweep, run the failed trials again")
     stop_after: int | None = option(

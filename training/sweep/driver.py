@@ -7,12 +7,15 @@ run supervised by :mod:`training.sweep.trial_process`; the leaderboard is writte
 A trial runs ``python train.py ... --out trials/NAME --run-name run`` as a subprocess,
 so ``trial.json``'s command reproduces any trial alone. Each validation point that
 ``train.py`` prints is reported to Tune (``timesteps``, ``validation_ratio``); the final
-result carries the run's scores from its ``report.json``.
+result carries the run's scores from its ``report.json``. With ``backend="jax"`` a trial
+is a (task, algo): one ``train.py --backend jax --seeds 0-(N-1)`` call that trains every
+seed at once into a run folder per seed (its final result: the seeds' means).
 
 Interrupted sweeps (Ctrl-C, a killed driver, ``stop_after``) resume with the same command:
 finished trials are kept, unfinished ones start again from scratch (``train.py`` cannot
-resume a run). A failing trial is retried ``max_failures`` times, then kept as
-``failed`` with its error; on a resumed sweep it is run again only with ``retry_failed``.
+resume a run; a JAX trial reruns whole). A failing trial is retried ``max_failures``
+times, then kept as ``failed`` with its error; on a resumed sweep it is run again only
+with ``retry_failed``.
 """
 
 from __future__ import annotations
