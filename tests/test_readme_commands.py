@@ -480,6 +480,10 @@ def bench_training(tmp: Path) -> None:
 
 
 HALF = "--env-id gym_suspension/HalfCar-v0"
+JAX_FORCE = (
+    "python train.py --backend jax --seeds 0-4 --env-id gym_suspension/QuarterCar-v1 "
+    "--env actuator=semi_active damper_command=force"
+)
 CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
     "make train": make_train,
     'make train ARGS="--obs-mode preview"': make_train_preview,
@@ -524,6 +528,12 @@ CHEAP_RUNS: dict[str, Callable[[Path], None]] = {
         "tests/training/test_train_jax.py",
         '"train.py"), "--backend", "jax", "--algo", algo',
         '@pytest.mark.parametrize("algo", ["sac", "td3"])',
+    ),
+    # test_train_jax's SAC run trains the semi-active damper under a force demand.
+    JAX_FORCE: run_by(
+        JAX_FORCE,
+        "tests/training/test_train_jax.py",
+        '"sac": [\'actuator="semi_active"\', \'damper_command="force"\']',
     ),
     "python train.py --env-id gym_suspension/HalfCar-v1": run_by(
         "python train.py --env-id gym_suspension/HalfCar-v1",
