@@ -1,6 +1,5 @@
-"""The registered envs train under RL Zoo's own trainer: the quarter car with the
-repository's hyperparameter files, and the largest vehicle of the family (the family's
-ids share one class and one registration table) with the quarter car's PPO settings."""
+"""Every env id trains under RL Zoo's own trainer (the quarter car with the repository's
+hyperparameter files, the other vehicles with the quarter car's PPO settings)."""
 
 from __future__ import annotations
 
@@ -13,7 +12,7 @@ import pytest
 import gym_suspension
 
 ROOT = Path(__file__).resolve().parents[2]
-IDS = [gym_suspension.ENV_ID, gym_suspension.VEHICLE_ENV_IDS["tracked"]]
+IDS = [gym_suspension.ENV_ID, *gym_suspension.VEHICLE_ENV_IDS.values()]
 
 pytest.importorskip("rl_zoo3")
 
