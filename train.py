@@ -190,6 +190,10 @@ def _stop_on_sigterm(signum: int, frame: Any) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.backend == "jax":
+        from training.run.jax_options import avoid_cpu_pool_hang
+
+        avoid_cpu_pool_hang()  # before anything starts JAX's CPU backend
     from training.run import session as training
 
     try:

@@ -291,6 +291,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--rollouts and --sac-steps must be >= 1")
     import torch
 
+    from training.run.jax_options import avoid_cpu_pool_hang
+
+    avoid_cpu_pool_hang()  # as train.py --backend jax runs
     torch.set_num_threads(1)
     doc: dict[str, Any] = {"cpu": cpu_model(), "blas": blas_report(), "rows": []}
     doc["load_start"] = os.getloadavg()[0]

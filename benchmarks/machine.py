@@ -45,12 +45,17 @@ def blas_report() -> dict[str, Any]:
 
 def blas_text(report: dict[str, Any]) -> str:
     """One line of :func:`blas_report`: ``openblas 0.3.30 (Haswell, 2 threads); ...``."""
-    pools = ", ".join(
-        f"{p['internal_api']} {p['version']} ({p['architecture']}, {p['num_threads']} threads)"
-        for p in report["threadpools"]
-    )
+    pools = ", ".join(_pool_text(p) for p in report["threadpools"])
     env = ", ".join(f"{k}={v}" for k, v in report["env"].items())
     return f"{pools}; {env}"
+
+
+def _pool_text(pool: dict[str, Any]) -> str:
+    """``openblas 0.3.30 (Haswell, 2 threads)``; the fields a pool does not report left out."""
+    name = " ".join(str(pool[k]) for k in ("internal_api", "version") if pool.get(k))
+    detail = [str(pool["architecture"])] if pool.get("architecture") else []
+    detail.append(f"{pool.get('num_threads')} threads")
+    return f"{name} ({', '.join(detail)})"
 
 
 def library_versions(dists: tuple[str, ...]) -> dict[str, str | None]:

@@ -188,3 +188,19 @@ def test_exported_off_policy_equals_the_jax_policy(algo: str) -> None:
     snapshot = jax_backend.flatten(jax_backend._policy_snapshot(ts))
     policy = jax_backend.NumpyPolicy(snapshot, "relu", head=jax_backend.HEADS[algo])
     np.testing.assert_allclose(policy.predict(obs)[0], np.asarray(expected), rtol=1e-5, atol=1e-6)
+
+
+def test_the_eigen_pool_flag_is_added_once_and_never_over_the_users() -> None:
+    from training.run.jax_options import EIGEN_FLAG, avoid_cpu_pool_hang
+
+    environ: dict[str, str] = {}
+    avoid_cpu_pool_hang(environ)
+    assert environ["XLA_FLAGS"] == EIGEN_FLAG
+    avoid_cpu_pool_hang(environ)
+    assert environ["XLA_FLAGS"] == EIGEN_FLAG  # not twice
+    environ = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    avoid_cpu_pool_hang(environ)
+    assert environ["XLA_FLAGS"] == f"--xla_force_host_platform_device_count=2 {EIGEN_FLAG}"
+    environ = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=true"}  # the user's choice stays
+    avoid_cpu_pool_hang(environ)
+    assert environ["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=true"

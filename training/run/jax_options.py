@@ -8,7 +8,28 @@ can refuse an impossible one without importing JAX.
 
 from __future__ import annotations
 
+import os
+from collections.abc import MutableMapping
 from typing import Any
+
+EIGEN_FLAG = "--xla_cpu_multi_thread_eigen=false"
+"""XLA's CPU flag that runs its intra-op (Eigen) work on the calling thread."""
+
+
+def avoid_cpu_pool_hang(environ: MutableMapping[str, str] = os.environ) -> None:
+    """Add :data:`EIGEN_FLAG` to ``XLA_FLAGS`` unless they already set that option.
+
+    XLA's multi-threaded Eigen pool on the CPU can wedge while executing a vmapped training
+    loop: every thread parked, ``block_until_ready`` waiting forever with no CPU in use
+    (seen with PPO, ten seeds in one call, jaxlib 0.10.2; others report the same and the
+    same cure, e.g. PyAutoFit issues 1528 and 1530). Call it before JAX starts its CPU
+    backend (the first computation): ``train.py --backend jax`` and the training benchmark
+    do.
+    """
+    flags = environ.get("XLA_FLAGS", "")
+    if "xla_cpu_multi_thread_eigen" not in flags:
+        environ["XLA_FLAGS"] = f"{flags} {EIGEN_FLAG}".strip()
+
 
 JAX_ALGORITHMS = ("ppo", "sac", "td3")
 """The algorithms ``--backend jax`` trains (rejax's, with SB3's networks or loops)."""
