@@ -259,7 +259,8 @@ def markdown(doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's options (the module docstring's usage)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--n-envs", type=int, nargs="*", default=list(DEFAULT_N_ENVS))
     p.add_argument("--rollouts", type=int, default=2, help="PPO rollouts per size")
@@ -281,6 +282,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jax-off-steps", type=int, default=20_000, help="steps per JAX SAC/TD3 row")
     p.add_argument("--markdown", type=Path, default=None, help="write the table here")
     p.add_argument("--json", type=Path, default=None, help="write the measurements here")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = build_parser()
     args = p.parse_args(argv)
     sizes = (("--n-envs", args.n_envs), ("--sac-n-envs", args.sac_n_envs),
              ("--td3-n-envs", args.td3_n_envs))  # fmt: skip

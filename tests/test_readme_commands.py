@@ -44,7 +44,9 @@ TRAIN_CHEAP = (
     "--total-timesteps 512 --n-envs 2 --final-episodes 1 --eval-freq 1000000 "
     "--no-progress --no-tensorboard"
 )
-SHORT_ROAD = "--env road_length=40"  # most of a cheap run is its evaluation on the road
+# Most of a cheap run is its evaluation: a short road, and few harmonics for the filter
+# laws' road model (their design and J° grow with the cube of its size).
+SHORT_ROAD = "--env road_length=40 n_harmonics=50"
 EVAL_CHEAP = "--episodes 1 --road-length 10 --no-figures --no-progress"
 
 
@@ -219,10 +221,11 @@ def make_train(tmp: Path) -> None:
 
 
 def make_train_preview(tmp: Path) -> None:
-    # make train's ARGS reach train.py (make_train runs the target itself)
+    """make train's ARGS reach train.py (make_train runs the target itself), and the
+    command it makes, ``python train.py --obs-mode preview``, has its own cheap run."""
     (target,) = re.findall(r"^train: .*\n\t(.*)\n", MAKEFILE, flags=re.MULTILINE)
     assert target == "$(PY) train.py $(ARGS)"
-    train("--obs-mode preview --env road_length=40")(tmp)
+    assert CHEAP_RUNS["python train.py --obs-mode preview"] is train_subprocess
 
 
 def make_paper(tmp: Path) -> None:

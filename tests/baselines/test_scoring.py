@@ -34,8 +34,9 @@ ENV_IDS = (
     "gym_suspension/TrackedVehicle-v0",
 )
 HALF = "gym_suspension/HalfCar-v0"
-SHORT = {"road_length": 20.0}
+SHORT = {"road_length": 20.0, "n_harmonics": 50}  # few harmonics: the filter laws' J° is cheap
 CHEAP_CLI = ["--episodes", "1", "--road-length", "20", "--no-figures", "--no-progress"]
+CLI_ROAD = {"road_length": 20.0}  # the env CHEAP_CLI makes (the default harmonics)
 POLICY_MODULE = """
 import numpy as np
 
@@ -183,7 +184,7 @@ def test_cli_policy_on_the_half_car_prints_the_library_table(tmp_path: Path) -> 
     try:
         import my_policies  # type: ignore[import-not-found]
 
-        result = score(my_policies.skyhook, HALF, SHORT, episodes=1, name="policy:skyhook",
+        result = score(my_policies.skyhook, HALF, CLI_ROAD, episodes=1, name="policy:skyhook",
                        baselines=("passive", "lqr"))  # fmt: skip
     finally:
         sys.path.remove(str(tmp_path))
