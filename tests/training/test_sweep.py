@@ -441,7 +441,8 @@ def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
     as suite tasks; every task of version 4 is as the committed results define it but the
     state tasks' reference (and its name in the description): the state LQG, which beats
     the LQR with the same observation (the semi-active task keeps its clipped LQR). The
-    committed results stay version 4's."""
+    committed sweeps of version 5 hold only tasks no earlier sweep holds, so that one
+    leaderboard joins them (a task defined one way in every sweep that has it)."""
     from baselines.evaluation.scenario_tasks import SCENARIOS
 
     assert SUITE_VERSION == "5"
@@ -451,10 +452,11 @@ def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
     committed = REPO / "results" / "leaderboard"
     specs = sorted(committed.glob("*/sweep.json"))
     assert specs, "no committed sweeps"
-    versions = set()
+    versions, tasks_of = set(), {}
     for path in specs:
         spec = json.loads(path.read_text())
         versions.add(spec["suite_version"])
+        tasks_of.setdefault(spec["suite_version"], set()).update(spec["tasks"])
         for name, task in spec["tasks"].items():
             old, now = Task.from_dict(task), SUITE[name]
             if now.reference == "state_lqg":
@@ -463,7 +465,9 @@ def test_suite_version_5_adds_the_scenario_tasks_and_keeps_version_4() -> None:
                 old = dataclasses.replace(old, reference=now.reference,
                                           description=now.description)  # fmt: skip
             assert old == now, name  # otherwise unchanged in version 5
-    assert "5" not in versions and "4" in versions
+    assert "4" in versions and "5" in versions
+    earlier = set().union(*(names for v, names in tasks_of.items() if v != "5"))
+    assert not tasks_of.get("5", set()) & earlier
 
 
 def test_run_scores_against_the_constrained_optimum() -> None:
