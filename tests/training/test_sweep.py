@@ -46,8 +46,9 @@ TINY = dataclasses.replace(
 )
 # Fails in train.py's own check of the env options, before any training.
 BROKEN = dataclasses.replace(TINY, name="tiny-broken", env_kwargs={"speed": -1.0})
-# Four times the steps: still training when a tiny-state trial beside it has finished.
-SLOW = dataclasses.replace(TINY, name="tiny-slow", total_timesteps=16384)
+# Sixteen times the steps: still training when a tiny-state trial beside it has finished
+# and the sweep stops (four times was not always enough on an idle machine).
+SLOW = dataclasses.replace(TINY, name="tiny-slow", total_timesteps=65536, eval_freq=16384)
 TEST_SUITE = {t.name: t for t in (TINY, BROKEN, SLOW)}
 SCENARIO_TASKS = ("quarter-speed-bump", "half-speed-bump", "full-pothole")
 REPS = 300  # bootstrap replications: enough to exercise the CIs, cheap
